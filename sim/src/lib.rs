@@ -1,0 +1,10 @@
+//! mirl-sim: the Franka Panda tabletop simulator and the Masked IRL dataset.
+//!
+//! Robot model (URDF -> rapier3d multibody), scene (parry3d shapes), inverse kinematics,
+//! trajectory generation, the 19-d state, features, preferences and language, oracle masks,
+//! Boltzmann demonstrations and the dataset files. It knows nothing of learning.
+
+pub mod error;
+pub mod robot;
+
+pub use error::{Result, SimError};

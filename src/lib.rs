@@ -1,0 +1,1 @@
+//! masked-irl: scenario files, dataset commands and the `mirl` command-line interface.
