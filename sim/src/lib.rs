@@ -4,7 +4,14 @@
 //! trajectory generation, the 19-d state, features, preferences and language, oracle masks,
 //! Boltzmann demonstrations and the dataset files. It knows nothing of learning.
 
+pub mod demos;
 pub mod error;
+pub mod features;
+pub mod ik;
+pub mod preferences;
 pub mod robot;
+pub mod scene;
+pub mod state;
+pub mod trajectory;
 
 pub use error::{Result, SimError};
