@@ -105,6 +105,13 @@ impl<'a> IkSolver<'a> {
     /// within the tolerances.
     pub fn solve<R: Rng>(&mut self, target: &IkTarget, rng: &mut R) -> Option<IkSolution> {
         let limits = *self.model.limits();
+        if !self
+            .model
+            .reach()
+            .may_reach(target.position, target.orientation, self.model.eef_local())
+        {
+            return None;
+        }
         for attempt in 0..self.options.attempts {
             let mut q = if attempt == 0 {
                 NOMINAL_CONFIGURATION
@@ -209,6 +216,21 @@ mod tests {
             }
         }
         assert!(solved >= 180, "only {solved}/200 reachable targets solved");
+    }
+
+    #[test]
+    fn reach_bound_never_rejects_a_reachable_target() {
+        let model = PandaModel::new().unwrap();
+        let reach = model.reach();
+        assert!((reach.radius - 0.8074).abs() < 1e-3, "{}", reach.radius);
+        for t in reachable_targets(&model, 5000, 8) {
+            assert!(reach.may_reach(t.position, t.orientation, model.eef_local()));
+        }
+        let far = IkTarget {
+            position: Vector::new(-1.1, 0.5, 1.675),
+            orientation: Rot3::IDENTITY,
+        };
+        assert!(!reach.may_reach(far.position, far.orientation, model.eef_local()));
     }
 
     #[test]

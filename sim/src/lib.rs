@@ -4,10 +4,12 @@
 //! trajectory generation, the 19-d state, features, preferences and language, oracle masks,
 //! Boltzmann demonstrations and the dataset files. It knows nothing of learning.
 
+pub mod dataset;
 pub mod demos;
 pub mod error;
 pub mod features;
 pub mod ik;
+pub mod npy;
 pub mod preferences;
 pub mod robot;
 pub mod scene;

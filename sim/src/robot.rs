@@ -113,6 +113,29 @@ pub struct PandaModel {
     shapes: Vec<LinkShape>,
     /// End-effector point in the hand frame (the hand link's centre of mass).
     eef_local: Vector,
+    reach: ReachBound,
+}
+
+/// A necessary condition for reachability, from the Panda's structure: the shoulder (link 2's
+/// origin, on joints 1 and 2) is fixed, and the distances shoulder-elbow (link 2 to link 4),
+/// elbow-wrist (link 4 to link 5) and wrist-flange (link 6 to link 7) do not depend on the joints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReachBound {
+    /// World position of the shoulder.
+    pub shoulder: Vector,
+    /// Largest possible distance from the shoulder to link 7's origin.
+    pub radius: f64,
+    /// Link 7's origin in the hand frame.
+    pub link7_in_hand: Vector,
+}
+
+impl ReachBound {
+    /// False when no configuration can put the end-effector point at `position` with the hand
+    /// at `orientation` (`eef_local` is the end-effector point in the hand frame).
+    pub fn may_reach(&self, position: Vector, orientation: Rot3, eef_local: Vector) -> bool {
+        let link7 = position + orientation * (self.link7_in_hand - eef_local);
+        (link7 - self.shoulder).length() <= self.radius + 1e-9
+    }
 }
 
 fn urdf_pose(pose: &urdf_rs::Pose) -> Pose {
@@ -331,7 +354,7 @@ impl PandaModel {
         }
 
         let eef_local = urdf_pose(&links[HAND_LINK].inertial.origin).translation;
-        Ok(PandaModel {
+        let mut model = PandaModel {
             bodies,
             multibody,
             hand_branch,
@@ -340,7 +363,40 @@ impl PandaModel {
             limits: JointLimits { lower, upper },
             shapes,
             eef_local,
-        })
+            reach: ReachBound {
+                shoulder: Vector::ZERO,
+                radius: f64::INFINITY,
+                link7_in_hand: Vector::ZERO,
+            },
+        };
+        let index = |name: &str| {
+            model
+                .link_names
+                .iter()
+                .position(|n| n == name)
+                .ok_or_else(|| model_err(format!("link `{name}` is missing")))
+        };
+        let (l2, l4, l5, l6, l7) = (
+            index("panda_link2")?,
+            index("panda_link4")?,
+            index("panda_link5")?,
+            index("panda_link6")?,
+            index("panda_link7")?,
+        );
+        let zero = model.link_poses(&[0.0; NUM_JOINTS]);
+        let p = |i: usize| zero[i].translation;
+        let hand = model.hand_pose(&[0.0; NUM_JOINTS]);
+        model.reach = ReachBound {
+            shoulder: p(l2),
+            radius: (p(l4) - p(l2)).length() + (p(l5) - p(l4)).length() + (p(l7) - p(l6)).length(),
+            link7_in_hand: hand.quaternion.inverse() * (p(l7) - hand.frame_origin),
+        };
+        Ok(model)
+    }
+
+    /// The reachability bound of this arm.
+    pub fn reach(&self) -> &ReachBound {
+        &self.reach
     }
 
     /// Joint position limits read from the URDF.
