@@ -25,7 +25,7 @@ pub const NOMINAL_CONFIGURATION: JointVector = [
 
 /// Settings of the IK solver.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct IkOptions {
     /// Damping of the least-squares step.
     pub damping: f64,

@@ -44,7 +44,7 @@ impl Default for ObjectConfig {
 
 /// Uniform sampling ranges of the object positions (the paper's, by default).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ObjectRanges {
     /// Human x range.
     pub human_x: [f64; 2],

@@ -19,7 +19,7 @@ pub type JointPath = [JointVector; WAYPOINTS];
 
 /// Sampling box of start and goal end-effector positions (world frame).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Workspace {
     /// x range (m).
     pub x: [f64; 2],

@@ -1,0 +1,132 @@
+//! Scenario files: one TOML document describes a whole experiment. Unknown keys are errors, and
+//! every value is range-checked before anything runs.
+
+use mirl_sim::dataset::DatasetSpec;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The built-in default scenario (the paper's sizes), used when no `--scenario` is given.
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/paper.toml");
+
+/// Errors reading a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The scenario file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, has an unknown key or a value of the wrong type.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The scenario file.
+        path: PathBuf,
+        /// The parser's message, naming the key and line.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {source}")]
+    Invalid {
+        /// The scenario file.
+        path: PathBuf,
+        /// The offending key and why.
+        source: mirl_sim::SimError,
+    },
+}
+
+/// One experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name, used in output paths and reports.
+    pub name: String,
+    /// What the scenario is for.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random draw of the experiment.
+    pub seed: u64,
+    /// The dataset to generate.
+    #[serde(default)]
+    pub dataset: DatasetSpec,
+}
+
+impl Scenario {
+    /// Parses scenario text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        if scenario.name.trim().is_empty() {
+            return Err(ScenarioError::Invalid {
+                path: path.to_path_buf(),
+                source: mirl_sim::SimError::InvalidConfig {
+                    key: "name".into(),
+                    message: "must not be empty".into(),
+                },
+            });
+        }
+        scenario
+            .dataset
+            .validate("dataset")
+            .map_err(|source| ScenarioError::Invalid {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        Ok(scenario)
+    }
+
+    /// Reads and checks a scenario file.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// The built-in default scenario.
+    pub fn builtin() -> Scenario {
+        Self::parse(DEFAULT_SCENARIO, Path::new("built-in scenarios/paper.toml"))
+            .expect("the built-in scenario is valid (checked by a test)")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_and_committed_scenarios_parse() {
+        let s = Scenario::builtin();
+        assert_eq!(s.dataset.configs * s.dataset.pairs_per_config * s.dataset.trajectories_per_pair, 1000);
+        for name in ["paper", "smoke"] {
+            let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+            Scenario::from_file(&path).unwrap();
+        }
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_named() {
+        let p = Path::new("s.toml");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nconfigz = 3\n", p).unwrap_err();
+        assert!(e.to_string().contains("configz"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.generator]\ncolision_check = true\n", p).unwrap_err();
+        assert!(e.to_string().contains("colision_check"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nconfigs = 0\n", p).unwrap_err();
+        assert!(e.to_string().contains("dataset.configs"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nvalidation_fraction = 1.5\n", p).unwrap_err();
+        assert!(e.to_string().contains("dataset.validation_fraction"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.objects]\nhuman_x = [0.0, -1.0]\n", p).unwrap_err();
+        assert!(e.to_string().contains("dataset.objects.human_x"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nhuman_feature = 'fixed'\n", p).unwrap_err();
+        assert!(e.to_string().contains("human_feature") || e.to_string().contains("fixed"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 'one'\n", p).unwrap_err();
+        assert!(e.to_string().contains("seed"), "{e}");
+        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.generator.ik]\ndamping = nan\n", p).unwrap_err();
+        assert!(e.to_string().contains("dataset.generator.ik.damping"), "{e}");
+    }
+}
