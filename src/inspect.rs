@@ -16,7 +16,9 @@ const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 /// Registers the committed font as plotters' "sans-serif" (once per process).
 pub fn register_fonts() -> Result<()> {
     static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
+    let ok = *ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
     if !ok {
         bail!("the committed font assets/fonts/DejaVuSans.ttf could not be loaded");
     }
@@ -24,13 +26,21 @@ pub fn register_fonts() -> Result<()> {
 }
 
 fn percent(part: u64, whole: u64) -> f64 {
-    if whole == 0 { 0.0 } else { 100.0 * part as f64 / whole as f64 }
+    if whole == 0 {
+        0.0
+    } else {
+        100.0 * part as f64 / whole as f64
+    }
 }
 
 /// Human-readable statistics of a loaded dataset.
 pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> String {
     let mut s = String::new();
-    let scenario = manifest.scenario.get("name").and_then(|v| v.as_str()).unwrap_or("?");
+    let scenario = manifest
+        .scenario
+        .get("name")
+        .and_then(|v| v.as_str())
+        .unwrap_or("?");
     let spec = &dataset.spec;
     let _ = writeln!(
         s,
@@ -87,7 +97,10 @@ pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> St
         let _ = writeln!(
             s,
             "  deformations: {} tried; rejected {} outside joint limits, {} too close, {} colliding",
-            st.deformations_tried, st.rejected_joint_limits, st.rejected_deviation, st.rejected_collision
+            st.deformations_tried,
+            st.rejected_joint_limits,
+            st.rejected_deviation,
+            st.rejected_collision
         );
         let _ = writeln!(
             s,
@@ -121,7 +134,11 @@ pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> St
         dataset.demos.preferences.len(),
         dataset.demos.beta
     );
-    let _ = writeln!(s, "arrays: {} files, SHA-256 verified", manifest.arrays.len());
+    let _ = writeln!(
+        s,
+        "arrays: {} files, SHA-256 verified",
+        manifest.arrays.len()
+    );
     s
 }
 
@@ -130,7 +147,10 @@ fn eef_path(set: &TrajectorySet, i: usize) -> Vec<(f64, f64)> {
     (0..WAYPOINTS)
         .map(|w| {
             let b = w * StateLayout::DIM;
-            (s[b + StateLayout::EEF_X] as f64, s[b + StateLayout::EEF_Y] as f64)
+            (
+                s[b + StateLayout::EEF_X] as f64,
+                s[b + StateLayout::EEF_Y] as f64,
+            )
         })
         .collect()
 }
@@ -146,7 +166,10 @@ fn disc(cx: f64, cy: f64, r: f64) -> Vec<(f64, f64)> {
 
 /// The plotted x and y ranges: the scene and every path, with a margin, widened so that one
 /// metre has the same length on both axes of a plot area of `pixels`.
-fn view_box(paths: &[Vec<Vec<(f64, f64)>>], pixels: (u32, u32)) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+fn view_box(
+    paths: &[Vec<Vec<(f64, f64)>>],
+    pixels: (u32, u32),
+) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
     let (mut x0, mut x1, mut y0, mut y1) = (-1.3f64, 0.2f64, -1.25f64, 0.65f64);
     for (x, y) in paths.iter().flatten().flatten() {
         x0 = x0.min(*x);
@@ -168,18 +191,27 @@ fn view_box(paths: &[Vec<Vec<(f64, f64)>>], pixels: (u32, u32)) -> (std::ops::Ra
 /// Draws the top view of training configuration `config` into `png` (written atomically).
 pub fn top_view(dataset: &Dataset, config: usize, png: &Path) -> Result<()> {
     let set = &dataset.train;
-    let objects = *set
-        .configs
-        .get(config)
-        .with_context(|| format!("--config {config}: the dataset has {} configurations", set.configs.len()))?;
+    let objects = *set.configs.get(config).with_context(|| {
+        format!(
+            "--config {config}: the dataset has {} configurations",
+            set.configs.len()
+        )
+    })?;
     register_fonts()?;
     let pairs: Vec<_> = set.pairs.iter().filter(|p| p.config == config).collect();
     let paths: Vec<Vec<Vec<(f64, f64)>>> = pairs
         .iter()
-        .map(|p| (p.first_trajectory..p.first_trajectory + p.trajectories).map(|t| eef_path(set, t)).collect())
+        .map(|p| {
+            (p.first_trajectory..p.first_trajectory + p.trajectories)
+                .map(|t| eef_path(set, t))
+                .collect()
+        })
         .collect();
     let (x_range, y_range) = view_box(&paths, (900 - 80, 1000 - 120));
-    let name = png.file_name().context("the PNG path has no file name")?.to_string_lossy();
+    let name = png
+        .file_name()
+        .context("the PNG path has no file name")?
+        .to_string_lossy();
     let tmp = png.with_file_name(format!(".{name}.tmp.png"));
     {
         let root = BitMapBackend::new(&tmp, (900, 1000)).into_drawing_area();
@@ -203,27 +235,52 @@ pub fn top_view(dataset: &Dataset, config: usize, png: &Path) -> Result<()> {
             .draw()?;
 
         let [table, stand] = Scene::table_and_stand();
-        let rect = |c: [f64; 3], h: [f64; 3]| [(c[0] - h[0], c[1] - h[1]), (c[0] + h[0], c[1] + h[1])];
+        let rect =
+            |c: [f64; 3], h: [f64; 3]| [(c[0] - h[0], c[1] - h[1]), (c[0] + h[0], c[1] + h[1])];
         let table_color = RGBColor(160, 120, 80);
         chart
-            .draw_series(std::iter::once(Rectangle::new(rect(table.centre, table.half), table_color.mix(0.25).filled())))?
+            .draw_series(std::iter::once(Rectangle::new(
+                rect(table.centre, table.half),
+                table_color.mix(0.25).filled(),
+            )))?
             .label("table")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], table_color.mix(0.5).filled()));
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 16, y + 6)], table_color.mix(0.5).filled())
+            });
         chart
-            .draw_series(std::iter::once(Rectangle::new(rect(stand.centre, stand.half), BLACK.mix(0.35).filled())))?
+            .draw_series(std::iter::once(Rectangle::new(
+                rect(stand.centre, stand.half),
+                BLACK.mix(0.35).filled(),
+            )))?
             .label("robot stand")
-            .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], BLACK.mix(0.35).filled()));
+            .legend(|(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 16, y + 6)], BLACK.mix(0.35).filled())
+            });
         let laptop_color = RGBColor(40, 90, 200);
         chart
-            .draw_series(std::iter::once(Rectangle::new(rect(objects.laptop, LAPTOP_BASE_HALF), laptop_color.mix(0.5).filled())))?
+            .draw_series(std::iter::once(Rectangle::new(
+                rect(objects.laptop, LAPTOP_BASE_HALF),
+                laptop_color.mix(0.5).filled(),
+            )))?
             .label("laptop")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], laptop_color.mix(0.5).filled()));
+            .legend(move |(x, y)| {
+                Rectangle::new(
+                    [(x, y - 6), (x + 16, y + 6)],
+                    laptop_color.mix(0.5).filled(),
+                )
+            });
         let human_color = RGBColor(220, 60, 60);
         let [hx, hy, _] = objects.human;
         chart
             .draw_series([
-                Polygon::new(disc(hx, hy, HUMAN_BODY_RADIUS), human_color.mix(0.3).filled()),
-                Polygon::new(disc(hx, hy, HUMAN_HEAD_RADIUS), human_color.mix(0.6).filled()),
+                Polygon::new(
+                    disc(hx, hy, HUMAN_BODY_RADIUS),
+                    human_color.mix(0.3).filled(),
+                ),
+                Polygon::new(
+                    disc(hx, hy, HUMAN_HEAD_RADIUS),
+                    human_color.mix(0.6).filled(),
+                ),
             ])?
             .label("human (body, head)")
             .legend(move |(x, y)| Circle::new((x + 8, y), 6, human_color.mix(0.5).filled()));
@@ -251,6 +308,7 @@ pub fn top_view(dataset: &Dataset, config: usize, png: &Path) -> Result<()> {
         root.present()
             .with_context(|| format!("writing {}", tmp.display()))?;
     }
-    std::fs::rename(&tmp, png).with_context(|| format!("moving {} to {}", tmp.display(), png.display()))?;
+    std::fs::rename(&tmp, png)
+        .with_context(|| format!("moving {} to {}", tmp.display(), png.display()))?;
     Ok(())
 }

@@ -55,7 +55,12 @@ fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
     })
 }
 
-fn generate(scenario: Option<PathBuf>, out: PathBuf, seed: Option<u64>, urdf: Option<PathBuf>) -> Result<()> {
+fn generate(
+    scenario: Option<PathBuf>,
+    out: PathBuf,
+    seed: Option<u64>,
+    urdf: Option<PathBuf>,
+) -> Result<()> {
     let mut scenario = load_scenario(&scenario)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
@@ -69,9 +74,11 @@ fn generate(scenario: Option<PathBuf>, out: PathBuf, seed: Option<u64>, urdf: Op
     let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
         + spec.test_configs * spec.test_pairs_per_config * 2;
     let bar = ProgressBar::new(total as u64).with_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} trajectories, {elapsed} elapsed, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} trajectories, {elapsed} elapsed, eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar.set_message(format!("generating {}", scenario.name));
     let start = Instant::now();

@@ -102,9 +102,13 @@ mod tests {
     #[test]
     fn builtin_and_committed_scenarios_parse() {
         let s = Scenario::builtin();
-        assert_eq!(s.dataset.configs * s.dataset.pairs_per_config * s.dataset.trajectories_per_pair, 1000);
+        assert_eq!(
+            s.dataset.configs * s.dataset.pairs_per_config * s.dataset.trajectories_per_pair,
+            1000
+        );
         for name in ["paper", "smoke"] {
-            let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+            let path =
+                PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
             Scenario::from_file(&path).unwrap();
         }
     }
@@ -114,19 +118,45 @@ mod tests {
         let p = Path::new("s.toml");
         let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nconfigz = 3\n", p).unwrap_err();
         assert!(e.to_string().contains("configz"), "{e}");
-        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.generator]\ncolision_check = true\n", p).unwrap_err();
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[dataset.generator]\ncolision_check = true\n",
+            p,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("colision_check"), "{e}");
         let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nconfigs = 0\n", p).unwrap_err();
         assert!(e.to_string().contains("dataset.configs"), "{e}");
-        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nvalidation_fraction = 1.5\n", p).unwrap_err();
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[dataset]\nvalidation_fraction = 1.5\n",
+            p,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("dataset.validation_fraction"), "{e}");
-        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.objects]\nhuman_x = [0.0, -1.0]\n", p).unwrap_err();
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[dataset.objects]\nhuman_x = [0.0, -1.0]\n",
+            p,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("dataset.objects.human_x"), "{e}");
-        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nhuman_feature = 'fixed'\n", p).unwrap_err();
-        assert!(e.to_string().contains("human_feature") || e.to_string().contains("fixed"), "{e}");
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[dataset]\nhuman_feature = 'fixed'\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("human_feature") || e.to_string().contains("fixed"),
+            "{e}"
+        );
         let e = Scenario::parse("name = 'x'\nseed = 'one'\n", p).unwrap_err();
         assert!(e.to_string().contains("seed"), "{e}");
-        let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset.generator.ik]\ndamping = nan\n", p).unwrap_err();
-        assert!(e.to_string().contains("dataset.generator.ik.damping"), "{e}");
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[dataset.generator.ik]\ndamping = nan\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("dataset.generator.ik.damping"),
+            "{e}"
+        );
     }
 }

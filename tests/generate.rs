@@ -31,7 +31,13 @@ fn fails(out: &Output) -> String {
 }
 
 fn generate_smoke(dir: &Path, extra: &[&str]) -> String {
-    let mut args = vec!["generate", "--scenario", "scenarios/smoke.toml", "--out", dir.to_str().unwrap()];
+    let mut args = vec![
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
     args.extend_from_slice(extra);
     ok(&mirl(&args))
 }
@@ -45,7 +51,10 @@ fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
             if p.is_dir() {
                 stack.push(p);
             } else {
-                out.push((p.strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(&p).unwrap()));
+                out.push((
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                ));
             }
         }
     }
@@ -58,26 +67,45 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("smoke");
     let stdout = generate_smoke(&dir, &[]);
-    assert!(stdout.contains("30 training + 8 test trajectories"), "{stdout}");
+    assert!(
+        stdout.contains("30 training + 8 test trajectories"),
+        "{stdout}"
+    );
 
     let (dataset, manifest) = Dataset::load(&dir).unwrap();
     assert_eq!(manifest.scenario["name"], "smoke");
     assert_eq!(manifest.seed, 7);
-    assert_eq!(dataset.train.states.shape, vec![30, WAYPOINTS, StateLayout::DIM]);
+    assert_eq!(
+        dataset.train.states.shape,
+        vec![30, WAYPOINTS, StateLayout::DIM]
+    );
     assert_eq!(dataset.train.joints.shape, vec![30, WAYPOINTS, 7]);
-    assert_eq!(dataset.test.states.shape, vec![8, WAYPOINTS, StateLayout::DIM]);
+    assert_eq!(
+        dataset.test.states.shape,
+        vec![8, WAYPOINTS, StateLayout::DIM]
+    );
     assert_eq!(manifest.arrays.len(), 7);
 
     // Split by pair: 6 pairs, round(0.34 * 6) = 2 held out, so 10 validation trajectories.
     assert_eq!(dataset.split.validation.len(), 10);
     assert_eq!(dataset.split.train.len(), 20);
-    let mut all: Vec<usize> = dataset.split.train.iter().chain(&dataset.split.validation).copied().collect();
+    let mut all: Vec<usize> = dataset
+        .split
+        .train
+        .iter()
+        .chain(&dataset.split.validation)
+        .copied()
+        .collect();
     all.sort();
     assert_eq!(all, (0..30).collect::<Vec<_>>());
     for pair in &dataset.train.pairs {
         let in_val = dataset.split.validation.contains(&pair.first_trajectory);
         for t in pair.first_trajectory..pair.first_trajectory + pair.trajectories {
-            assert_eq!(dataset.split.validation.contains(&t), in_val, "a pair is split across train/validation");
+            assert_eq!(
+                dataset.split.validation.contains(&t),
+                in_val,
+                "a pair is split across train/validation"
+            );
         }
     }
 
@@ -102,7 +130,8 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
         }
     }
     // States are the forward kinematics of the stored joints.
-    let q: [f64; 7] = std::array::from_fn(|j| dataset.train.joints.data[5 * WAYPOINTS * 7 + 3 * 7 + j] as f64);
+    let q: [f64; 7] =
+        std::array::from_fn(|j| dataset.train.joints.data[5 * WAYPOINTS * 7 + 3 * 7 + j] as f64);
     let hand = model.hand_pose(&q);
     let s = &dataset.train.trajectory_states(5)[3 * StateLayout::DIM..4 * StateLayout::DIM];
     assert!((s[StateLayout::EEF_Z] as f64 - hand.eef.z).abs() < 1e-3);
@@ -111,12 +140,17 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
     let params = dataset.spec.feature_params();
     for i in 0..dataset.train.len() {
         let f = trajectory_features(dataset.train.trajectory_states(i), &params);
-        for k in 0..5 {
-            assert!((f[k] - dataset.train.features[i][k]).abs() < 1e-9);
+        for (a, b) in f.iter().zip(&dataset.train.features[i]) {
+            assert!((a - b).abs() < 1e-9);
         }
     }
     // Scaling is fitted on the training split only.
-    let norm: Vec<_> = dataset.split.train.iter().map(|i| dataset.scaling.normalize(&dataset.train.features[*i])).collect();
+    let norm: Vec<_> = dataset
+        .split
+        .train
+        .iter()
+        .map(|i| dataset.scaling.normalize(&dataset.train.features[*i]))
+        .collect();
     for k in 0..5 {
         let lo = norm.iter().map(|v| v[k]).fold(f64::INFINITY, f64::min);
         let hi = norm.iter().map(|v| v[k]).fold(f64::NEG_INFINITY, f64::max);
@@ -129,8 +163,18 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
     }
 
     let png = tmp.path().join("top.png");
-    let stdout = ok(&mirl(&["inspect", dir.to_str().unwrap(), "--config", "1", "--png", png.to_str().unwrap()]));
-    assert!(stdout.contains("IK:") && stdout.contains("converged"), "{stdout}");
+    let stdout = ok(&mirl(&[
+        "inspect",
+        dir.to_str().unwrap(),
+        "--config",
+        "1",
+        "--png",
+        png.to_str().unwrap(),
+    ]));
+    assert!(
+        stdout.contains("IK:") && stdout.contains("converged"),
+        "{stdout}"
+    );
     assert!(stdout.contains("SHA-256 verified"), "{stdout}");
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
@@ -141,13 +185,23 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
 #[test]
 fn same_scenario_and_seed_give_identical_files() {
     let tmp = tempfile::tempdir().unwrap();
-    let (a, b, c) = (tmp.path().join("a"), tmp.path().join("b"), tmp.path().join("c"));
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
     generate_smoke(&a, &[]);
     generate_smoke(&b, &[]);
     assert_eq!(files(&a), files(&b));
     generate_smoke(&c, &["--seed", "8"]);
     let (fa, fc) = (files(&a), files(&c));
-    let states = |f: &[(PathBuf, Vec<u8>)]| f.iter().find(|(p, _)| p.ends_with("train/states.npy")).unwrap().1.clone();
+    let states = |f: &[(PathBuf, Vec<u8>)]| {
+        f.iter()
+            .find(|(p, _)| p.ends_with("train/states.npy"))
+            .unwrap()
+            .1
+            .clone()
+    };
     assert_ne!(states(&fa), states(&fc));
     assert_eq!(read_manifest(&c).unwrap().seed, 8);
 }
@@ -164,7 +218,10 @@ fn corrupted_arrays_are_detected() {
     bytes[n - 3] ^= 0x55;
     std::fs::write(&path, bytes).unwrap();
     let err = fails(&mirl(&["inspect", dir.to_str().unwrap()]));
-    assert!(err.contains("test/states.npy") && err.contains("SHA-256"), "{err}");
+    assert!(
+        err.contains("test/states.npy") && err.contains("SHA-256"),
+        "{err}"
+    );
     std::fs::write(&path, original).unwrap();
     ok(&mirl(&["inspect", dir.to_str().unwrap()]));
     std::fs::remove_file(dir.join("demos.npy")).unwrap();
@@ -183,16 +240,34 @@ fn bad_input_is_named_and_leaves_nothing_behind() {
         p.to_str().unwrap().to_string()
     };
 
-    let err = fails(&mirl(&["generate", "--scenario", "no/such.toml", "--out", out_s]));
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "no/such.toml",
+        "--out",
+        out_s,
+    ]));
     assert!(err.contains("no/such.toml"), "{err}");
 
-    let s = write("unknown.toml", "name = 'x'\nseed = 1\n[dataset]\npairs = 3\n");
+    let s = write(
+        "unknown.toml",
+        "name = 'x'\nseed = 1\n[dataset]\npairs = 3\n",
+    );
     let err = fails(&mirl(&["generate", "--scenario", &s, "--out", out_s]));
-    assert!(err.contains("unknown.toml") && err.contains("pairs"), "{err}");
+    assert!(
+        err.contains("unknown.toml") && err.contains("pairs"),
+        "{err}"
+    );
 
-    let s = write("range.toml", "name = 'x'\nseed = 1\n[dataset.generator]\nuninteresting_reject_probability = 2.0\n");
+    let s = write(
+        "range.toml",
+        "name = 'x'\nseed = 1\n[dataset.generator]\nuninteresting_reject_probability = 2.0\n",
+    );
     let err = fails(&mirl(&["generate", "--scenario", &s, "--out", out_s]));
-    assert!(err.contains("dataset.generator.uninteresting_reject_probability"), "{err}");
+    assert!(
+        err.contains("dataset.generator.uninteresting_reject_probability"),
+        "{err}"
+    );
 
     let s = write("malformed.toml", "name = 'x\nseed = 1\n");
     let err = fails(&mirl(&["generate", "--scenario", &s, "--out", out_s]));
@@ -203,16 +278,32 @@ fn bad_input_is_named_and_leaves_nothing_behind() {
         "impossible.toml",
         "name = 'x'\nseed = 1\n[dataset]\nconfigs = 1\npairs_per_config = 1\ntest_configs = 1\ntest_pairs_per_config = 1\n[dataset.generator]\nmin_pair_distance = 50.0\nmax_pair_attempts = 5\n",
     );
-    let before: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let before: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     let err = fails(&mirl(&["generate", "--scenario", &s, "--out", out_s]));
     assert!(err.contains("5 attempts"), "{err}");
-    let after: Vec<_> = std::fs::read_dir(tmp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-    assert_eq!(before.len(), after.len(), "generation left files behind: {after:?}");
+    let after: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        before.len(),
+        after.len(),
+        "generation left files behind: {after:?}"
+    );
 
     // A non-empty output directory is refused and left as it was.
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let err = fails(&mirl(&["generate", "--scenario", "scenarios/smoke.toml", "--out", out_s]));
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        out_s,
+    ]));
     assert!(err.contains("not empty") && err.contains(out_s), "{err}");
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
 
@@ -220,11 +311,30 @@ fn bad_input_is_named_and_leaves_nothing_behind() {
     let empty_out = tmp.path().join("fresh");
     let empty_s = empty_out.to_str().unwrap();
     let u = write("broken.urdf", "<robot name='x'><link name='a'>");
-    let err = fails(&mirl(&["generate", "--scenario", "scenarios/smoke.toml", "--out", empty_s, "--urdf", &u]));
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        empty_s,
+        "--urdf",
+        &u,
+    ]));
     assert!(err.contains("broken.urdf"), "{err}");
     let text = mirl_sim::robot::PANDA_URDF.replace("panda_joint5", "panda_jointX");
     let u = write("nojoint.urdf", &text);
-    let err = fails(&mirl(&["generate", "--scenario", "scenarios/smoke.toml", "--out", empty_s, "--urdf", &u]));
-    assert!(err.contains("nojoint.urdf") && err.contains("panda_joint5"), "{err}");
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        empty_s,
+        "--urdf",
+        &u,
+    ]));
+    assert!(
+        err.contains("nojoint.urdf") && err.contains("panda_joint5"),
+        "{err}"
+    );
     assert!(!empty_out.exists());
 }

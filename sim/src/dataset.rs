@@ -17,7 +17,9 @@ use crate::preferences::Preference;
 use crate::robot::{NUM_JOINTS, PandaModel};
 use crate::scene::{ObjectConfig, ObjectRanges, Scene};
 use crate::state::{StateLayout, WAYPOINTS};
-use crate::trajectory::{DeformationProfiles, GeneratedPair, GenerationStats, GeneratorConfig, PairGenerator};
+use crate::trajectory::{
+    DeformationProfiles, GeneratedPair, GenerationStats, GeneratorConfig, PairGenerator,
+};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -109,7 +111,10 @@ impl DatasetSpec {
             ("test_pairs_per_config", self.test_pairs_per_config, 10_000),
         ] {
             if v == 0 || v > max {
-                return Err(invalid(format!("{prefix}.{key}"), format!("must be in 1..={max}, got {v}")));
+                return Err(invalid(
+                    format!("{prefix}.{key}"),
+                    format!("must be in 1..={max}, got {v}"),
+                ));
             }
         }
         let f = self.validation_fraction;
@@ -260,24 +265,40 @@ pub struct Dataset {
     pub demos: Demonstrations,
 }
 
-/// Generates the trajectories of `configs` x `pairs_per_config` pairs in parallel.
-fn generate_set(
-    model: &PandaModel,
-    spec: &DatasetSpec,
+/// What one trajectory set consists of.
+struct SetPlan {
     configs: Vec<ObjectConfig>,
     pairs_per_config: usize,
     trajectories_per_pair: usize,
-    seed: u64,
+    /// First RNG stream of its pairs (pair k draws from `pair_stream + k`).
     pair_stream: u64,
+}
+
+/// Generates the trajectories of `plan`'s configurations x pairs in parallel.
+fn generate_set(
+    model: &PandaModel,
+    spec: &DatasetSpec,
+    plan: SetPlan,
+    seed: u64,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<TrajectorySet> {
+    let SetPlan {
+        configs,
+        pairs_per_config,
+        trajectories_per_pair,
+        pair_stream,
+    } = plan;
     let profiles = DeformationProfiles::new();
     let scenes: Vec<Scene> = configs.iter().map(|c| Scene::new(*c)).collect();
     let params = spec.feature_params();
     let tasks: Vec<(usize, usize)> = (0..configs.len())
         .flat_map(|c| (0..pairs_per_config).map(move |p| (c, p)))
         .collect();
-    type PairOutput = (GeneratedPair, GenerationStats, Vec<[f32; WAYPOINTS * StateLayout::DIM]>);
+    type PairOutput = (
+        GeneratedPair,
+        GenerationStats,
+        Vec<[f32; WAYPOINTS * StateLayout::DIM]>,
+    );
     let results: Vec<Result<PairOutput>> = tasks
         .par_iter()
         .enumerate()
@@ -356,29 +377,27 @@ impl Dataset {
     ) -> Result<Dataset> {
         spec.validate("dataset")?;
         let mut rng = stream(seed, STREAM_TRAIN_CONFIGS);
-        let configs = (0..spec.configs).map(|_| spec.objects.sample(&mut rng)).collect();
+        let configs = (0..spec.configs)
+            .map(|_| spec.objects.sample(&mut rng))
+            .collect();
         let mut rng = stream(seed, STREAM_TEST_CONFIGS);
-        let test_configs = (0..spec.test_configs).map(|_| spec.objects.sample(&mut rng)).collect();
-        let train = generate_set(
-            model,
-            spec,
+        let test_configs = (0..spec.test_configs)
+            .map(|_| spec.objects.sample(&mut rng))
+            .collect();
+        let train_plan = SetPlan {
             configs,
-            spec.pairs_per_config,
-            spec.trajectories_per_pair,
-            seed,
-            STREAM_TRAIN_PAIRS,
-            progress,
-        )?;
-        let test = generate_set(
-            model,
-            spec,
-            test_configs,
-            spec.test_pairs_per_config,
-            2,
-            seed,
-            STREAM_TEST_PAIRS,
-            progress,
-        )?;
+            pairs_per_config: spec.pairs_per_config,
+            trajectories_per_pair: spec.trajectories_per_pair,
+            pair_stream: STREAM_TRAIN_PAIRS,
+        };
+        let test_plan = SetPlan {
+            configs: test_configs,
+            pairs_per_config: spec.test_pairs_per_config,
+            trajectories_per_pair: 2,
+            pair_stream: STREAM_TEST_PAIRS,
+        };
+        let train = generate_set(model, spec, train_plan, seed, progress)?;
+        let test = generate_set(model, spec, test_plan, seed, progress)?;
 
         // Split by start-goal pair, so a pair's trajectories stay together.
         let mut order: Vec<usize> = (0..train.pairs.len()).collect();
@@ -420,8 +439,11 @@ impl Dataset {
         spec: &DemoSpec,
         seed: u64,
     ) -> Demonstrations {
-        let pool: Vec<FeatureVector> =
-            split.train.iter().map(|i| scaling.normalize(&train.features[*i])).collect();
+        let pool: Vec<FeatureVector> = split
+            .train
+            .iter()
+            .map(|i| scaling.normalize(&train.features[*i]))
+            .collect();
         let preferences = Preference::all();
         let mut rng = stream(seed, STREAM_DEMOS);
         let mut data = Vec::with_capacity(preferences.len() * spec.per_preference);
@@ -441,12 +463,20 @@ impl Dataset {
 
     /// Normalised features of every training-set trajectory.
     pub fn normalized_train_features(&self) -> Vec<FeatureVector> {
-        self.train.features.iter().map(|f| self.scaling.normalize(f)).collect()
+        self.train
+            .features
+            .iter()
+            .map(|f| self.scaling.normalize(f))
+            .collect()
     }
 
     /// Normalised features of every test trajectory.
     pub fn normalized_test_features(&self) -> Vec<FeatureVector> {
-        self.test.features.iter().map(|f| self.scaling.normalize(f)).collect()
+        self.test
+            .features
+            .iter()
+            .map(|f| self.scaling.normalize(f))
+            .collect()
     }
 }
 
@@ -536,7 +566,10 @@ fn features_array(features: &[FeatureVector]) -> NdArray<f64> {
 }
 
 fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
 
 fn set_record(set: &TrajectorySet) -> SetRecord {
@@ -633,7 +666,12 @@ impl Dataset {
             let feats = features_array(&set.features);
             put(f, "<f8", &feats.shape, npy::encode(&feats))?;
         }
-        put(DEMOS, "<i8", &self.demos.indices.shape, npy::encode(&self.demos.indices))?;
+        put(
+            DEMOS,
+            "<i8",
+            &self.demos.indices.shape,
+            npy::encode(&self.demos.indices),
+        )?;
         let manifest = Manifest {
             format: FORMAT.to_string(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -670,17 +708,26 @@ impl Dataset {
             let path = dir.join(&record.file);
             let bytes = std::fs::read(&path).map_err(|e| SimError::io(&path, e))?;
             if sha256_hex(&bytes) != record.sha256 {
-                return Err(bad(format!("{} does not match its SHA-256 in the manifest", record.file)));
+                return Err(bad(format!(
+                    "{} does not match its SHA-256 in the manifest",
+                    record.file
+                )));
             }
         }
         let n_train = manifest.train.trajectories;
         let n_test = manifest.test.trajectories;
         let t = Some(WAYPOINTS);
-        let states = |file, n| npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(StateLayout::DIM)]);
-        let joints = |file, n| npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(NUM_JOINTS)]);
+        let states = |file, n| {
+            npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(StateLayout::DIM)])
+        };
+        let joints =
+            |file, n| npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(NUM_JOINTS)]);
         let features = |file, n| -> Result<Vec<FeatureVector>> {
             let a = npy::read_shaped::<f64>(&dir.join(file), &[Some(n), Some(NUM_FEATURES)])?;
-            Ok(a.data.chunks_exact(NUM_FEATURES).map(|c| std::array::from_fn(|k| c[k])).collect())
+            Ok(a.data
+                .chunks_exact(NUM_FEATURES)
+                .map(|c| std::array::from_fn(|k| c[k]))
+                .collect())
         };
         let set = |record: &SetRecord, s, j, f, n| -> Result<TrajectorySet> {
             Ok(TrajectorySet {
@@ -692,24 +739,51 @@ impl Dataset {
                 stats: record.statistics,
             })
         };
-        let train = set(&manifest.train, TRAIN_STATES, TRAIN_JOINTS, TRAIN_FEATURES, n_train)?;
-        let test = set(&manifest.test, TEST_STATES, TEST_JOINTS, TEST_FEATURES, n_test)?;
+        let train = set(
+            &manifest.train,
+            TRAIN_STATES,
+            TRAIN_JOINTS,
+            TRAIN_FEATURES,
+            n_train,
+        )?;
+        let test = set(
+            &manifest.test,
+            TEST_STATES,
+            TEST_JOINTS,
+            TEST_FEATURES,
+            n_test,
+        )?;
         let preferences = manifest
             .demo_preferences
             .iter()
             .enumerate()
             .map(|(i, k)| {
-                Preference::from_key(k)
-                    .ok_or_else(|| bad(format!("demo_preferences[{i}] = {k:?} is not a preference key")))
+                Preference::from_key(k).ok_or_else(|| {
+                    bad(format!(
+                        "demo_preferences[{i}] = {k:?} is not a preference key"
+                    ))
+                })
             })
             .collect::<Result<Vec<_>>>()?;
         let indices = npy::read_shaped::<i64>(&dir.join(DEMOS), &[Some(preferences.len()), None])?;
-        if let Some((i, v)) = indices.data.iter().enumerate().find(|(_, v)| **v < 0 || **v as usize >= n_train) {
-            return Err(bad(format!("{DEMOS} element {i} = {v} is not a training trajectory index")));
+        if let Some((i, v)) = indices
+            .data
+            .iter()
+            .enumerate()
+            .find(|(_, v)| **v < 0 || **v as usize >= n_train)
+        {
+            return Err(bad(format!(
+                "{DEMOS} element {i} = {v} is not a training trajectory index"
+            )));
         }
-        for (name, list) in [("split.train", &manifest.split.train), ("split.validation", &manifest.split.validation)] {
+        for (name, list) in [
+            ("split.train", &manifest.split.train),
+            ("split.validation", &manifest.split.validation),
+        ] {
             if let Some(v) = list.iter().find(|v| **v >= n_train) {
-                return Err(bad(format!("{name} holds {v}, beyond the {n_train} training trajectories")));
+                return Err(bad(format!(
+                    "{name} holds {v}, beyond the {n_train} training trajectories"
+                )));
             }
         }
         let dataset = Dataset {

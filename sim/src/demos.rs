@@ -42,9 +42,7 @@ pub fn sample_demonstrations<R: Rng>(
     (0..count)
         .map(|_| {
             let u: f64 = rng.random::<f64>() * acc;
-            cumulative
-                .partition_point(|c| *c <= u)
-                .min(probs.len() - 1)
+            cumulative.partition_point(|c| *c <= u).min(probs.len() - 1)
         })
         .collect()
 }
@@ -59,7 +57,11 @@ mod tests {
     fn frequencies_follow_boltzmann_weights() {
         let pref = Preference::from_key("1_0_0_0_0").unwrap();
         // Three trajectories with table feature 0.0, 0.05, 0.5: weights 1, e^-1, e^-10.
-        let pool = vec![[0.0, 0.3, 0.2, 0.1, 0.9], [0.05, 0.0, 0.0, 0.0, 0.0], [0.5, 1.0, 1.0, 1.0, 1.0]];
+        let pool = vec![
+            [0.0, 0.3, 0.2, 0.1, 0.9],
+            [0.05, 0.0, 0.0, 0.0, 0.0],
+            [0.5, 1.0, 1.0, 1.0, 1.0],
+        ];
         let probs = boltzmann_probabilities(&pref, &pool, 20.0);
         let z = 1.0 + (-1.0f64).exp() + (-10.0f64).exp();
         assert!((probs[0] - 1.0 / z).abs() < 1e-12);
@@ -69,7 +71,8 @@ mod tests {
         let freq0 = draws.iter().filter(|d| **d == 0).count() as f64 / 20000.0;
         assert!((freq0 - probs[0]).abs() < 0.015, "{freq0} vs {}", probs[0]);
         assert!(draws.iter().all(|d| *d < 3));
-        let again = sample_demonstrations(&pref, &pool, 20.0, 20000, &mut ChaCha8Rng::seed_from_u64(5));
+        let again =
+            sample_demonstrations(&pref, &pool, 20.0, 20000, &mut ChaCha8Rng::seed_from_u64(5));
         assert_eq!(draws, again);
     }
 }

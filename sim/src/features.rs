@@ -87,11 +87,18 @@ impl FeatureParams {
 const REACH: f64 = 0.8;
 
 /// Raw features of one trajectory given as consecutive 19-d states.
-pub fn trajectory_features<T: Copy + Into<f64>>(states: &[T], params: &FeatureParams) -> FeatureVector {
+pub fn trajectory_features<T: Copy + Into<f64>>(
+    states: &[T],
+    params: &FeatureParams,
+) -> FeatureVector {
     let mut f = [0.0; NUM_FEATURES];
     for s in states.chunks_exact(StateLayout::DIM) {
         let g = |i: usize| -> f64 { s[i].into() };
-        let (x, y, z) = (g(StateLayout::EEF_X), g(StateLayout::EEF_Y), g(StateLayout::EEF_Z));
+        let (x, y, z) = (
+            g(StateLayout::EEF_X),
+            g(StateLayout::EEF_Y),
+            g(StateLayout::EEF_Z),
+        );
         let (hx, hy) = match params.human {
             HumanFeature::Scene => (g(StateLayout::HUMAN_X), g(StateLayout::HUMAN_Y)),
             HumanFeature::ReleaseFixed => (RELEASE_FIXED_HUMAN_XY[0], RELEASE_FIXED_HUMAN_XY[1]),
@@ -145,7 +152,11 @@ impl FeatureScaling {
     pub fn normalize(&self, f: &FeatureVector) -> FeatureVector {
         std::array::from_fn(|k| {
             let span = self.max[k] - self.min[k];
-            if span > 0.0 { (f[k] - self.min[k]) / span } else { 0.0 }
+            if span > 0.0 {
+                (f[k] - self.min[k]) / span
+            } else {
+                0.0
+            }
         })
     }
 
@@ -172,5 +183,9 @@ impl FeatureScaling {
 
 /// Cost theta . phi of normalised features under preference weights `theta`.
 pub fn cost(theta: &[i8; NUM_FEATURES], normalized: &FeatureVector) -> f64 {
-    theta.iter().zip(normalized).map(|(t, f)| *t as f64 * f).sum()
+    theta
+        .iter()
+        .zip(normalized)
+        .map(|(t, f)| *t as f64 * f)
+        .sum()
 }

@@ -80,7 +80,12 @@ pub struct IkSolver<'a> {
     jacobian: Jacobian<f64>,
 }
 
-fn pose_error(model: &PandaModel, q: &JointVector, target: &IkTarget, jac: &mut Jacobian<f64>) -> SVector<f64, 6> {
+fn pose_error(
+    model: &PandaModel,
+    q: &JointVector,
+    target: &IkTarget,
+    jac: &mut Jacobian<f64>,
+) -> SVector<f64, 6> {
     let hand = model.hand_pose_and_jacobian(q, jac);
     let dp = target.position - hand.eef;
     let mut dq = target.orientation * hand.quaternion.inverse();
@@ -105,11 +110,11 @@ impl<'a> IkSolver<'a> {
     /// within the tolerances.
     pub fn solve<R: Rng>(&mut self, target: &IkTarget, rng: &mut R) -> Option<IkSolution> {
         let limits = *self.model.limits();
-        if !self
-            .model
-            .reach()
-            .may_reach(target.position, target.orientation, self.model.eef_local())
-        {
+        if !self.model.reach().may_reach(
+            target.position,
+            target.orientation,
+            self.model.eef_local(),
+        ) {
             return None;
         }
         for attempt in 0..self.options.attempts {

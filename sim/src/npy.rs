@@ -49,10 +49,19 @@ pub fn encode<T: NpyElement>(array: &NdArray<T>) -> Vec<u8> {
         1 => format!("({},)", array.shape[0]),
         _ => format!(
             "({})",
-            array.shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")
+            array
+                .shape
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
         ),
     };
-    let mut header = format!("{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}", T::DESCR, shape);
+    let mut header = format!(
+        "{{'descr': '{}', 'fortran_order': False, 'shape': {}, }}",
+        T::DESCR,
+        shape
+    );
     // Pad so that the data starts at a multiple of 64 bytes; the header ends with a newline.
     let unpadded = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - unpadded % 64) % 64));
@@ -107,12 +116,16 @@ pub fn decode<T: NpyElement>(bytes: &[u8], path: &Path) -> Result<NdArray<T>> {
     if header_value(header, "fortran_order") != Some("False") {
         return Err(err("only C-order arrays are supported".into()));
     }
-    let shape_text = header_value(header, "shape").ok_or_else(|| err("header lacks 'shape'".into()))?;
+    let shape_text =
+        header_value(header, "shape").ok_or_else(|| err("header lacks 'shape'".into()))?;
     let shape = shape_text
         .split(',')
         .map(str::trim)
         .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<usize>().map_err(|_| err(format!("bad shape ({shape_text})"))))
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|_| err(format!("bad shape ({shape_text})")))
+        })
         .collect::<Result<Vec<_>>>()?;
     let count: usize = shape.iter().product();
     let body = &bytes[offset + header_len..];
@@ -137,7 +150,11 @@ pub fn read<T: NpyElement>(path: &Path) -> Result<NdArray<T>> {
 pub fn read_shaped<T: NpyElement>(path: &Path, expected: &[Option<usize>]) -> Result<NdArray<T>> {
     let array = read::<T>(path)?;
     let ok = array.shape.len() == expected.len()
-        && array.shape.iter().zip(expected).all(|(d, e)| e.is_none_or(|e| e == *d));
+        && array
+            .shape
+            .iter()
+            .zip(expected)
+            .all(|(d, e)| e.is_none_or(|e| e == *d));
     if !ok {
         let want: Vec<String> = expected
             .iter()
@@ -162,13 +179,24 @@ mod tests {
             data: vec![1.0f32, 2.0, 3.0, 4.0, 5.0, -6.5],
         };
         let bytes = encode(&a);
-        assert_eq!((10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize) % 64, 0);
+        assert_eq!(
+            (10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize) % 64,
+            0
+        );
         let p = Path::new("a.npy");
         assert_eq!(decode::<f32>(&bytes, p).unwrap(), a);
-        assert!(decode::<f64>(&bytes, p).unwrap_err().to_string().contains("dtype <f4"));
+        assert!(
+            decode::<f64>(&bytes, p)
+                .unwrap_err()
+                .to_string()
+                .contains("dtype <f4")
+        );
         assert!(decode::<f32>(&bytes[..bytes.len() - 1], p).is_err());
         assert!(decode::<f32>(b"junk", p).is_err());
-        let v = NdArray { shape: vec![3], data: vec![1i64, -2, 3] };
+        let v = NdArray {
+            shape: vec![3],
+            data: vec![1i64, -2, 3],
+        };
         assert_eq!(decode::<i64>(&encode(&v), p).unwrap(), v);
     }
 }

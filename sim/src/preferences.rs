@@ -60,24 +60,64 @@ struct Phrase {
 /// Phrases per feature, for theta = -1 and theta = +1 (the release's sentences).
 const PHRASES: [[Phrase; 2]; NUM_FEATURES] = [
     [
-        Phrase { clear: "Stay away from the table surface.", omit_referent: "Stay away.", omit_expression: "table." },
-        Phrase { clear: "Stay close to the table surface.", omit_referent: "Stay close.", omit_expression: "table." },
+        Phrase {
+            clear: "Stay away from the table surface.",
+            omit_referent: "Stay away.",
+            omit_expression: "table.",
+        },
+        Phrase {
+            clear: "Stay close to the table surface.",
+            omit_referent: "Stay close.",
+            omit_expression: "table.",
+        },
     ],
     [
-        Phrase { clear: "Stay close to the human.", omit_referent: "Stay close.", omit_expression: "human." },
-        Phrase { clear: "Stay away from the human.", omit_referent: "Stay away.", omit_expression: "human." },
+        Phrase {
+            clear: "Stay close to the human.",
+            omit_referent: "Stay close.",
+            omit_expression: "human.",
+        },
+        Phrase {
+            clear: "Stay away from the human.",
+            omit_referent: "Stay away.",
+            omit_expression: "human.",
+        },
     ],
     [
-        Phrase { clear: "Stay close to the laptop.", omit_referent: "Stay close.", omit_expression: "laptop." },
-        Phrase { clear: "Stay away from the laptop.", omit_referent: "Stay away.", omit_expression: "laptop." },
+        Phrase {
+            clear: "Stay close to the laptop.",
+            omit_referent: "Stay close.",
+            omit_expression: "laptop.",
+        },
+        Phrase {
+            clear: "Stay away from the laptop.",
+            omit_referent: "Stay away.",
+            omit_expression: "laptop.",
+        },
     ],
     [
-        Phrase { clear: "Stay close to the human face.", omit_referent: "Stay close.", omit_expression: "human face." },
-        Phrase { clear: "Stay away from the human face.", omit_referent: "Stay away.", omit_expression: "human face." },
+        Phrase {
+            clear: "Stay close to the human face.",
+            omit_referent: "Stay close.",
+            omit_expression: "human face.",
+        },
+        Phrase {
+            clear: "Stay away from the human face.",
+            omit_referent: "Stay away.",
+            omit_expression: "human face.",
+        },
     ],
     [
-        Phrase { clear: "Keep the cup upside down.", omit_referent: "Keep it upside down.", omit_expression: "coffee." },
-        Phrase { clear: "Keep the cup upright.", omit_referent: "Keep it upright.", omit_expression: "coffee." },
+        Phrase {
+            clear: "Keep the cup upside down.",
+            omit_referent: "Keep it upside down.",
+            omit_expression: "coffee.",
+        },
+        Phrase {
+            clear: "Keep the cup upright.",
+            omit_referent: "Keep it upright.",
+            omit_expression: "coffee.",
+        },
     ],
 ];
 
@@ -232,7 +272,10 @@ mod tests {
             p.instruction(InstructionStyle::OmitReferent),
             "Stay away. Stay away. Keep it upright."
         );
-        assert_eq!(p.instruction(InstructionStyle::OmitExpression), "table. laptop. coffee.");
+        assert_eq!(
+            p.instruction(InstructionStyle::OmitExpression),
+            "table. laptop. coffee."
+        );
         let mut expect = [0u8; 19];
         for d in [0, 1, 2, 9, 15, 16, 18] {
             expect[d] = 1;
@@ -241,6 +284,9 @@ mod tests {
         let human = Preference::from_key("0_1_0_0_0").unwrap();
         let face = Preference::from_key("0_0_0_-1_0").unwrap();
         assert_eq!(human.oracle_mask(), face.oracle_mask());
-        assert_eq!(face.instruction(InstructionStyle::Clear), "Stay close to the human face.");
+        assert_eq!(
+            face.instruction(InstructionStyle::Clear),
+            "Stay close to the human face."
+        );
     }
 }

@@ -142,35 +142,29 @@ fn urdf_pose(pose: &urdf_rs::Pose) -> Pose {
     let [x, y, z] = pose.xyz.0;
     let [roll, pitch, yaw] = pose.rpy.0;
     // URDF: R = Rz(yaw) * Ry(pitch) * Rx(roll).
-    let rot = Rot3::from_euler(
-        rapier3d::parry::glamx::EulerRot::ZYX,
-        yaw as f64,
-        pitch as f64,
-        roll as f64,
-    );
-    Pose::from_parts(Vector::new(x as f64, y as f64, z as f64), rot)
+    let rot = Rot3::from_euler(rapier3d::parry::glamx::EulerRot::ZYX, yaw, pitch, roll);
+    Pose::from_parts(Vector::new(x, y, z), rot)
 }
 
 fn link_shape(geometry: &urdf_rs::Geometry) -> Option<SharedShape> {
     match geometry {
         urdf_rs::Geometry::Capsule { radius, length } => {
-            let h = (*length as f64) * 0.5;
+            let h = (*length) * 0.5;
             Some(SharedShape::capsule(
                 Vector::new(0.0, 0.0, -h),
                 Vector::new(0.0, 0.0, h),
-                *radius as f64,
+                *radius,
             ))
         }
-        urdf_rs::Geometry::Sphere { radius } => Some(SharedShape::ball(*radius as f64)),
+        urdf_rs::Geometry::Sphere { radius } => Some(SharedShape::ball(*radius)),
         urdf_rs::Geometry::Box { size } => Some(SharedShape::cuboid(
-            size.0[0] as f64 * 0.5,
-            size.0[1] as f64 * 0.5,
-            size.0[2] as f64 * 0.5,
+            size.0[0] * 0.5,
+            size.0[1] * 0.5,
+            size.0[2] * 0.5,
         )),
-        urdf_rs::Geometry::Cylinder { radius, length } => Some(SharedShape::cylinder(
-            *length as f64 * 0.5,
-            *radius as f64,
-        )),
+        urdf_rs::Geometry::Cylinder { radius, length } => {
+            Some(SharedShape::cylinder(*length * 0.5, *radius))
+        }
         urdf_rs::Geometry::Mesh { .. } => None,
     }
 }
@@ -251,11 +245,11 @@ impl PandaModel {
                 .ok_or_else(|| model_err(format!("link `{name}` is referenced but not defined")))?;
             let inertial = &link.inertial;
             let com = urdf_pose(&inertial.origin).translation;
-            let mass = (inertial.mass.value as f64).max(1e-3);
+            let mass = (inertial.mass.value).max(1e-3);
             let inertia = Vector::new(
-                (inertial.inertia.ixx as f64).max(1e-6),
-                (inertial.inertia.iyy as f64).max(1e-6),
-                (inertial.inertia.izz as f64).max(1e-6),
+                (inertial.inertia.ixx).max(1e-6),
+                (inertial.inertia.iyy).max(1e-6),
+                (inertial.inertia.izz).max(1e-6),
             );
             let mprops = MassProperties::new(com, mass, inertia);
             let builder = if i == 0 {
@@ -274,18 +268,20 @@ impl PandaModel {
         for (i, joint) in chain_joints.iter().enumerate() {
             let origin = urdf_pose(&joint.origin);
             let data = match joint.joint_type {
-                urdf_rs::JointType::Fixed => GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
-                    .local_frame1(origin)
-                    .build(),
+                urdf_rs::JointType::Fixed => {
+                    GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+                        .local_frame1(origin)
+                        .build()
+                }
                 urdf_rs::JointType::Revolute => {
                     let [ax, ay, az] = joint.axis.xyz.0;
-                    let axis = Vector::new(ax as f64, ay as f64, az as f64);
-                    if !(axis.length() > 0.5) {
+                    let axis = Vector::new(ax, ay, az);
+                    if axis.length().is_nan() || axis.length() <= 0.5 {
                         return Err(model_err(format!("joint `{}` has a zero axis", joint.name)));
                     }
-                    let lo = joint.limit.lower as f64;
-                    let hi = joint.limit.upper as f64;
-                    if !(lo < hi) {
+                    let lo = joint.limit.lower;
+                    let hi = joint.limit.upper;
+                    if lo.is_nan() || hi.is_nan() || lo >= hi {
                         return Err(model_err(format!(
                             "joint `{}` has limits lower={lo} >= upper={hi}",
                             joint.name
@@ -430,15 +426,22 @@ impl PandaModel {
 
     /// Forward kinematics of the hand at joint configuration `q`.
     pub fn hand_pose(&self, q: &JointVector) -> HandPose {
-        let frame =
-            self.multibody
-                .forward_kinematics_single_branch(&self.bodies, &self.hand_branch, Some(q), None);
+        let frame = self.multibody.forward_kinematics_single_branch(
+            &self.bodies,
+            &self.hand_branch,
+            Some(q),
+            None,
+        );
         self.hand_pose_from(frame)
     }
 
     /// Forward kinematics of the hand and the 6 x 7 world-frame Jacobian of the end-effector
     /// point (rows: linear velocity of the point, then angular velocity of the hand).
-    pub fn hand_pose_and_jacobian(&self, q: &JointVector, jacobian: &mut Jacobian<f64>) -> HandPose {
+    pub fn hand_pose_and_jacobian(
+        &self,
+        q: &JointVector,
+        jacobian: &mut Jacobian<f64>,
+    ) -> HandPose {
         let frame = self.multibody.forward_kinematics_single_branch(
             &self.bodies,
             &self.hand_branch,
@@ -455,7 +458,11 @@ impl PandaModel {
         mb.forward_kinematics(&self.bodies, false);
         self.link_ids
             .iter()
-            .map(|id| mb.link(*id).map(|l| *l.local_to_world()).unwrap_or(Pose::IDENTITY))
+            .map(|id| {
+                mb.link(*id)
+                    .map(|l| *l.local_to_world())
+                    .unwrap_or(Pose::IDENTITY)
+            })
             .collect()
     }
 }

@@ -3,9 +3,9 @@
 
 use crate::error::{Result, SimError};
 use crate::robot::{JointVector, PandaModel};
+use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Vector};
 use parry3d::query;
-use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::shape::SharedShape;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -97,7 +97,11 @@ impl ObjectRanges {
 
     /// Draws one object configuration.
     pub fn sample<R: Rng>(&self, rng: &mut R) -> ObjectConfig {
-        let human = [uniform(rng, self.human_x), uniform(rng, self.human_y), HUMAN_Z];
+        let human = [
+            uniform(rng, self.human_x),
+            uniform(rng, self.human_y),
+            HUMAN_Z,
+        ];
         let laptop = [
             uniform(rng, self.laptop_x),
             uniform(rng, self.laptop_y),
@@ -123,7 +127,8 @@ pub enum ObjectKind {
 
 impl ObjectKind {
     /// The objects a trajectory must not penetrate when collision checking is on.
-    pub const OBSTACLES: [ObjectKind; 3] = [ObjectKind::Table, ObjectKind::Laptop, ObjectKind::Human];
+    pub const OBSTACLES: [ObjectKind; 3] =
+        [ObjectKind::Table, ObjectKind::Laptop, ObjectKind::Human];
     /// Every kind, in a fixed order.
     pub const ALL: [ObjectKind; 4] = [
         ObjectKind::Table,
@@ -200,11 +205,19 @@ impl Scene {
             } else {
                 ObjectKind::Stand
             };
-            add(kind, SharedShape::cuboid(b.half[0], b.half[1], b.half[2]), b.centre);
+            add(
+                kind,
+                SharedShape::cuboid(b.half[0], b.half[1], b.half[2]),
+                b.centre,
+            );
         }
         let [lx, ly, lz] = config.laptop;
         let [hx, hy, hz] = LAPTOP_BASE_HALF;
-        add(ObjectKind::Laptop, SharedShape::cuboid(hx, hy, hz), [lx, ly, lz]);
+        add(
+            ObjectKind::Laptop,
+            SharedShape::cuboid(hx, hy, hz),
+            [lx, ly, lz],
+        );
         // Screen standing at the laptop's +y edge.
         add(
             ObjectKind::Laptop,
@@ -226,7 +239,10 @@ impl Scene {
             SharedShape::ball(HUMAN_HEAD_RADIUS),
             [px, py, pz + 0.72],
         );
-        let aabbs = objects.iter().map(|o| o.shape.compute_aabb(&o.pose)).collect();
+        let aabbs = objects
+            .iter()
+            .map(|o| o.shape.compute_aabb(&o.pose))
+            .collect();
         Scene {
             config,
             objects,
@@ -286,7 +302,9 @@ impl Scene {
                 if hit.get(obj.kind) || !aabb1.intersects(aabb2) {
                     continue;
                 }
-                if query::intersection_test(&pos1, &*ls.shape, &obj.pose, &*obj.shape).is_ok_and(|i| i.intersecting) {
+                if query::intersection_test(&pos1, &*ls.shape, &obj.pose, &*obj.shape)
+                    .is_ok_and(|i| i.intersecting)
+                {
                     hit.set(obj.kind);
                 }
             }
@@ -295,7 +313,12 @@ impl Scene {
     }
 
     /// True when some arm link (base excluded) penetrates one of `kinds` at `q`.
-    pub fn arm_penetrates(&self, model: &PandaModel, q: &JointVector, kinds: &[ObjectKind]) -> bool {
+    pub fn arm_penetrates(
+        &self,
+        model: &PandaModel,
+        q: &JointVector,
+        kinds: &[ObjectKind],
+    ) -> bool {
         let hit = self.arm_penetration(model, q);
         kinds.iter().any(|k| hit.get(*k))
     }
@@ -414,7 +437,10 @@ mod tests {
         let model = PandaModel::new().unwrap();
         let scene = Scene::new(ObjectConfig::default());
         let gaps = scene.arm_gaps(&model, &NOMINAL_CONFIGURATION);
-        assert!(gaps.table > 0.0 && gaps.human > 0.0 && gaps.laptop > 0.0, "{gaps:?}");
+        assert!(
+            gaps.table > 0.0 && gaps.human > 0.0 && gaps.laptop > 0.0,
+            "{gaps:?}"
+        );
         assert!(!scene.arm_penetrates(&model, &NOMINAL_CONFIGURATION, &ObjectKind::OBSTACLES));
         // Hand pointing down, 5 cm below the tabletop.
         let target = IkTarget {

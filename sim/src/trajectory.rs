@@ -103,13 +103,19 @@ impl GeneratorConfig {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(invalid(&format!("{prefix}.{key}"), format!("must be finite and >= 0, got {v}")))
+                Err(invalid(
+                    &format!("{prefix}.{key}"),
+                    format!("must be finite and >= 0, got {v}"),
+                ))
             }
         };
         nonneg("min_pair_distance", self.min_pair_distance)?;
         nonneg("deviation_threshold", self.deviation_threshold)?;
         if !self.interest_threshold.is_finite() {
-            return Err(invalid(&format!("{prefix}.interest_threshold"), "must be finite".into()));
+            return Err(invalid(
+                &format!("{prefix}.interest_threshold"),
+                "must be finite".into(),
+            ));
         }
         let p = self.uninteresting_reject_probability;
         if !(0.0..=1.0).contains(&p) {
@@ -125,7 +131,10 @@ impl GeneratorConfig {
             ("ik.orientation_tolerance", ik.orientation_tolerance),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(&format!("{prefix}.{key}"), format!("must be finite and > 0, got {v}")));
+                return Err(invalid(
+                    &format!("{prefix}.{key}"),
+                    format!("must be finite and > 0, got {v}"),
+                ));
             }
         }
         for (key, v) in [
@@ -136,7 +145,10 @@ impl GeneratorConfig {
             ("max_pair_attempts", self.max_pair_attempts),
         ] {
             if v == 0 {
-                return Err(invalid(&format!("{prefix}.{key}"), "must be at least 1".into()));
+                return Err(invalid(
+                    &format!("{prefix}.{key}"),
+                    "must be at least 1".into(),
+                ));
             }
         }
         Ok(())
@@ -193,8 +205,9 @@ impl GenerationStats {
         self.ik_solves += other.ik_solves;
         self.ik_successes += other.ik_successes;
         self.ik_max_position_error = self.ik_max_position_error.max(other.ik_max_position_error);
-        self.ik_max_orientation_error =
-            self.ik_max_orientation_error.max(other.ik_max_orientation_error);
+        self.ik_max_orientation_error = self
+            .ik_max_orientation_error
+            .max(other.ik_max_orientation_error);
         self.deformations_tried += other.deformations_tried;
         self.rejected_joint_limits += other.rejected_joint_limits;
         self.rejected_deviation += other.rejected_deviation;
@@ -249,7 +262,13 @@ pub fn straight_line(a: &JointVector, b: &JointVector) -> JointPath {
 pub fn path_distance(a: &JointPath, b: &JointPath) -> f64 {
     a.iter()
         .zip(b)
-        .map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt())
+        .map(|(p, q)| {
+            p.iter()
+                .zip(q)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>()
+                .sqrt()
+        })
         .sum()
 }
 
@@ -294,12 +313,12 @@ impl DeformationProfiles {
         }
         m[0][n] = 1.0;
         for col in 0..n {
-            let pivot = m[col][col];
-            for row in col + 1..n {
-                let f = m[row][col] / pivot;
+            let pivot_row = m[col].clone();
+            for row in m.iter_mut().skip(col + 1) {
+                let f = row[col] / pivot_row[col];
                 if f != 0.0 {
-                    for k in col..=n {
-                        m[row][k] -= f * m[col][k];
+                    for (r, p) in row.iter_mut().zip(&pivot_row).skip(col) {
+                        *r -= f * p;
                     }
                 }
             }
@@ -319,8 +338,9 @@ impl DeformationProfiles {
         for _ in 0..k {
             let alpha: f64 = rng.random_range(-0.1..0.1);
             let n = rng.random_range(WIDTH_MIN..=WIDTH_MAX);
-            let u: [f64; NUM_JOINTS] =
-                std::array::from_fn(|_| rng.random_range(-std::f64::consts::PI..std::f64::consts::PI));
+            let u: [f64; NUM_JOINTS] = std::array::from_fn(|_| {
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+            });
             // The release's randint(1, 21 - n): start in 1..=20-n, so the goal stays fixed.
             let start = rng.random_range(1..WAYPOINTS - n);
             let h = &self.profiles[n - WIDTH_MIN];
@@ -334,7 +354,11 @@ impl DeformationProfiles {
 }
 
 fn sample_in<R: Rng>(rng: &mut R, r: [f64; 2]) -> f64 {
-    if r[0] == r[1] { r[0] } else { rng.random_range(r[0]..r[1]) }
+    if r[0] == r[1] {
+        r[0]
+    } else {
+        rng.random_range(r[0]..r[1])
+    }
 }
 
 /// Generates trajectories for one scene.
@@ -377,15 +401,28 @@ impl<'a> PairGenerator<'a> {
     }
 
     /// Draws start-goal pairs until one yields `count` trajectories.
-    pub fn generate<R: Rng>(&mut self, count: usize, rng: &mut R) -> Result<(GeneratedPair, GenerationStats)> {
+    pub fn generate<R: Rng>(
+        &mut self,
+        count: usize,
+        rng: &mut R,
+    ) -> Result<(GeneratedPair, GenerationStats)> {
         let mut stats = GenerationStats::default();
         let ws = self.config.workspace;
         for _ in 0..self.config.max_pair_attempts {
             stats.pairs_proposed += 1;
-            let mut draw = || [sample_in(rng, ws.x), sample_in(rng, ws.y), sample_in(rng, ws.z)];
+            let mut draw = || {
+                [
+                    sample_in(rng, ws.x),
+                    sample_in(rng, ws.y),
+                    sample_in(rng, ws.z),
+                ]
+            };
             let start = draw();
             let goal = draw();
-            let d = ((start[0] - goal[0]).powi(2) + (start[1] - goal[1]).powi(2) + (start[2] - goal[2]).powi(2)).sqrt();
+            let d = ((start[0] - goal[0]).powi(2)
+                + (start[1] - goal[1]).powi(2)
+                + (start[2] - goal[2]).powi(2))
+            .sqrt();
             if d < self.config.min_pair_distance {
                 stats.pairs_rejected_close += 1;
                 continue;
@@ -403,7 +440,14 @@ impl<'a> PairGenerator<'a> {
                     for t in &trajectories {
                         self.count_penetrations(&t.joints, &mut stats);
                     }
-                    return Ok((GeneratedPair { start, goal, trajectories }, stats));
+                    return Ok((
+                        GeneratedPair {
+                            start,
+                            goal,
+                            trajectories,
+                        },
+                        stats,
+                    ));
                 }
                 None => stats.pairs_rejected_unsolvable += 1,
             }
@@ -414,7 +458,12 @@ impl<'a> PairGenerator<'a> {
         )))
     }
 
-    fn solve<R: Rng>(&mut self, position: [f64; 3], rng: &mut R, stats: &mut GenerationStats) -> Option<(JointVector, [f64; 4])> {
+    fn solve<R: Rng>(
+        &mut self,
+        position: [f64; 3],
+        rng: &mut R,
+        stats: &mut GenerationStats,
+    ) -> Option<(JointVector, [f64; 4])> {
         let orientation = random_orientation(rng);
         let target = IkTarget {
             position: Vector::new(position[0], position[1], position[2]),
@@ -485,15 +534,18 @@ impl<'a> PairGenerator<'a> {
                 continue;
             }
             if path_distance(&path, line) < threshold
-                || kept.iter().any(|k| path_distance(&path, &k.joints) < threshold)
+                || kept
+                    .iter()
+                    .any(|k| path_distance(&path, &k.joints) < threshold)
             {
                 stats.rejected_deviation += 1;
                 continue;
             }
             if self.config.collision_check
-                && path
-                    .iter()
-                    .any(|q| self.scene.arm_penetrates(self.model, q, &ObjectKind::OBSTACLES))
+                && path.iter().any(|q| {
+                    self.scene
+                        .arm_penetrates(self.model, q, &ObjectKind::OBSTACLES)
+                })
             {
                 stats.rejected_collision += 1;
                 continue;
@@ -537,8 +589,12 @@ mod tests {
                 a[i + 1][i] = -2.0;
                 a[i + 2][i] = 1.0;
             }
-            let ah: Vec<f64> = (0..n + 2).map(|k| (0..n).map(|j| a[k][j] * h[j]).sum()).collect();
-            let rh: Vec<f64> = (0..n).map(|i| (0..n + 2).map(|k| a[k][i] * ah[k]).sum()).collect();
+            let ah: Vec<f64> = (0..n + 2)
+                .map(|k| (0..n).map(|j| a[k][j] * h[j]).sum())
+                .collect();
+            let rh: Vec<f64> = (0..n)
+                .map(|i| (0..n + 2).map(|k| a[k][i] * ah[k]).sum())
+                .collect();
             assert!(rh[0] > 0.0);
             for v in &rh[1..] {
                 assert!(v.abs() < 1e-9 * rh[0]);
@@ -556,7 +612,10 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let (pair, stats) = generator.generate(5, &mut rng).unwrap();
         assert_eq!(pair.trajectories.len(), 5);
-        let d = (0..3).map(|i| (pair.start[i] - pair.goal[i]).powi(2)).sum::<f64>().sqrt();
+        let d = (0..3)
+            .map(|i| (pair.start[i] - pair.goal[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         assert!(d >= 0.7);
         for (i, t) in pair.trajectories.iter().enumerate() {
             let line = straight_line(&t.joints[0], &t.joints[WAYPOINTS - 1]);
@@ -574,7 +633,9 @@ mod tests {
         assert!(stats.ik_successes >= 10 && stats.ik_solves >= stats.ik_successes);
         // Same RNG seed, same pair.
         let mut generator = PairGenerator::new(&model, &scene, config, &profiles);
-        let again = generator.generate(5, &mut ChaCha8Rng::seed_from_u64(11)).unwrap();
+        let again = generator
+            .generate(5, &mut ChaCha8Rng::seed_from_u64(11))
+            .unwrap();
         assert_eq!(again.0, pair);
     }
 
@@ -595,6 +656,9 @@ mod tests {
                 assert!(!scene.arm_penetrates(&model, q, &ObjectKind::OBSTACLES));
             }
         }
-        assert_eq!(stats.penetrating_table + stats.penetrating_laptop + stats.penetrating_human, 0);
+        assert_eq!(
+            stats.penetrating_table + stats.penetrating_laptop + stats.penetrating_human,
+            0
+        );
     }
 }

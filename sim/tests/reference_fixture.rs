@@ -20,9 +20,11 @@ fn reference_dir() -> Option<PathBuf> {
 fn release_fixed_features_match_the_pybullet_fixture() {
     let Some(dir) = reference_dir() else { return };
     let fixture = dir.join("pybullet-fixture");
-    let states = npy::read_shaped::<f64>(&fixture.join("states.npy"), &[None, Some(21), Some(19)]).unwrap();
+    let states =
+        npy::read_shaped::<f64>(&fixture.join("states.npy"), &[None, Some(21), Some(19)]).unwrap();
     let n = states.shape[0];
-    let expected = npy::read_shaped::<f64>(&fixture.join("features.npy"), &[Some(n), Some(5)]).unwrap();
+    let expected =
+        npy::read_shaped::<f64>(&fixture.join("features.npy"), &[Some(n), Some(5)]).unwrap();
     let scaling_path = fixture.join("scaling.json");
     let text = std::fs::read_to_string(&scaling_path).unwrap();
     let scaling = FeatureScaling::from_release_json(&text, &scaling_path).unwrap();
