@@ -338,3 +338,99 @@ fn bad_input_is_named_and_leaves_nothing_behind() {
     );
     assert!(!empty_out.exists());
 }
+
+#[test]
+fn scenario_switches_change_generation_as_documented() {
+    let tmp = tempfile::tempdir().unwrap();
+    let smoke =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/smoke.toml"))
+            .unwrap();
+    let variant = |name: &str, dataset_keys: &str, generator_keys: &str| {
+        let text = smoke
+            .replace("[dataset]\n", &format!("[dataset]\n{dataset_keys}\n"))
+            .replace(
+                "[dataset.demonstrations]",
+                &format!("[dataset.generator]\n{generator_keys}\n\n[dataset.demonstrations]"),
+            );
+        let path = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = tmp.path().join(name);
+        ok(&mirl(&[
+            "generate",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        Dataset::load(&out).unwrap().0
+    };
+    let model = PandaModel::new().unwrap();
+    let within_limits = |d: &Dataset| {
+        d.train.joints.data.chunks_exact(7).all(|q| {
+            let q: [f64; 7] = std::array::from_fn(|j| q[j] as f64);
+            // Stored as f32: allow its rounding.
+            (0..7).all(|j| {
+                q[j] >= model.limits().lower[j] - 1e-6 && q[j] <= model.limits().upper[j] + 1e-6
+            })
+        })
+    };
+
+    let default = variant("default", "", "");
+    assert!(within_limits(&default));
+    assert!(default.train.stats.rejected_joint_limits > 0);
+
+    let free = variant("free", "", "joint_limits = false");
+    assert_eq!(free.train.stats.rejected_joint_limits, 0);
+    assert!(
+        !within_limits(&free),
+        "without the joint-limit check some waypoints should leave the limits"
+    );
+
+    let checked = variant("checked", "", "collision_check = true");
+    let st = checked.train.stats;
+    assert_eq!(
+        st.penetrating_table + st.penetrating_laptop + st.penetrating_human,
+        0
+    );
+    assert!(st.rejected_collision > 0);
+
+    let fixed = variant("fixed", "human_feature = \"release_fixed\"", "");
+    assert_eq!(
+        fixed.train.states.data, default.train.states.data,
+        "the switch changes features only"
+    );
+    let params = fixed.spec.feature_params();
+    assert_eq!(params.human, mirl_sim::features::HumanFeature::ReleaseFixed);
+    let differs = (0..fixed.train.len())
+        .any(|i| (fixed.train.features[i][1] - default.train.features[i][1]).abs() > 1e-6);
+    assert!(differs);
+    for i in 0..fixed.train.len() {
+        let f = trajectory_features(fixed.train.trajectory_states(i), &params);
+        assert!((f[1] - fixed.train.features[i][1]).abs() < 1e-9);
+        assert_eq!(fixed.train.features[i][0], default.train.features[i][0]);
+    }
+}
+
+#[test]
+fn unwritable_output_is_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let out = file.join("dataset");
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(err.contains("a-file"), "{err}");
+    let err = fails(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        file.to_str().unwrap(),
+    ]));
+    assert!(err.contains("not a directory"), "{err}");
+}

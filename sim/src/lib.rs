@@ -4,6 +4,8 @@
 //! trajectory generation, the 19-d state, features, preferences and language, oracle masks,
 //! Boltzmann demonstrations and the dataset files. It knows nothing of learning.
 
+#![warn(missing_docs)]
+
 pub mod dataset;
 pub mod demos;
 pub mod error;
