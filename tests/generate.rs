@@ -310,28 +310,22 @@ fn bad_input_is_named_and_leaves_nothing_behind() {
     // URDFs: malformed, and lacking a joint.
     let empty_out = tmp.path().join("fresh");
     let empty_s = empty_out.to_str().unwrap();
-    let u = write("broken.urdf", "<robot name='x'><link name='a'>");
-    let err = fails(&mirl(&[
-        "generate",
-        "--scenario",
-        "scenarios/smoke.toml",
-        "--out",
-        empty_s,
-        "--urdf",
-        &u,
-    ]));
+    let with_urdf = |urdf: &str| {
+        let args = [
+            "generate",
+            "--scenario",
+            "scenarios/smoke.toml",
+            "--out",
+            empty_s,
+            "--urdf",
+            urdf,
+        ];
+        fails(&mirl(&args))
+    };
+    let err = with_urdf(&write("broken.urdf", "<robot name='x'><link name='a'>"));
     assert!(err.contains("broken.urdf"), "{err}");
     let text = mirl_sim::robot::PANDA_URDF.replace("panda_joint5", "panda_jointX");
-    let u = write("nojoint.urdf", &text);
-    let err = fails(&mirl(&[
-        "generate",
-        "--scenario",
-        "scenarios/smoke.toml",
-        "--out",
-        empty_s,
-        "--urdf",
-        &u,
-    ]));
+    let err = with_urdf(&write("nojoint.urdf", &text));
     assert!(
         err.contains("nojoint.urdf") && err.contains("panda_joint5"),
         "{err}"
