@@ -3,3 +3,28 @@
 //! result files.
 
 #![warn(missing_docs)]
+
+pub mod encoder;
+pub mod error;
+pub mod loss;
+pub mod masks;
+pub mod method;
+pub mod model;
+
+pub use error::{LearnError, Result};
+
+use std::path::Path;
+
+/// Writes `bytes` to `path` through a temporary sibling file and a rename.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| LearnError::io(parent, e))?;
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+}

@@ -166,6 +166,13 @@ impl Preference {
         out
     }
 
+    /// Base-3 code of theta (digits theta + 1, first feature most significant), in 1..243.
+    pub fn code(&self) -> u32 {
+        self.theta
+            .iter()
+            .fold(0, |acc, t| acc * 3 + (*t + 1) as u32)
+    }
+
     /// The release's key, e.g. `-1_0_1_0_0`.
     pub fn key(&self) -> String {
         self.theta

@@ -1,0 +1,161 @@
+//! Methods are data: a [`Method`] says which loss terms are used and where masks come from;
+//! one training loop runs them all. The paper's five algorithms are named presets.
+
+use crate::error::{LearnError, Result};
+use crate::masks::MaskSource;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// How the partition function of L_IRL is estimated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IrlEstimator {
+    /// The release's estimator: one importance-sampled partition pooled over all instructions.
+    #[default]
+    Pooled,
+    /// One partition per instruction, from the batch members that carry it (labelled alternative).
+    PerInstruction,
+}
+
+/// Form of the implicit masking loss.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskLossForm {
+    /// The paper's equation: per state, one irrelevant dimension at a time, U(0,1) noise,
+    /// |r(s^(j)) - r(s)| summed over the irrelevant dimensions (one sampled per state and
+    /// repeat, scaled by their number: an unbiased estimate).
+    #[default]
+    Paper,
+    /// The release's form: N(0,1) noise on all irrelevant dimensions at once,
+    /// |c(perturbed trajectory) - c(trajectory)|.
+    Release,
+}
+
+/// How a method uses its masks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MaskUse {
+    /// No mask information (LC-RL).
+    None,
+    /// States multiplied by the mask, in training and in evaluation.
+    Explicit {
+        /// Where the masks come from.
+        source: MaskSource,
+    },
+    /// The implicit masking loss, weighted by `lambda`.
+    Implicit {
+        /// Where the masks come from.
+        source: MaskSource,
+        /// Weight of the masking loss.
+        lambda: f32,
+        /// Its form.
+        form: MaskLossForm,
+        /// Perturbations per demonstration.
+        repeats: usize,
+    },
+}
+
+/// A reward-learning method.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Method {
+    /// Name used in logs and tables.
+    pub name: String,
+    /// Estimator of L_IRL.
+    #[serde(default)]
+    pub irl: IrlEstimator,
+    /// Mask usage.
+    pub masks: MaskUse,
+}
+
+/// The paper's five presets, by name.
+pub const PRESETS: [&str; 5] = [
+    "lcrl",
+    "explicit-oracle",
+    "explicit-llm",
+    "masked-oracle",
+    "masked-llm",
+];
+
+/// The release's recorded GPT-4o masks for clear instructions, relative to the reference data.
+pub const GPT4O_CLEAR_MASKS: &str = "llm/gpt4o_masks_clear.json";
+
+impl Method {
+    /// A preset by name. The LLM presets read `llm_masks` (typically
+    /// `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`); `lambda` weights the masking loss.
+    pub fn preset(name: &str, llm_masks: Option<&Path>, lambda: f32) -> Result<Method> {
+        let llm = || -> Result<MaskSource> {
+            let path = llm_masks.ok_or_else(|| {
+                LearnError::invalid(
+                    "method",
+                    format!("{name} needs recorded LLM masks: set MIRL_REFERENCE_DATA or give a mask file"),
+                )
+            })?;
+            Ok(MaskSource::File {
+                path: PathBuf::from(path),
+            })
+        };
+        let implicit = |source| MaskUse::Implicit {
+            source,
+            lambda,
+            form: MaskLossForm::default(),
+            repeats: 10,
+        };
+        let masks = match name {
+            "lcrl" => MaskUse::None,
+            "explicit-oracle" => MaskUse::Explicit {
+                source: MaskSource::Oracle,
+            },
+            "explicit-llm" => MaskUse::Explicit { source: llm()? },
+            "masked-oracle" => implicit(MaskSource::Oracle),
+            "masked-llm" => implicit(llm()?),
+            other => {
+                return Err(LearnError::invalid(
+                    "method",
+                    format!(
+                        "unknown method {other:?}; presets are {}",
+                        PRESETS.join(", ")
+                    ),
+                ));
+            }
+        };
+        Ok(Method {
+            name: name.to_string(),
+            irl: IrlEstimator::default(),
+            masks,
+        })
+    }
+
+    /// The mask source, if the method uses masks.
+    pub fn mask_source(&self) -> Option<&MaskSource> {
+        match &self.masks {
+            MaskUse::None => None,
+            MaskUse::Explicit { source } | MaskUse::Implicit { source, .. } => Some(source),
+        }
+    }
+
+    /// True when states are multiplied by the mask.
+    pub fn is_explicit(&self) -> bool {
+        matches!(self.masks, MaskUse::Explicit { .. })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_resolve_and_unknown_names_fail() {
+        for name in ["lcrl", "explicit-oracle", "masked-oracle"] {
+            assert_eq!(Method::preset(name, None, 10.0).unwrap().name, name);
+        }
+        let e = Method::preset("masked-llm", None, 10.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("MIRL_REFERENCE_DATA"), "{e}");
+        let m = Method::preset("explicit-llm", Some(Path::new("m.json")), 1.0).unwrap();
+        assert!(m.is_explicit());
+        let e = Method::preset("lc-rl", None, 1.0).unwrap_err().to_string();
+        assert!(e.contains("lc-rl") && e.contains("masked-oracle"), "{e}");
+    }
+}

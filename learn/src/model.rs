@@ -1,0 +1,129 @@
+//! The language-conditioned reward model (dfdx): a trainable Linear maps the frozen instruction
+//! embedding to a 128-d condition, FiLM (gamma, beta = Linear(condition)) modulates each 19-d
+//! state, and an MLP 19 -> 128 ReLU -> 256 Tanh -> 128 Tanh -> 1 gives the per-state cost. A
+//! trajectory's cost is the sum over its 21 waypoints; its reward is minus that.
+
+use crate::encoder::EMBED_DIM;
+use crate::error::{LearnError, Result};
+use dfdx::prelude::*;
+use mirl_sim::state::{StateLayout, WAYPOINTS};
+use std::path::Path;
+
+/// Waypoints per trajectory, as a dfdx dimension.
+pub type Waypoints = Const<WAYPOINTS>;
+/// State width, as a dfdx dimension.
+pub type StateDim = Const<{ StateLayout::DIM }>;
+/// Embedding width, as a dfdx dimension.
+pub type EmbedDim = Const<EMBED_DIM>;
+
+/// The architecture, as one module tuple so that one gradient set covers every part:
+/// (condition, FiLM gamma, FiLM beta, cost MLP).
+pub type RewardNetwork = (
+    Linear<EMBED_DIM, 128>,
+    Linear<128, { StateLayout::DIM }>,
+    Linear<128, { StateLayout::DIM }>,
+    (
+        (Linear<{ StateLayout::DIM }, 128>, ReLU),
+        (Linear<128, 256>, Tanh),
+        (Linear<256, 128>, Tanh),
+        Linear<128, 1>,
+    ),
+);
+
+/// The built network on the CPU in f32.
+pub type Network = <RewardNetwork as BuildOnDevice<Cpu, f32>>::Built;
+
+/// States of a batch of trajectories, (n, 21, 19).
+pub type StatesTensor = Tensor<(usize, Waypoints, StateDim), f32, Cpu>;
+/// Instruction embeddings of a batch, (n, 384).
+pub type EmbeddingsTensor<T = NoneTape> = Tensor<(usize, EmbedDim), f32, Cpu, T>;
+
+/// The reward model and the device it lives on.
+#[derive(Clone, Debug)]
+pub struct RewardModel {
+    /// The dfdx device (holds the parameter-initialisation RNG).
+    pub dev: Cpu,
+    /// The parameters.
+    pub net: Network,
+}
+
+impl RewardModel {
+    /// A freshly initialised model; `seed` fixes the initial parameters.
+    pub fn new(seed: u64) -> Self {
+        let dev = Cpu::seed_from_u64(seed);
+        let net = dev.build_module::<RewardNetwork, f32>();
+        RewardModel { dev, net }
+    }
+
+    /// A states tensor from (n * 21 * 19) values.
+    pub fn states(&self, data: Vec<f32>) -> StatesTensor {
+        let n = data.len() / (WAYPOINTS * StateLayout::DIM);
+        self.dev.tensor_from_vec(data, (n, Const, Const))
+    }
+
+    /// An embeddings tensor from (n * 384) values.
+    pub fn embeddings(&self, data: Vec<f32>) -> EmbeddingsTensor {
+        let n = data.len() / EMBED_DIM;
+        self.dev.tensor_from_vec(data, (n, Const))
+    }
+
+    /// Per-state costs (n, 21) of `states` under the instructions embedded in `embeddings`; the
+    /// tape (if any) travels with the embeddings.
+    pub fn state_costs<T>(
+        &self,
+        states: &StatesTensor,
+        embeddings: EmbeddingsTensor<T>,
+    ) -> Tensor<(usize, Waypoints), f32, Cpu, T>
+    where
+        T: Tape<f32, Cpu> + Merge<NoneTape> + Merge<T> + Default,
+    {
+        let shape = *states.shape();
+        let n = shape.0;
+        let condition = self.net.0.forward(embeddings);
+        let gamma = self.net.1.forward(condition.with_empty_tape());
+        let beta = self.net.2.forward(condition);
+        let modulated = gamma.broadcast_like::<_, Axis<1>>(&shape) * states.clone()
+            + beta.broadcast_like::<_, Axis<1>>(&shape);
+        let rows = modulated.reshape_like(&(n * WAYPOINTS, Const::<{ StateLayout::DIM }>));
+        self.net
+            .3
+            .forward(rows)
+            .reshape_like(&(n, Const::<WAYPOINTS>))
+    }
+
+    /// Trajectory costs (no gradient) of `states` under `embeddings`.
+    pub fn trajectory_costs(
+        &self,
+        states: &StatesTensor,
+        embeddings: EmbeddingsTensor,
+    ) -> Vec<f32> {
+        self.state_costs(states, embeddings)
+            .sum::<(usize,), Axis<1>>()
+            .as_vec()
+    }
+
+    /// Saves the parameters as safetensors at `path` (through a temporary file and a rename).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let tmp = path.with_extension("safetensors.tmp");
+        self.net
+            .save_safetensors(&tmp)
+            .map_err(|e| LearnError::File {
+                path: tmp.clone(),
+                message: e.to_string(),
+            })?;
+        std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+    }
+
+    /// Loads parameters saved by [`RewardModel::save`].
+    pub fn load(path: &Path) -> Result<Self> {
+        let mut model = RewardModel::new(0);
+        model
+            .net
+            .load_safetensors(path)
+            .map_err(|e| LearnError::File {
+                path: path.to_path_buf(),
+                message: format!("not a reward-model checkpoint: {e:?}"),
+            })?;
+        Ok(model)
+    }
+}
