@@ -9,7 +9,9 @@ pub mod error;
 pub mod loss;
 pub mod masks;
 pub mod method;
+pub mod metrics;
 pub mod model;
+pub mod train;
 
 pub use error::{LearnError, Result};
 

@@ -1,0 +1,606 @@
+//! One training loop for every method, and the paper's protocol: pretrain on the train
+//! preferences, evaluate (train preferences; test preferences zero-shot), fine-tune on the test
+//! preferences at a tenth of the learning rate, evaluate again.
+
+use crate::encoder::{EMBED_DIM, LanguageEncoder};
+use crate::error::{LearnError, Result};
+use crate::loss::{irl_per_instruction, irl_pooled, mask_loss_paper, mask_loss_release};
+use crate::masks::MaskTable;
+use crate::method::{IrlEstimator, MaskLossForm, MaskUse, Method};
+use crate::metrics::{MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize};
+use crate::model::RewardModel;
+use dfdx::optim::{Adam, AdamConfig, Optimizer};
+use dfdx::prelude::*;
+use mirl_sim::dataset::Dataset;
+use mirl_sim::demos::sample_demonstrations;
+use mirl_sim::features::{FeatureVector, cost};
+use mirl_sim::preferences::{Density, InstructionStyle, Preference, StateMask};
+use mirl_sim::state::{StateLayout, WAYPOINTS};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
+
+const TRAJ: usize = WAYPOINTS * StateLayout::DIM;
+
+/// Training hyper-parameters of the protocol.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainSettings {
+    /// Pretraining epochs (paper: 1000).
+    pub epochs: usize,
+    /// Fine-tuning epochs (paper: 100).
+    pub finetune_epochs: usize,
+    /// Demonstrations per mini-batch (512).
+    pub batch_size: usize,
+    /// Adam learning rate of pretraining (1e-3).
+    pub lr: f64,
+    /// Fine-tuning learning rate as a fraction of `lr` (0.1).
+    pub finetune_lr_factor: f64,
+    /// Demonstrations per preference.
+    pub demos_per_preference: usize,
+    /// Seed of parameter initialisation, demonstrations, batches and noise.
+    pub seed: u64,
+    /// Noise repeats of the reward-variance metric (5).
+    pub variance_repeats: usize,
+}
+
+impl Default for TrainSettings {
+    fn default() -> Self {
+        TrainSettings {
+            epochs: 1000,
+            finetune_epochs: 100,
+            batch_size: 512,
+            lr: 1e-3,
+            finetune_lr_factor: 0.1,
+            demos_per_preference: 10,
+            seed: 12345,
+            variance_repeats: 5,
+        }
+    }
+}
+
+impl TrainSettings {
+    /// Checks the values; errors name the key under `prefix`.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let positive = [
+            ("batch_size", self.batch_size),
+            ("demos_per_preference", self.demos_per_preference),
+        ];
+        for (key, v) in positive {
+            if v == 0 {
+                return Err(LearnError::invalid(format!("{prefix}.{key}"), "must be at least 1"));
+            }
+        }
+        for (key, v) in [("lr", self.lr), ("finetune_lr_factor", self.finetune_lr_factor)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(LearnError::invalid(format!("{prefix}.{key}"), format!("must be finite and > 0, got {v}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The train and test preferences of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PreferenceSplit {
+    /// Preferences trained on first.
+    pub train: Vec<Preference>,
+    /// Unseen preferences, evaluated zero-shot and after fine-tuning.
+    pub test: Vec<Preference>,
+}
+
+#[derive(Deserialize)]
+struct ReleaseSplit {
+    sampled_thetas: Vec<[i8; 5]>,
+    test_thetas_30: Vec<[i8; 5]>,
+}
+
+impl PreferenceSplit {
+    /// The release's split file: the first `n_train` of `sampled_thetas`, and `test_thetas_30`.
+    pub fn from_release_file(path: &Path, n_train: usize) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+        let bad = |message: String| LearnError::File {
+            path: path.to_path_buf(),
+            message,
+        };
+        let split: ReleaseSplit = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        if split.sampled_thetas.len() < n_train {
+            return Err(bad(format!(
+                "sampled_thetas has {} preferences, {n_train} asked for",
+                split.sampled_thetas.len()
+            )));
+        }
+        let convert = |key: &str, list: &[[i8; 5]]| -> Result<Vec<Preference>> {
+            list.iter()
+                .enumerate()
+                .map(|(i, t)| Preference::from_theta(*t).ok_or_else(|| bad(format!("{key}[{i}] = {t:?} is not a preference"))))
+                .collect()
+        };
+        Ok(PreferenceSplit {
+            train: convert("sampled_thetas", &split.sampled_thetas[..n_train])?,
+            test: convert("test_thetas_30", &split.test_thetas_30)?,
+        })
+    }
+
+    /// A seeded draw of `n_train` + `n_test` distinct preferences out of the 242.
+    pub fn seeded(n_train: usize, n_test: usize, seed: u64) -> Result<Self> {
+        let mut all = Preference::all();
+        if n_train + n_test > all.len() || n_train == 0 {
+            return Err(LearnError::invalid(
+                "preferences",
+                format!("{n_train} train + {n_test} test preferences: need 1..=242 in total, at least one to train on"),
+            ));
+        }
+        all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+        Ok(PreferenceSplit {
+            train: all[..n_train].to_vec(),
+            test: all[n_train..n_train + n_test].to_vec(),
+        })
+    }
+}
+
+/// One line of the training log.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum LogEvent {
+    /// Mean losses of one epoch.
+    Epoch {
+        /// `pretrain` or `finetune`.
+        phase: String,
+        /// 1-based epoch.
+        epoch: usize,
+        /// Total loss.
+        loss: f32,
+        /// L_IRL part.
+        irl: f32,
+        /// Masking-loss part (before lambda).
+        mask: f32,
+    },
+    /// Evaluation of one phase.
+    Evaluation(PhaseReport),
+}
+
+/// Metrics of one evaluated phase.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhaseReport {
+    /// `pretrain` (train preferences), `zero_shot` or `finetuned` (test preferences).
+    pub phase: String,
+    /// Per-preference metrics.
+    pub preferences: Vec<PreferenceMetrics>,
+    /// Means over all preferences.
+    pub overall: MetricSummary,
+    /// Means per density class (sparse, medium, dense).
+    pub by_density: Vec<(Density, MetricSummary)>,
+}
+
+impl PhaseReport {
+    fn new(phase: &str, preferences: Vec<PreferenceMetrics>) -> Self {
+        let by_density = Density::ALL.iter().map(|d| (*d, summarize(&preferences, Some(*d)))).collect();
+        PhaseReport {
+            phase: phase.to_string(),
+            overall: summarize(&preferences, None),
+            by_density,
+            preferences,
+        }
+    }
+}
+
+/// What a run produced.
+pub struct RunOutcome {
+    /// The model after pretraining.
+    pub pretrained: RewardModel,
+    /// The model after fine-tuning.
+    pub finetuned: RewardModel,
+    /// Evaluations: pretrain, zero_shot, finetuned.
+    pub reports: Vec<PhaseReport>,
+}
+
+/// Receives log events and progress (one call per finished epoch).
+pub trait Observer {
+    /// A log line.
+    fn log(&mut self, event: &LogEvent) -> Result<()>;
+    /// `done` of `total` epochs finished.
+    fn progress(&mut self, _done: usize, _total: usize) {}
+}
+
+/// Everything a training or evaluation pass reads, prepared once.
+pub struct Learner<'a> {
+    dataset: &'a Dataset,
+    method: &'a Method,
+    masks: MaskTable,
+    embeddings: HashMap<Preference, Vec<f32>>,
+    settings: TrainSettings,
+    pool: Vec<usize>,
+    pool_features: Vec<FeatureVector>,
+    test_features: Vec<FeatureVector>,
+}
+
+fn apply_mask(states: &mut [f32], mask: &StateMask) {
+    for s in states.chunks_exact_mut(StateLayout::DIM) {
+        for (v, m) in s.iter_mut().zip(mask) {
+            *v *= *m as f32;
+        }
+    }
+}
+
+fn stream(seed: u64, id: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(id);
+    rng
+}
+
+const STREAM_BATCHES: u64 = 1 << 20;
+const STREAM_FINETUNE: u64 = 2 << 20;
+const STREAM_VARIANCE: u64 = 3 << 20;
+
+/// A demonstration: a training-set trajectory labelled with a preference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Demo {
+    /// Index into the dataset's training set.
+    pub trajectory: usize,
+    /// The demonstrated preference.
+    pub preference: Preference,
+}
+
+impl<'a> Learner<'a> {
+    /// Prepares a learner: embeds the clear instruction of every preference of `split` and
+    /// resolves the method's masks for them.
+    pub fn new(
+        dataset: &'a Dataset,
+        method: &'a Method,
+        encoder: &dyn LanguageEncoder,
+        split: &PreferenceSplit,
+        settings: TrainSettings,
+    ) -> Result<Self> {
+        settings.validate("training")?;
+        if split.train.is_empty() {
+            return Err(LearnError::invalid("preferences", "the split has no train preference"));
+        }
+        if dataset.split.train.is_empty() {
+            return Err(LearnError::invalid("dataset", "the dataset's training split is empty"));
+        }
+        if dataset.test.len() < 2 {
+            return Err(LearnError::invalid("dataset", "the dataset has no test pair"));
+        }
+        let prefs: Vec<Preference> = split.train.iter().chain(&split.test).copied().collect();
+        let masks = match method.mask_source() {
+            Some(source) => source.resolve(&prefs)?,
+            None => crate::masks::MaskSource::Oracle.resolve(&[])?,
+        };
+        let mut embeddings = HashMap::new();
+        for p in &prefs {
+            let e = encoder.encode(&p.instruction(InstructionStyle::Clear))?;
+            if e.len() != EMBED_DIM {
+                return Err(LearnError::invalid("encoder", format!("{} gave {} values, expected {EMBED_DIM}", encoder.name(), e.len())));
+            }
+            embeddings.insert(*p, e);
+        }
+        let pool = dataset.split.train.clone();
+        let pool_features = pool.iter().map(|i| dataset.scaling.normalize(&dataset.train.features[*i])).collect();
+        Ok(Learner {
+            dataset,
+            method,
+            masks,
+            embeddings,
+            settings,
+            pool,
+            pool_features,
+            test_features: dataset.normalized_test_features(),
+        })
+    }
+
+    /// `demos_per_preference` Boltzmann demonstrations of each of `prefs`. Each preference draws
+    /// from its own stream, so a smaller count is a prefix of a larger one.
+    pub fn demonstrations(&self, prefs: &[Preference]) -> Vec<Demo> {
+        let mut out = Vec::new();
+        for p in prefs {
+            let mut rng = stream(self.settings.seed, p.code() as u64);
+            let picks = sample_demonstrations(
+                p,
+                &self.pool_features,
+                self.dataset.demos.beta,
+                self.settings.demos_per_preference,
+                &mut rng,
+            );
+            out.extend(picks.into_iter().map(|k| Demo {
+                trajectory: self.pool[k],
+                preference: *p,
+            }));
+        }
+        out
+    }
+
+    fn input_states(&self, trajectory: usize, preference: &Preference) -> Vec<f32> {
+        let mut s = self.dataset.train.trajectory_states(trajectory).to_vec();
+        if self.method.is_explicit() {
+            apply_mask(&mut s, &self.masks.get(preference));
+        }
+        s
+    }
+
+    /// One epoch over `demos` (shuffled into mini-batches); returns mean (loss, irl, mask).
+    fn epoch<R: Rng>(
+        &self,
+        model: &mut RewardModel,
+        opt: &mut Adam<crate::model::Network, f32, Cpu>,
+        grads: &mut Option<Gradients<f32, Cpu>>,
+        demos: &[Demo],
+        instructions: &[Preference],
+        rng: &mut R,
+    ) -> Result<(f32, f32, f32)> {
+        let mut order: Vec<usize> = (0..demos.len()).collect();
+        order.shuffle(rng);
+        let (mut total, mut irl_sum, mut mask_sum, mut batches) = (0f32, 0f32, 0f32, 0usize);
+        for chunk in order.chunks(self.settings.batch_size) {
+            let batch: Vec<Demo> = chunk.iter().map(|i| demos[*i]).collect();
+            let samples: Vec<Demo> = (0..batch.len())
+                .map(|_| Demo {
+                    trajectory: self.pool[rng.random_range(0..self.pool.len())],
+                    preference: instructions[rng.random_range(0..instructions.len())],
+                })
+                .collect();
+            let (l, i, m) = self.step(model, opt, grads, &batch, &samples, rng)?;
+            total += l;
+            irl_sum += i;
+            mask_sum += m;
+            batches += 1;
+        }
+        let b = batches.max(1) as f32;
+        Ok((total / b, irl_sum / b, mask_sum / b))
+    }
+
+    fn step<R: Rng>(
+        &self,
+        model: &mut RewardModel,
+        opt: &mut Adam<crate::model::Network, f32, Cpu>,
+        grads: &mut Option<Gradients<f32, Cpu>>,
+        batch: &[Demo],
+        samples: &[Demo],
+        rng: &mut R,
+    ) -> Result<(f32, f32, f32)> {
+        let (nd, ns) = (batch.len(), samples.len());
+        let mut states = Vec::with_capacity((nd + ns) * TRAJ);
+        let mut emb = Vec::with_capacity((nd + ns) * EMBED_DIM);
+        for d in batch.iter().chain(samples) {
+            states.extend(self.input_states(d.trajectory, &d.preference));
+            emb.extend_from_slice(&self.embeddings[&d.preference]);
+        }
+        // Perturbed copies of the demos for the implicit masking loss.
+        let mut weights = Vec::new();
+        let implicit = match &self.method.masks {
+            MaskUse::Implicit { lambda, form, repeats, .. } => Some((*lambda, *form, *repeats)),
+            _ => None,
+        };
+        if let Some((_, form, repeats)) = implicit {
+            for d in batch {
+                let mask = self.masks.get(&d.preference);
+                let irrelevant: Vec<usize> = (0..StateLayout::DIM).filter(|j| mask[*j] == 0).collect();
+                let base = self.dataset.train.trajectory_states(d.trajectory);
+                for _ in 0..repeats {
+                    let mut s = base.to_vec();
+                    if !irrelevant.is_empty() {
+                        for w in 0..WAYPOINTS {
+                            let row = &mut s[w * StateLayout::DIM..(w + 1) * StateLayout::DIM];
+                            match form {
+                                MaskLossForm::Release => {
+                                    for j in &irrelevant {
+                                        let z: f32 = StandardNormal.sample(rng);
+                                        row[*j] += z;
+                                    }
+                                }
+                                MaskLossForm::Paper => {
+                                    let j = irrelevant[rng.random_range(0..irrelevant.len())];
+                                    row[j] += rng.random::<f32>();
+                                }
+                            }
+                        }
+                    }
+                    states.extend(s);
+                    emb.extend_from_slice(&self.embeddings[&d.preference]);
+                    weights.extend(std::iter::repeat_n(irrelevant.len() as f32, WAYPOINTS));
+                }
+            }
+        }
+        let states = model.states(states);
+        let emb = model.embeddings(emb);
+        let g = grads.take().unwrap_or_else(|| model.net.alloc_grads());
+        let state_costs = model.state_costs(&states, emb.traced(g));
+        let n = states.shape().0;
+        // Each slice is taken from a tape-less copy, so the slice's own backward step is recorded
+        // on the tape of the slice, which flows into the loss; the network's tape travels through
+        // `c_sample`, which every loss uses.
+        let (demo_states, perturbed_states) = match implicit {
+            Some((_, MaskLossForm::Paper, _)) => (
+                Some(state_costs.with_empty_tape().slice((0..nd, ..))),
+                Some(state_costs.with_empty_tape().slice((nd + ns..n, ..))),
+            ),
+            _ => (None, None),
+        };
+        let traj = state_costs.sum::<(usize,), Axis<1>>();
+        let c_demo = traj.with_empty_tape().slice((0..nd,));
+        let release_terms = match implicit {
+            Some((_, MaskLossForm::Release, _)) => Some((
+                traj.with_empty_tape().slice((0..nd,)),
+                traj.with_empty_tape().slice((nd + ns..n,)),
+            )),
+            _ => None,
+        };
+        let c_sample = traj.slice((nd..nd + ns,));
+        let irl = match self.method.irl {
+            IrlEstimator::Pooled => irl_pooled(c_demo, c_sample, &model.dev),
+            IrlEstimator::PerInstruction => {
+                let dg: Vec<usize> = batch.iter().map(|d| d.preference.code() as usize).collect();
+                let sg: Vec<usize> = samples.iter().map(|d| d.preference.code() as usize).collect();
+                irl_per_instruction(c_demo, c_sample, &dg, &sg, &model.dev)
+            }
+        };
+        let irl_value = irl.array();
+        let (loss, mask_value) = match (implicit, demo_states, perturbed_states, release_terms) {
+            (Some((lambda, _, repeats)), Some(d), Some(p), _) => {
+                let mask = mask_loss_paper(d, p, repeats, weights, &model.dev);
+                let mv = mask.array();
+                (irl + mask * lambda, mv)
+            }
+            (Some((lambda, _, repeats)), _, _, Some((d, p))) => {
+                let mask = mask_loss_release(d, p, repeats);
+                let mv = mask.array();
+                (irl + mask * lambda, mv)
+            }
+            _ => (irl, 0.0),
+        };
+        let value = loss.array();
+        if !value.is_finite() {
+            return Err(LearnError::NonFinite {
+                phase: String::new(),
+                epoch: 0,
+                value,
+            });
+        }
+        let mut g = loss.backward();
+        opt.update(&mut model.net, &g)
+            .map_err(|e| LearnError::invalid("optimizer", format!("{e:?}")))?;
+        model.net.zero_grads(&mut g);
+        *grads = Some(g);
+        Ok((value, irl_value, mask_value))
+    }
+
+    /// Trains `model` for `epochs` on `demos`, sampling instructions for the partition estimate
+    /// from `instructions`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn train(
+        &self,
+        model: &mut RewardModel,
+        phase: &str,
+        demos: &[Demo],
+        instructions: &[Preference],
+        epochs: usize,
+        lr: f64,
+        stream_id: u64,
+        observer: &mut dyn Observer,
+        progress_offset: usize,
+        progress_total: usize,
+    ) -> Result<()> {
+        let mut opt = Adam::new(
+            &model.net,
+            AdamConfig {
+                lr,
+                ..Default::default()
+            },
+        );
+        let mut rng = stream(self.settings.seed, stream_id);
+        let mut grads = None;
+        for epoch in 1..=epochs {
+            let (loss, irl, mask) = self
+                .epoch(model, &mut opt, &mut grads, demos, instructions, &mut rng)
+                .map_err(|e| match e {
+                    LearnError::NonFinite { value, .. } => LearnError::NonFinite {
+                        phase: phase.to_string(),
+                        epoch,
+                        value,
+                    },
+                    other => other,
+                })?;
+            observer.log(&LogEvent::Epoch {
+                phase: phase.to_string(),
+                epoch,
+                loss,
+                irl,
+                mask,
+            })?;
+            observer.progress(progress_offset + epoch, progress_total);
+        }
+        Ok(())
+    }
+
+    /// Learned test-trajectory costs of `pref`, with optional noise (21 x 19) on the dims where
+    /// `noise_mask` is 0.
+    fn test_costs(&self, model: &RewardModel, pref: &Preference, noise: Option<(&[f32], &StateMask)>) -> Vec<f32> {
+        let test = &self.dataset.test;
+        let mut states = test.states.data.clone();
+        if let Some((noise, mask)) = noise {
+            for traj in states.chunks_exact_mut(TRAJ) {
+                for (k, v) in traj.iter_mut().enumerate() {
+                    if mask[k % StateLayout::DIM] == 0 {
+                        *v += noise[k];
+                    }
+                }
+            }
+        }
+        if self.method.is_explicit() {
+            apply_mask(&mut states, &self.masks.get(pref));
+        }
+        let n = test.len();
+        let emb: Vec<f32> = (0..n).flat_map(|_| self.embeddings[pref].iter().copied()).collect();
+        model.trajectory_costs(&model.states(states), model.embeddings(emb))
+    }
+
+    /// Evaluates `model` on the test set for `prefs`.
+    pub fn evaluate(&self, model: &RewardModel, phase: &str, prefs: &[Preference]) -> PhaseReport {
+        let mut rng = stream(self.settings.seed, STREAM_VARIANCE);
+        let noises: Vec<Vec<f32>> = (0..self.settings.variance_repeats)
+            .map(|_| (0..TRAJ).map(|_| StandardNormal.sample(&mut rng)).collect())
+            .collect();
+        let mut noisy = Vec::with_capacity(prefs.len());
+        let mut learned = Vec::with_capacity(prefs.len());
+        for p in prefs {
+            learned.push(self.test_costs(model, p, None));
+            let oracle = p.oracle_mask();
+            noisy.push(
+                noises
+                    .iter()
+                    .map(|z| self.test_costs(model, p, Some((z, &oracle))).iter().map(|c| -c).collect())
+                    .collect::<Vec<Vec<f32>>>(),
+            );
+        }
+        let variances = if noises.is_empty() { vec![] } else { reward_variance(&noisy) };
+        let metrics = prefs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let gt: Vec<f64> = self.test_features.iter().map(|f| cost(&p.theta, f)).collect();
+                preference_metrics(p, &gt, &learned[i], variances.get(i).copied())
+            })
+            .collect();
+        PhaseReport::new(phase, metrics)
+    }
+
+    /// The paper's protocol: pretrain, evaluate, fine-tune, evaluate.
+    pub fn run(&self, split: &PreferenceSplit, observer: &mut dyn Observer) -> Result<RunOutcome> {
+        let s = self.settings;
+        let total = s.epochs + if split.test.is_empty() { 0 } else { s.finetune_epochs };
+        let mut model = RewardModel::new(s.seed);
+        let demos = self.demonstrations(&split.train);
+        self.train(&mut model, "pretrain", &demos, &split.train, s.epochs, s.lr, STREAM_BATCHES, observer, 0, total)?;
+        let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)];
+        let pretrained = model.clone();
+        if !split.test.is_empty() {
+            reports.push(self.evaluate(&model, "zero_shot", &split.test));
+            let demos = self.demonstrations(&split.test);
+            self.train(
+                &mut model,
+                "finetune",
+                &demos,
+                &split.test,
+                s.finetune_epochs,
+                s.lr * s.finetune_lr_factor,
+                STREAM_FINETUNE,
+                observer,
+                s.epochs,
+                total,
+            )?;
+            reports.push(self.evaluate(&model, "finetuned", &split.test));
+        }
+        for r in &reports {
+            observer.log(&LogEvent::Evaluation(r.clone()))?;
+        }
+        Ok(RunOutcome {
+            pretrained,
+            finetuned: model,
+            reports,
+        })
+    }
+}
