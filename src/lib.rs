@@ -4,3 +4,4 @@
 
 pub mod inspect;
 pub mod scenario;
+pub mod training;

@@ -3,8 +3,8 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use masked_irl::inspect;
 use masked_irl::scenario::Scenario;
+use masked_irl::{inspect, training};
 use mirl_sim::dataset::{Dataset, check_output_dir};
 use mirl_sim::robot::PandaModel;
 use std::path::PathBuf;
@@ -33,6 +33,60 @@ enum Command {
         /// A robot URDF to use instead of the built-in Panda.
         #[arg(long)]
         urdf: Option<PathBuf>,
+    },
+    /// Train one method with the scenario's protocol (pretrain, evaluate, fine-tune, evaluate).
+    Train {
+        /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Dataset directory written by `mirl generate`.
+        #[arg(long)]
+        data: PathBuf,
+        /// Method preset: lcrl, explicit-oracle, explicit-llm, masked-oracle, masked-llm.
+        #[arg(long)]
+        method: String,
+        /// Demonstrations per preference.
+        #[arg(long)]
+        demos: Option<usize>,
+        /// Training seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Pretraining epochs.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Fine-tuning epochs.
+        #[arg(long)]
+        finetune_epochs: Option<usize>,
+        /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
+        #[arg(long)]
+        llm_masks: Option<PathBuf>,
+        /// Run directory to create (must not exist or be empty).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Evaluate a trained run's model on a dataset's test set.
+    Eval {
+        /// Run directory written by `mirl train`.
+        #[arg(long)]
+        model: PathBuf,
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// Also write the metrics as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Write or extend an embedding table of instructions.
+    Embed {
+        /// Encoder: hash.
+        #[arg(long)]
+        encoder: String,
+        /// Table stem (writes STEM.npy and STEM.json).
+        #[arg(long)]
+        table: PathBuf,
+        /// Extra instructions to add.
+        #[arg(long)]
+        add: Vec<String>,
     },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
     /// object configuration.
@@ -123,5 +177,32 @@ fn main() -> Result<()> {
             urdf,
         } => generate(scenario, out, seed, urdf),
         Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
+        Command::Train {
+            scenario,
+            data,
+            method,
+            demos,
+            seed,
+            epochs,
+            finetune_epochs,
+            llm_masks,
+            out,
+        } => training::train(training::TrainOptions {
+            scenario,
+            data,
+            method,
+            demos,
+            seed,
+            epochs,
+            finetune_epochs,
+            llm_masks,
+            out,
+        }),
+        Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
+        Command::Embed {
+            encoder,
+            table,
+            add,
+        } => training::embed(&encoder, &table, &add),
     }
 }

@@ -1,6 +1,8 @@
 //! Scenario files: one TOML document describes a whole experiment. Unknown keys are errors, and
 //! every value is range-checked before anything runs.
 
+use mirl_learn::method::{IrlEstimator, MaskLossForm};
+use mirl_learn::train::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -51,6 +53,73 @@ pub struct Scenario {
     /// The dataset to generate.
     #[serde(default)]
     pub dataset: DatasetSpec,
+    /// How reward models are trained and evaluated.
+    #[serde(default)]
+    pub training: TrainingSection,
+}
+
+/// Which language encoder turns instructions into embeddings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderChoice {
+    /// Bag-of-words hashing (no model needed).
+    Hash,
+    /// all-MiniLM-L6-v2 through the committed embedding table.
+    Minilm,
+}
+
+/// Where the train/test preferences come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SplitChoice {
+    /// The release's `splits/sim_preference_split.json` under `$MIRL_REFERENCE_DATA` when set,
+    /// otherwise a seeded draw.
+    Release,
+    /// A seeded draw of `train_preferences` + `test_preferences`.
+    Seeded,
+}
+
+/// The `[training]` table of a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingSection {
+    /// Language encoder.
+    pub encoder: EncoderChoice,
+    /// Embedding table stem for `minilm`, relative to the scenario file's directory.
+    pub embedding_table: String,
+    /// Weight of the implicit masking loss (paper: 10 in simulation).
+    pub lambda: f32,
+    /// Form of the implicit masking loss.
+    pub mask_loss: MaskLossForm,
+    /// Perturbations per demonstration in the masking loss.
+    pub mask_repeats: usize,
+    /// Estimator of L_IRL.
+    pub irl: IrlEstimator,
+    /// Source of the preference split.
+    pub preference_split: SplitChoice,
+    /// Train preferences (paper: 40).
+    pub train_preferences: usize,
+    /// Test preferences (paper: 30).
+    pub test_preferences: usize,
+    /// Optimisation and protocol settings.
+    pub settings: TrainSettings,
+}
+
+impl Default for TrainingSection {
+    fn default() -> Self {
+        TrainingSection {
+            encoder: EncoderChoice::Hash,
+            embedding_table: "embeddings/minilm-l6-v2".into(),
+            lambda: 10.0,
+            mask_loss: MaskLossForm::default(),
+            mask_repeats: 10,
+            irl: IrlEstimator::default(),
+            preference_split: SplitChoice::Release,
+            train_preferences: 40,
+            test_preferences: 30,
+            settings: TrainSettings::default(),
+        }
+    }
 }
 
 impl Scenario {
@@ -76,6 +145,35 @@ impl Scenario {
                 path: path.to_path_buf(),
                 source,
             })?;
+        let t = &scenario.training;
+        let bad = |key: &str, message: String| ScenarioError::Invalid {
+            path: path.to_path_buf(),
+            source: mirl_sim::SimError::InvalidConfig {
+                key: key.into(),
+                message,
+            },
+        };
+        if !(t.lambda.is_finite() && t.lambda >= 0.0) {
+            return Err(bad(
+                "training.lambda",
+                format!("must be finite and >= 0, got {}", t.lambda),
+            ));
+        }
+        if t.mask_repeats == 0 {
+            return Err(bad("training.mask_repeats", "must be at least 1".into()));
+        }
+        if t.train_preferences == 0 || t.train_preferences + t.test_preferences > 242 {
+            return Err(bad(
+                "training.train_preferences",
+                format!(
+                    "{} train + {} test preferences: need at least 1 to train on and at most 242 in total",
+                    t.train_preferences, t.test_preferences
+                ),
+            ));
+        }
+        t.settings
+            .validate("training.settings")
+            .map_err(|e| bad("training.settings", e.to_string()))?;
         Ok(scenario)
     }
 

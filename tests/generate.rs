@@ -68,7 +68,7 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
     let dir = tmp.path().join("smoke");
     let stdout = generate_smoke(&dir, &[]);
     assert!(
-        stdout.contains("30 training + 8 test trajectories"),
+        stdout.contains("400 training + 40 test trajectories"),
         "{stdout}"
     );
 
@@ -77,18 +77,18 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
     assert_eq!(manifest.seed, 7);
     assert_eq!(
         dataset.train.states.shape,
-        vec![30, WAYPOINTS, StateLayout::DIM]
+        vec![400, WAYPOINTS, StateLayout::DIM]
     );
-    assert_eq!(dataset.train.joints.shape, vec![30, WAYPOINTS, 7]);
+    assert_eq!(dataset.train.joints.shape, vec![400, WAYPOINTS, 7]);
     assert_eq!(
         dataset.test.states.shape,
-        vec![8, WAYPOINTS, StateLayout::DIM]
+        vec![40, WAYPOINTS, StateLayout::DIM]
     );
     assert_eq!(manifest.arrays.len(), 7);
 
-    // Split by pair: 6 pairs, round(0.34 * 6) = 2 held out, so 10 validation trajectories.
-    assert_eq!(dataset.split.validation.len(), 10);
-    assert_eq!(dataset.split.train.len(), 20);
+    // Split by pair: 80 pairs, round(0.2 * 80) = 16 held out, so 80 validation trajectories.
+    assert_eq!(dataset.split.validation.len(), 80);
+    assert_eq!(dataset.split.train.len(), 320);
     let mut all: Vec<usize> = dataset
         .split
         .train
@@ -97,7 +97,7 @@ fn generate_writes_a_consistent_dataset_and_inspect_reads_it() {
         .copied()
         .collect();
     all.sort();
-    assert_eq!(all, (0..30).collect::<Vec<_>>());
+    assert_eq!(all, (0..400).collect::<Vec<_>>());
     for pair in &dataset.train.pairs {
         let in_val = dataset.split.validation.contains(&pair.first_trajectory);
         for t in pair.first_trajectory..pair.first_trajectory + pair.trajectories {

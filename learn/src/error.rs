@@ -15,7 +15,7 @@ pub enum LearnError {
     },
     /// An instruction has no embedding in the table in use.
     #[error(
-        "instruction {text:?} is not in the embedding table {table}; add it with `mirl embed --encoder {encoder} --table {table} --add {text:?}` (needs the `minilm` feature for the minilm encoder)"
+        "instruction {text:?} is not in the embedding table {table}; add it with `mirl embed --encoder {encoder} --table {table} --add {text:?}`"
     )]
     MissingEmbedding {
         /// The instruction.

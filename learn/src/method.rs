@@ -24,10 +24,11 @@ pub enum MaskLossForm {
     /// The paper's equation: per state, one irrelevant dimension at a time, U(0,1) noise,
     /// |r(s^(j)) - r(s)| summed over the irrelevant dimensions (one sampled per state and
     /// repeat, scaled by their number: an unbiased estimate).
-    #[default]
     Paper,
     /// The release's form: N(0,1) noise on all irrelevant dimensions at once,
-    /// |c(perturbed trajectory) - c(trajectory)|.
+    /// |c(perturbed trajectory) - c(trajectory)|. The default: on the smoke scenario the paper's
+    /// form at lambda = 10 drove the model to a constant reward.
+    #[default]
     Release,
 }
 

@@ -56,7 +56,10 @@ pub fn regret(gt: &[f64], learned: &[f32]) -> f64 {
     let chosen = learned
         .iter()
         .enumerate()
-        .fold((0, f32::INFINITY), |acc, (i, c)| if *c < acc.1 { (i, *c) } else { acc })
+        .fold(
+            (0, f32::INFINITY),
+            |acc, (i, c)| if *c < acc.1 { (i, *c) } else { acc },
+        )
         .0;
     gt[chosen] - best
 }
@@ -79,7 +82,8 @@ pub fn reward_variance(noisy: &[Vec<Vec<f32>>]) -> Vec<f64> {
             }
             (0..n)
                 .map(|t| {
-                    let vals: Vec<f64> = repeats.iter().map(|v| (v[t] as f64 - lo) / span).collect();
+                    let vals: Vec<f64> =
+                        repeats.iter().map(|v| (v[t] as f64 - lo) / span).collect();
                     let mean = vals.iter().sum::<f64>() / r;
                     vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / r
                 })
@@ -90,7 +94,12 @@ pub fn reward_variance(noisy: &[Vec<Vec<f32>>]) -> Vec<f64> {
 }
 
 /// Metrics of one preference from its ground-truth and learned test costs.
-pub fn preference_metrics(pref: &Preference, gt: &[f64], learned: &[f32], variance: Option<f64>) -> PreferenceMetrics {
+pub fn preference_metrics(
+    pref: &Preference,
+    gt: &[f64],
+    learned: &[f32],
+    variance: Option<f64>,
+) -> PreferenceMetrics {
     PreferenceMetrics {
         preference: pref.key(),
         density: pref.density(),
@@ -108,7 +117,11 @@ pub fn summarize(metrics: &[PreferenceMetrics], density: Option<Density>) -> Met
         .collect();
     let n = group.len();
     let mean = |f: &dyn Fn(&PreferenceMetrics) -> f64| {
-        if n == 0 { f64::NAN } else { group.iter().map(|m| f(m)).sum::<f64>() / n as f64 }
+        if n == 0 {
+            f64::NAN
+        } else {
+            group.iter().map(|m| f(m)).sum::<f64>() / n as f64
+        }
     };
     let variance = if n > 0 && group.iter().all(|m| m.reward_variance.is_some()) {
         Some(mean(&|m| m.reward_variance.unwrap_or(0.0)))

@@ -7,7 +7,9 @@ use crate::error::{LearnError, Result};
 use crate::loss::{irl_per_instruction, irl_pooled, mask_loss_paper, mask_loss_release};
 use crate::masks::MaskTable;
 use crate::method::{IrlEstimator, MaskLossForm, MaskUse, Method};
-use crate::metrics::{MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize};
+use crate::metrics::{
+    MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
+};
 use crate::model::RewardModel;
 use dfdx::optim::{Adam, AdamConfig, Optimizer};
 use dfdx::prelude::*;
@@ -72,12 +74,21 @@ impl TrainSettings {
         ];
         for (key, v) in positive {
             if v == 0 {
-                return Err(LearnError::invalid(format!("{prefix}.{key}"), "must be at least 1"));
+                return Err(LearnError::invalid(
+                    format!("{prefix}.{key}"),
+                    "must be at least 1",
+                ));
             }
         }
-        for (key, v) in [("lr", self.lr), ("finetune_lr_factor", self.finetune_lr_factor)] {
+        for (key, v) in [
+            ("lr", self.lr),
+            ("finetune_lr_factor", self.finetune_lr_factor),
+        ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(LearnError::invalid(format!("{prefix}.{key}"), format!("must be finite and > 0, got {v}")));
+                return Err(LearnError::invalid(
+                    format!("{prefix}.{key}"),
+                    format!("must be finite and > 0, got {v}"),
+                ));
             }
         }
         Ok(())
@@ -117,7 +128,10 @@ impl PreferenceSplit {
         let convert = |key: &str, list: &[[i8; 5]]| -> Result<Vec<Preference>> {
             list.iter()
                 .enumerate()
-                .map(|(i, t)| Preference::from_theta(*t).ok_or_else(|| bad(format!("{key}[{i}] = {t:?} is not a preference"))))
+                .map(|(i, t)| {
+                    Preference::from_theta(*t)
+                        .ok_or_else(|| bad(format!("{key}[{i}] = {t:?} is not a preference")))
+                })
                 .collect()
         };
         Ok(PreferenceSplit {
@@ -132,7 +146,9 @@ impl PreferenceSplit {
         if n_train + n_test > all.len() || n_train == 0 {
             return Err(LearnError::invalid(
                 "preferences",
-                format!("{n_train} train + {n_test} test preferences: need 1..=242 in total, at least one to train on"),
+                format!(
+                    "{n_train} train + {n_test} test preferences: need 1..=242 in total, at least one to train on"
+                ),
             ));
         }
         all.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
@@ -173,13 +189,25 @@ pub struct PhaseReport {
     pub preferences: Vec<PreferenceMetrics>,
     /// Means over all preferences.
     pub overall: MetricSummary,
-    /// Means per density class (sparse, medium, dense).
+    /// Means per density class (sparse, medium, dense), for the classes present.
     pub by_density: Vec<(Density, MetricSummary)>,
 }
 
 impl PhaseReport {
+    /// Mean win rate of `density`'s preferences, if any were evaluated.
+    pub fn density_win_rate(&self, density: Density) -> Option<f64> {
+        self.by_density
+            .iter()
+            .find(|(d, _)| *d == density)
+            .map(|(_, s)| s.win_rate)
+    }
+
     fn new(phase: &str, preferences: Vec<PreferenceMetrics>) -> Self {
-        let by_density = Density::ALL.iter().map(|d| (*d, summarize(&preferences, Some(*d)))).collect();
+        let by_density = Density::ALL
+            .iter()
+            .map(|d| (*d, summarize(&preferences, Some(*d))))
+            .filter(|(_, s)| s.preferences > 0)
+            .collect();
         PhaseReport {
             phase: phase.to_string(),
             overall: summarize(&preferences, None),
@@ -219,7 +247,8 @@ pub struct Learner<'a> {
     test_features: Vec<FeatureVector>,
 }
 
-fn apply_mask(states: &mut [f32], mask: &StateMask) {
+/// Multiplies every 19-d state in `states` by `mask` (explicit masking).
+pub fn apply_mask(states: &mut [f32], mask: &StateMask) {
     for s in states.chunks_exact_mut(StateLayout::DIM) {
         for (v, m) in s.iter_mut().zip(mask) {
             *v *= *m as f32;
@@ -258,13 +287,22 @@ impl<'a> Learner<'a> {
     ) -> Result<Self> {
         settings.validate("training")?;
         if split.train.is_empty() {
-            return Err(LearnError::invalid("preferences", "the split has no train preference"));
+            return Err(LearnError::invalid(
+                "preferences",
+                "the split has no train preference",
+            ));
         }
         if dataset.split.train.is_empty() {
-            return Err(LearnError::invalid("dataset", "the dataset's training split is empty"));
+            return Err(LearnError::invalid(
+                "dataset",
+                "the dataset's training split is empty",
+            ));
         }
         if dataset.test.len() < 2 {
-            return Err(LearnError::invalid("dataset", "the dataset has no test pair"));
+            return Err(LearnError::invalid(
+                "dataset",
+                "the dataset has no test pair",
+            ));
         }
         let prefs: Vec<Preference> = split.train.iter().chain(&split.test).copied().collect();
         let masks = match method.mask_source() {
@@ -275,12 +313,22 @@ impl<'a> Learner<'a> {
         for p in &prefs {
             let e = encoder.encode(&p.instruction(InstructionStyle::Clear))?;
             if e.len() != EMBED_DIM {
-                return Err(LearnError::invalid("encoder", format!("{} gave {} values, expected {EMBED_DIM}", encoder.name(), e.len())));
+                return Err(LearnError::invalid(
+                    "encoder",
+                    format!(
+                        "{} gave {} values, expected {EMBED_DIM}",
+                        encoder.name(),
+                        e.len()
+                    ),
+                ));
             }
             embeddings.insert(*p, e);
         }
         let pool = dataset.split.train.clone();
-        let pool_features = pool.iter().map(|i| dataset.scaling.normalize(&dataset.train.features[*i])).collect();
+        let pool_features = pool
+            .iter()
+            .map(|i| dataset.scaling.normalize(&dataset.train.features[*i]))
+            .collect();
         Ok(Learner {
             dataset,
             method,
@@ -372,13 +420,19 @@ impl<'a> Learner<'a> {
         // Perturbed copies of the demos for the implicit masking loss.
         let mut weights = Vec::new();
         let implicit = match &self.method.masks {
-            MaskUse::Implicit { lambda, form, repeats, .. } => Some((*lambda, *form, *repeats)),
+            MaskUse::Implicit {
+                lambda,
+                form,
+                repeats,
+                ..
+            } => Some((*lambda, *form, *repeats)),
             _ => None,
         };
         if let Some((_, form, repeats)) = implicit {
             for d in batch {
                 let mask = self.masks.get(&d.preference);
-                let irrelevant: Vec<usize> = (0..StateLayout::DIM).filter(|j| mask[*j] == 0).collect();
+                let irrelevant: Vec<usize> =
+                    (0..StateLayout::DIM).filter(|j| mask[*j] == 0).collect();
                 let base = self.dataset.train.trajectory_states(d.trajectory);
                 for _ in 0..repeats {
                     let mut s = base.to_vec();
@@ -434,7 +488,10 @@ impl<'a> Learner<'a> {
             IrlEstimator::Pooled => irl_pooled(c_demo, c_sample, &model.dev),
             IrlEstimator::PerInstruction => {
                 let dg: Vec<usize> = batch.iter().map(|d| d.preference.code() as usize).collect();
-                let sg: Vec<usize> = samples.iter().map(|d| d.preference.code() as usize).collect();
+                let sg: Vec<usize> = samples
+                    .iter()
+                    .map(|d| d.preference.code() as usize)
+                    .collect();
                 irl_per_instruction(c_demo, c_sample, &dg, &sg, &model.dev)
             }
         };
@@ -516,9 +573,32 @@ impl<'a> Learner<'a> {
         Ok(())
     }
 
+    /// Learned costs of trajectories (`states`: n x 21 x 19) under `pref`'s instruction, with the
+    /// method's input masking applied (explicit masks hide the masked dimensions).
+    pub fn learned_costs(
+        &self,
+        model: &RewardModel,
+        pref: &Preference,
+        mut states: Vec<f32>,
+    ) -> Vec<f32> {
+        if self.method.is_explicit() {
+            apply_mask(&mut states, &self.masks.get(pref));
+        }
+        let n = states.len() / TRAJ;
+        let emb: Vec<f32> = (0..n)
+            .flat_map(|_| self.embeddings[pref].iter().copied())
+            .collect();
+        model.trajectory_costs(&model.states(states), model.embeddings(emb))
+    }
+
     /// Learned test-trajectory costs of `pref`, with optional noise (21 x 19) on the dims where
     /// `noise_mask` is 0.
-    fn test_costs(&self, model: &RewardModel, pref: &Preference, noise: Option<(&[f32], &StateMask)>) -> Vec<f32> {
+    fn test_costs(
+        &self,
+        model: &RewardModel,
+        pref: &Preference,
+        noise: Option<(&[f32], &StateMask)>,
+    ) -> Vec<f32> {
         let test = &self.dataset.test;
         let mut states = test.states.data.clone();
         if let Some((noise, mask)) = noise {
@@ -530,12 +610,7 @@ impl<'a> Learner<'a> {
                 }
             }
         }
-        if self.method.is_explicit() {
-            apply_mask(&mut states, &self.masks.get(pref));
-        }
-        let n = test.len();
-        let emb: Vec<f32> = (0..n).flat_map(|_| self.embeddings[pref].iter().copied()).collect();
-        model.trajectory_costs(&model.states(states), model.embeddings(emb))
+        self.learned_costs(model, pref, states)
     }
 
     /// Evaluates `model` on the test set for `prefs`.
@@ -552,16 +627,29 @@ impl<'a> Learner<'a> {
             noisy.push(
                 noises
                     .iter()
-                    .map(|z| self.test_costs(model, p, Some((z, &oracle))).iter().map(|c| -c).collect())
+                    .map(|z| {
+                        self.test_costs(model, p, Some((z, &oracle)))
+                            .iter()
+                            .map(|c| -c)
+                            .collect()
+                    })
                     .collect::<Vec<Vec<f32>>>(),
             );
         }
-        let variances = if noises.is_empty() { vec![] } else { reward_variance(&noisy) };
+        let variances = if noises.is_empty() {
+            vec![]
+        } else {
+            reward_variance(&noisy)
+        };
         let metrics = prefs
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let gt: Vec<f64> = self.test_features.iter().map(|f| cost(&p.theta, f)).collect();
+                let gt: Vec<f64> = self
+                    .test_features
+                    .iter()
+                    .map(|f| cost(&p.theta, f))
+                    .collect();
                 preference_metrics(p, &gt, &learned[i], variances.get(i).copied())
             })
             .collect();
@@ -571,10 +659,26 @@ impl<'a> Learner<'a> {
     /// The paper's protocol: pretrain, evaluate, fine-tune, evaluate.
     pub fn run(&self, split: &PreferenceSplit, observer: &mut dyn Observer) -> Result<RunOutcome> {
         let s = self.settings;
-        let total = s.epochs + if split.test.is_empty() { 0 } else { s.finetune_epochs };
+        let total = s.epochs
+            + if split.test.is_empty() {
+                0
+            } else {
+                s.finetune_epochs
+            };
         let mut model = RewardModel::new(s.seed);
         let demos = self.demonstrations(&split.train);
-        self.train(&mut model, "pretrain", &demos, &split.train, s.epochs, s.lr, STREAM_BATCHES, observer, 0, total)?;
+        self.train(
+            &mut model,
+            "pretrain",
+            &demos,
+            &split.train,
+            s.epochs,
+            s.lr,
+            STREAM_BATCHES,
+            observer,
+            0,
+            total,
+        )?;
         let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)];
         let pretrained = model.clone();
         if !split.test.is_empty() {

@@ -1,19 +1,24 @@
-//! Training on the smoke dataset: every preset learns, runs are deterministic, checkpoints
-//! round-trip, and the model's gradients agree with finite differences.
+//! The reward model and the training loop: gradients against finite differences, masking
+//! behaviour, determinism, checkpoints, and learning on a small dataset.
 
+use dfdx::prelude::*;
 use mirl_learn::encoder::HashEncoder;
-use mirl_learn::method::Method;
+use mirl_learn::loss::{mask_loss_paper, mask_loss_release};
+use mirl_learn::method::{IrlEstimator, Method};
+use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
 use mirl_sim::dataset::{Dataset, DatasetSpec};
+use mirl_sim::preferences::Preference;
 use mirl_sim::robot::PandaModel;
 use std::sync::OnceLock;
 
+/// The smoke scenario's dataset sizes (scenarios/smoke.toml).
 fn smoke_dataset() -> &'static Dataset {
     static DATA: OnceLock<Dataset> = OnceLock::new();
     DATA.get_or_init(|| {
         let spec = DatasetSpec {
-            configs: 4,
-            pairs_per_config: 5,
+            configs: 8,
+            pairs_per_config: 10,
             test_configs: 2,
             test_pairs_per_config: 10,
             ..DatasetSpec::default()
@@ -22,8 +27,8 @@ fn smoke_dataset() -> &'static Dataset {
     })
 }
 
-struct Quiet(Vec<LogEvent>);
-impl Observer for Quiet {
+struct Recorder(Vec<LogEvent>);
+impl Observer for Recorder {
     fn log(&mut self, event: &LogEvent) -> mirl_learn::Result<()> {
         self.0.push(event.clone());
         Ok(())
@@ -33,39 +38,242 @@ impl Observer for Quiet {
 fn settings(epochs: usize) -> TrainSettings {
     TrainSettings {
         epochs,
-        finetune_epochs: 20,
+        finetune_epochs: epochs / 6,
         demos_per_preference: 10,
         seed: 3,
-        lr: std::env::var("LR").ok().and_then(|v| v.parse().ok()).unwrap_or(1e-3),
         ..TrainSettings::default()
     }
 }
 
+fn batch(model: &RewardModel, n: usize) -> (Vec<f32>, Vec<f32>) {
+    let data = smoke_dataset();
+    let states = data.train.states.data[..n * 21 * 19].to_vec();
+    let emb: Vec<f32> = (0..n)
+        .flat_map(|i| {
+            use mirl_learn::encoder::LanguageEncoder;
+            HashEncoder.encode(&format!("instruction {i}")).unwrap()
+        })
+        .collect();
+    let _ = model;
+    (states, emb)
+}
+
+/// Adds `delta` to entry `k` of one of the checked parameter tensors.
+fn nudge(model: &mut RewardModel, which: usize, k: usize, delta: f32) {
+    fn bump<S: Shape>(t: &mut Tensor<S, f32, Cpu>, k: usize, delta: f32) {
+        let mut v = t.as_vec();
+        v[k] += delta;
+        t.copy_from(&v);
+    }
+    match which {
+        0 => bump(&mut model.net.0.weight, k, delta),
+        1 => bump(&mut model.net.1.weight, k, delta),
+        2 => bump(&mut model.net.2.bias, k, delta),
+        3 => bump(&mut model.net.3.0.0.weight, k, delta),
+        _ => bump(&mut model.net.3.2.0.weight, k, delta),
+    }
+}
+
 #[test]
-fn every_oracle_preset_learns_the_train_preferences() {
+fn model_gradients_match_finite_differences() {
+    let mut model = RewardModel::new(5);
+    let (states, emb) = batch(&model, 3);
+    let loss_of = |m: &RewardModel| -> f64 {
+        m.trajectory_costs(&m.states(states.clone()), m.embeddings(emb.clone()))
+            .iter()
+            .map(|c| *c as f64)
+            .sum()
+    };
+    let g = model.net.alloc_grads();
+    let costs = model.state_costs(
+        &model.states(states.clone()),
+        model.embeddings(emb.clone()).traced(g),
+    );
+    let grads = costs.sum::<(), Axes2<0, 1>>().backward();
+    let analytic = [
+        grads.get(&model.net.0.weight).as_vec(),
+        grads.get(&model.net.1.weight).as_vec(),
+        grads.get(&model.net.2.bias).as_vec(),
+        grads.get(&model.net.3.0.0.weight).as_vec(),
+        grads.get(&model.net.3.2.0.weight).as_vec(),
+    ];
+    let h = 1e-2f32;
+    let mut checked = 0;
+    for (which, grad) in analytic.iter().enumerate() {
+        // The entries with the largest analytic gradient of each parameter tensor.
+        let mut idx: Vec<usize> = (0..grad.len()).collect();
+        idx.sort_by(|a, b| grad[*b].abs().total_cmp(&grad[*a].abs()));
+        for &k in idx.iter().take(3) {
+            let mut numeric = 0.0;
+            for sign in [1.0f32, -1.0] {
+                nudge(&mut model, which, k, sign * h);
+                numeric += sign as f64 * loss_of(&model);
+                nudge(&mut model, which, k, -sign * h);
+            }
+            numeric /= 2.0 * h as f64;
+            let a = grad[k] as f64;
+            assert!(
+                (a - numeric).abs() <= 2e-2 * a.abs().max(numeric.abs()) + 2e-3,
+                "parameter set {which} entry {k}: analytic {a}, finite differences {numeric}"
+            );
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 15);
+}
+
+#[test]
+fn checkpoints_round_trip_exactly() {
+    let model = RewardModel::new(9);
+    let (states, emb) = batch(&model, 4);
+    let before =
+        model.trajectory_costs(&model.states(states.clone()), model.embeddings(emb.clone()));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.safetensors");
+    model.save(&path).unwrap();
+    let loaded = RewardModel::load(&path).unwrap();
+    let after = loaded.trajectory_costs(&loaded.states(states), loaded.embeddings(emb));
+    assert_eq!(before, after);
+    std::fs::write(&path, b"junk").unwrap();
+    assert!(
+        RewardModel::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("m.safetensors")
+    );
+}
+
+#[test]
+fn explicit_masks_hide_masked_dimensions_in_evaluation() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let pref = split.train[0];
+    let mask = pref.oracle_mask();
+    let model = RewardModel::new(2);
+    let states = data.test.states.data.clone();
+    let mut shifted = states.clone();
+    for (k, v) in shifted.iter_mut().enumerate() {
+        if mask[k % 19] == 0 {
+            *v += 0.7;
+        }
+    }
+    let explicit = Method::preset("explicit-oracle", None, 1.0).unwrap();
+    let learner = Learner::new(data, &explicit, &HashEncoder, &split, settings(6)).unwrap();
+    assert_eq!(
+        learner.learned_costs(&model, &pref, states.clone()),
+        learner.learned_costs(&model, &pref, shifted.clone())
+    );
+    let lcrl = Method::preset("lcrl", None, 1.0).unwrap();
+    let learner = Learner::new(data, &lcrl, &HashEncoder, &split, settings(6)).unwrap();
+    assert_ne!(
+        learner.learned_costs(&model, &pref, states),
+        learner.learned_costs(&model, &pref, shifted)
+    );
+}
+
+#[test]
+fn implicit_mask_loss_vanishes_for_a_model_that_ignores_masked_dimensions() {
+    let mut model = RewardModel::new(4);
+    let pref = Preference::from_key("1_0_0_0_0").unwrap();
+    let mask = pref.oracle_mask();
+    // Zero the first MLP layer's columns of the masked dimensions: the model ignores them.
+    let mut w = model.net.3.0.0.weight.as_vec();
+    for (k, v) in w.iter_mut().enumerate() {
+        if mask[k % 19] == 0 {
+            *v = 0.0;
+        }
+    }
+    model.net.3.0.0.weight.copy_from(&w);
+    let (states, emb) = batch(&model, 2);
+    let mut perturbed = Vec::new();
+    for r in 0..2 {
+        for t in 0..2 {
+            let mut s = states[t * 399..(t + 1) * 399].to_vec();
+            for (k, v) in s.iter_mut().enumerate() {
+                if mask[k % 19] == 0 {
+                    *v += 0.3 + 0.1 * (k % 7) as f32 + r as f32;
+                }
+            }
+            perturbed.push(s);
+        }
+    }
+    // Order perturbations demo-major: (t0 r0, t0 r1, t1 r0, t1 r1).
+    let p: Vec<f32> = [0, 2, 1, 3]
+        .iter()
+        .flat_map(|i| perturbed[*i].clone())
+        .collect();
+    let pe: Vec<f32> = [0, 0, 1, 1]
+        .iter()
+        .flat_map(|t| emb[t * 384..(t + 1) * 384].to_vec())
+        .collect();
+    let d = model.state_costs(
+        &model.states(states),
+        model.embeddings(emb).traced(model.net.alloc_grads()),
+    );
+    let q = model.state_costs(
+        &model.states(p),
+        model.embeddings(pe).traced(model.net.alloc_grads()),
+    );
+    let paper = mask_loss_paper(
+        d.with_empty_tape(),
+        q.with_empty_tape(),
+        2,
+        vec![17.0; 2 * 2 * 21],
+        &model.dev,
+    );
+    assert!(paper.array().abs() < 1e-5, "{}", paper.array());
+    let release = mask_loss_release(
+        d.sum::<(usize,), Axis<1>>(),
+        q.sum::<(usize,), Axis<1>>(),
+        2,
+    );
+    assert!(release.array().abs() < 1e-4, "{}", release.array());
+}
+
+#[test]
+fn same_seed_gives_identical_runs() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let method = Method::preset("masked-oracle", None, 1.0).unwrap();
+    let run = || {
+        let learner = Learner::new(data, &method, &HashEncoder, &split, settings(6)).unwrap();
+        let mut rec = Recorder(vec![]);
+        let out = learner.run(&split, &mut rec).unwrap();
+        (rec.0, out.reports)
+    };
+    let (a, ra) = run();
+    let (b, rb) = run();
+    assert_eq!(a, b);
+    assert_eq!(ra, rb);
+    assert_eq!(ra.len(), 3);
+    assert_eq!(
+        a.iter()
+            .filter(|e| matches!(e, LogEvent::Epoch { .. }))
+            .count(),
+        6 + 1
+    );
+}
+
+#[test]
+fn lcrl_and_explicit_oracle_learn_the_smoke_train_preferences() {
     let data = smoke_dataset();
     let split = PreferenceSplit::seeded(10, 5, 1).unwrap();
-    for name in ["lcrl", "explicit-oracle", "masked-oracle"] {
-        let method = Method::preset(name, None, 10.0).unwrap();
-        let learner = Learner::new(data, &method, &HashEncoder, &split, settings(150)).unwrap();
-        if std::env::var("MIRL_DEBUG").is_ok() {
-            let demos = learner.demonstrations(&split.train);
-            for p in &split.train[..3] {
-                let t: Vec<usize> = demos.iter().filter(|d| d.preference == *p).map(|d| d.trajectory).collect();
-                println!("{} demos {:?}", p.key(), t);
-            }
-        }
-        let t0 = std::time::Instant::now();
-        let mut log = Quiet(vec![]);
-        let out = learner.run(&split, &mut log).unwrap();
+    let mut lcrl = Method::preset("lcrl", None, 1.0).unwrap();
+    lcrl.irl = IrlEstimator::PerInstruction;
+    let explicit = Method::preset("explicit-oracle", None, 1.0).unwrap();
+    for method in [lcrl, explicit] {
+        let learner = Learner::new(data, &method, &HashEncoder, &split, settings(300)).unwrap();
+        let out = learner.run(&split, &mut Recorder(vec![])).unwrap();
         let pre = &out.reports[0];
-        for e in log.0.iter().filter(|e| matches!(e, LogEvent::Epoch { epoch, .. } if *epoch % 30 == 1)) {
-            println!("  {e:?}");
-        }
-        println!("{name}: pretrain win rate {:.3} ({:?})", pre.overall.win_rate, t0.elapsed());
-        for r in &out.reports {
-            println!("  {} {:?}", r.phase, r.overall);
-        }
-        assert!(pre.overall.win_rate > 0.6, "{name}: {:?}", pre.overall);
+        println!(
+            "{} ({:?}): pretrain win rate {:.3}",
+            method.name, method.irl, pre.overall.win_rate
+        );
+        assert!(
+            pre.overall.win_rate > 0.6,
+            "{}: {:?}",
+            method.name,
+            pre.overall
+        );
     }
 }

@@ -1,0 +1,395 @@
+//! `mirl train`, `mirl eval` and `mirl embed`: one method trained and evaluated with the
+//! scenario's protocol, run directories, and embedding tables.
+
+use crate::scenario::{EncoderChoice, Scenario, SplitChoice};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mirl_learn::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
+use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method};
+use mirl_learn::model::RewardModel;
+use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport, PreferenceSplit, TrainSettings};
+use mirl_sim::dataset::Dataset;
+use mirl_sim::preferences::{Density, InstructionStyle, Preference};
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Reference data directory from `$MIRL_REFERENCE_DATA`, if set.
+pub fn reference_data() -> Option<PathBuf> {
+    std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from)
+}
+
+/// The release's simulation preference split, relative to the reference data.
+pub const SIM_SPLIT: &str = "splits/sim_preference_split.json";
+
+/// Everything needed to rebuild a run's learner, recorded as `run.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file (if any).
+    pub scenario_file: Option<PathBuf>,
+    /// The dataset directory trained on.
+    pub data: PathBuf,
+    /// The method, in full.
+    pub method: Method,
+    /// Training settings (seed, epochs, demos, ...).
+    pub settings: TrainSettings,
+    /// Encoder used.
+    pub encoder: EncoderChoice,
+    /// Embedding table for `minilm`.
+    pub embedding_table: Option<PathBuf>,
+    /// Train preference keys.
+    pub train_preferences: Vec<String>,
+    /// Test preference keys.
+    pub test_preferences: Vec<String>,
+    /// Version of the harness.
+    pub crate_version: String,
+}
+
+/// The scenario's encoder.
+pub fn make_encoder(
+    choice: EncoderChoice,
+    table: Option<&Path>,
+) -> Result<Box<dyn LanguageEncoder>> {
+    Ok(match choice {
+        EncoderChoice::Hash => Box::new(HashEncoder),
+        EncoderChoice::Minilm => {
+            let stem = table.context("the minilm encoder needs an embedding table")?;
+            Box::new(
+                EmbeddingTable::load(stem)
+                    .with_context(|| format!("loading the embedding table {}", stem.display()))?,
+            )
+        }
+    })
+}
+
+fn table_path(scenario: &Scenario, file: Option<&Path>) -> PathBuf {
+    let base = file
+        .and_then(|f| f.parent())
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
+    base.join(&scenario.training.embedding_table)
+}
+
+/// The preference split a scenario asks for.
+pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSplit> {
+    let t = &scenario.training;
+    let seeded = || PreferenceSplit::seeded(t.train_preferences, t.test_preferences, seed);
+    Ok(match (t.preference_split, reference_data()) {
+        (SplitChoice::Release, Some(dir)) => {
+            let mut split =
+                PreferenceSplit::from_release_file(&dir.join(SIM_SPLIT), t.train_preferences)?;
+            split.test.truncate(t.test_preferences);
+            split
+        }
+        _ => seeded()?,
+    })
+}
+
+/// A method by preset name, with the scenario's masking-loss settings.
+pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) -> Result<Method> {
+    let default_masks = reference_data().map(|d| d.join(GPT4O_CLEAR_MASKS));
+    let masks = llm_masks.map(Path::to_path_buf).or(default_masks);
+    let t = &scenario.training;
+    let mut method = Method::preset(name, masks.as_deref(), t.lambda)?;
+    method.irl = t.irl;
+    if let MaskUse::Implicit { form, repeats, .. } = &mut method.masks {
+        *form = t.mask_loss;
+        *repeats = t.mask_repeats;
+    }
+    Ok(method)
+}
+
+/// Streams log events to `log.jsonl` and shows progress.
+struct RunObserver {
+    log: std::io::BufWriter<std::fs::File>,
+    bar: ProgressBar,
+}
+
+impl Observer for RunObserver {
+    fn log(&mut self, event: &LogEvent) -> mirl_learn::Result<()> {
+        let line = serde_json::to_string(event).expect("log events serialise");
+        writeln!(self.log, "{line}").map_err(|e| mirl_learn::LearnError::io("log.jsonl", e))?;
+        if let LogEvent::Epoch { phase, loss, .. } = event {
+            self.bar.set_message(format!("{phase} loss {loss:.4}"));
+        }
+        Ok(())
+    }
+
+    fn progress(&mut self, done: usize, total: usize) {
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+    }
+}
+
+fn progress_bar(len: u64, unit: &str) -> ProgressBar {
+    ProgressBar::new(len).with_style(
+        ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, eta {{eta}}"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    )
+}
+
+/// Options of `mirl train`.
+pub struct TrainOptions {
+    /// Scenario file (built-in default when `None`).
+    pub scenario: Option<PathBuf>,
+    /// Dataset directory.
+    pub data: PathBuf,
+    /// Method preset.
+    pub method: String,
+    /// Demonstrations per preference (overrides the scenario).
+    pub demos: Option<usize>,
+    /// Seed (overrides the scenario).
+    pub seed: Option<u64>,
+    /// Pretraining epochs (overrides the scenario).
+    pub epochs: Option<usize>,
+    /// Fine-tuning epochs (overrides the scenario).
+    pub finetune_epochs: Option<usize>,
+    /// Recorded LLM mask file (default `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`).
+    pub llm_masks: Option<PathBuf>,
+    /// Run directory to create.
+    pub out: PathBuf,
+}
+
+fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
+    Ok(match path {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::builtin(),
+    })
+}
+
+fn load_dataset(dir: &Path) -> Result<Dataset> {
+    Ok(Dataset::load(dir)
+        .with_context(|| {
+            format!(
+                "loading the dataset {} (make one with `mirl generate`)",
+                dir.display()
+            )
+        })?
+        .0)
+}
+
+fn print_reports(reports: &[PhaseReport]) {
+    println!(
+        "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "phase", "prefs", "win", "sparse", "medium", "dense", "regret", "variance"
+    );
+    for r in reports {
+        let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        let d = |density| r.density_win_rate(density);
+        println!(
+            "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            r.phase,
+            r.overall.preferences,
+            fmt(Some(r.overall.win_rate)),
+            fmt(d(Density::Sparse)),
+            fmt(d(Density::Medium)),
+            fmt(d(Density::Dense)),
+            fmt(Some(r.overall.regret)),
+            r.overall
+                .reward_variance
+                .map_or("-".into(), |v| format!("{v:.5}"))
+        );
+    }
+}
+
+/// `mirl train`: trains one method with the scenario's protocol into a new run directory.
+pub fn train(opts: TrainOptions) -> Result<()> {
+    let scenario = load_scenario(&opts.scenario)?;
+    mirl_sim::dataset::check_output_dir(&opts.out)?;
+    let mut settings = scenario.training.settings;
+    if let Some(v) = opts.demos {
+        settings.demos_per_preference = v;
+    }
+    if let Some(v) = opts.seed {
+        settings.seed = v;
+    }
+    if let Some(v) = opts.epochs {
+        settings.epochs = v;
+    }
+    if let Some(v) = opts.finetune_epochs {
+        settings.finetune_epochs = v;
+    }
+    let dataset = load_dataset(&opts.data)?;
+    let method = make_method(&opts.method, &scenario, opts.llm_masks.as_deref())?;
+    let table = (scenario.training.encoder == EncoderChoice::Minilm)
+        .then(|| table_path(&scenario, opts.scenario.as_deref()));
+    let encoder = make_encoder(scenario.training.encoder, table.as_deref())?;
+    let split = preference_split(&scenario, settings.seed)?;
+    let learner = Learner::new(&dataset, &method, encoder.as_ref(), &split, settings)?;
+
+    let parent = opts
+        .out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = opts
+        .out
+        .file_name()
+        .context("--out has no final component")?
+        .to_string_lossy()
+        .to_string();
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).ok();
+    }
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let result = (|| -> Result<()> {
+        let log = std::fs::File::create(tmp.join("log.jsonl")).context("creating log.jsonl")?;
+        let mut observer = RunObserver {
+            log: std::io::BufWriter::new(log),
+            bar: progress_bar(
+                (settings.epochs + settings.finetune_epochs) as u64,
+                "epochs",
+            ),
+        };
+        let outcome = learner
+            .run(&split, &mut observer)
+            .with_context(|| format!("training {} on {}", method.name, opts.data.display()))?;
+        observer.bar.finish_and_clear();
+        observer.log.flush().context("writing log.jsonl")?;
+        outcome
+            .pretrained
+            .save(&tmp.join("pretrained.safetensors"))?;
+        outcome.finetuned.save(&tmp.join("model.safetensors"))?;
+        let record = RunRecord {
+            scenario: scenario.name.clone(),
+            scenario_file: opts.scenario.clone(),
+            data: opts.data.clone(),
+            method: method.clone(),
+            settings,
+            encoder: scenario.training.encoder,
+            embedding_table: table.clone(),
+            train_preferences: split.train.iter().map(|p| p.key()).collect(),
+            test_preferences: split.test.iter().map(|p| p.key()).collect(),
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        };
+        std::fs::write(
+            tmp.join("run.json"),
+            serde_json::to_string_pretty(&record)? + "\n",
+        )
+        .context("writing run.json")?;
+        std::fs::write(
+            tmp.join("metrics.json"),
+            serde_json::to_string_pretty(&outcome.reports)? + "\n",
+        )
+        .context("writing metrics.json")?;
+        print_reports(&outcome.reports);
+        Ok(())
+    })();
+    match result {
+        Ok(()) => {
+            if opts.out.exists() {
+                std::fs::remove_dir(&opts.out)
+                    .with_context(|| format!("replacing {}", opts.out.display()))?;
+            }
+            std::fs::rename(&tmp, &opts.out)
+                .with_context(|| format!("moving the run to {}", opts.out.display()))?;
+            println!("run written to {}", opts.out.display());
+            Ok(())
+        }
+        Err(e) => {
+            std::fs::remove_dir_all(&tmp).ok();
+            Err(e)
+        }
+    }
+}
+
+fn keys(list: &[String], what: &str) -> Result<Vec<Preference>> {
+    list.iter()
+        .enumerate()
+        .map(|(i, k)| {
+            Preference::from_key(k)
+                .with_context(|| format!("run.json {what}[{i}] = {k:?} is not a preference"))
+        })
+        .collect()
+}
+
+/// `mirl eval`: evaluates a run's final model on a dataset's test set.
+pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
+    let path = run.join("run.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let record: RunRecord =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let model = RewardModel::load(&run.join("model.safetensors"))?;
+    let dataset = load_dataset(data)?;
+    let split = PreferenceSplit {
+        train: keys(&record.train_preferences, "train_preferences")?,
+        test: keys(&record.test_preferences, "test_preferences")?,
+    };
+    let encoder = make_encoder(record.encoder, record.embedding_table.as_deref())?;
+    let learner = Learner::new(
+        &dataset,
+        &record.method,
+        encoder.as_ref(),
+        &split,
+        record.settings,
+    )?;
+    let bar = progress_bar(2, "preference sets");
+    bar.set_message(format!("evaluating {}", record.method.name));
+    let mut reports = vec![learner.evaluate(&model, "train_prefs", &split.train)];
+    bar.inc(1);
+    if !split.test.is_empty() {
+        reports.push(learner.evaluate(&model, "test_prefs", &split.test));
+    }
+    bar.finish_and_clear();
+    print_reports(&reports);
+    if let Some(out) = out {
+        mirl_learn::write_atomically(
+            out,
+            (serde_json::to_string_pretty(&reports)? + "\n").as_bytes(),
+        )?;
+        println!("metrics written to {}", out.display());
+    }
+    Ok(())
+}
+
+/// Every instruction the scenarios use: clear, omit-referent and omit-expression, all preferences.
+pub fn scenario_instructions() -> Vec<String> {
+    let mut out = Vec::new();
+    for style in [
+        InstructionStyle::Clear,
+        InstructionStyle::OmitReferent,
+        InstructionStyle::OmitExpression,
+    ] {
+        for p in Preference::all() {
+            let text = p.instruction(style);
+            if !out.contains(&text) {
+                out.push(text);
+            }
+        }
+    }
+    out
+}
+
+/// `mirl embed`: writes (or extends) an embedding table with `encoder`.
+pub fn embed(encoder: &str, table: &Path, add: &[String]) -> Result<()> {
+    let enc: Box<dyn LanguageEncoder> = match encoder {
+        "hash" => Box::new(HashEncoder),
+        "minilm" => bail!(
+            "this build has no native all-MiniLM-L6-v2 encoder yet; only the `hash` encoder can write tables"
+        ),
+        other => bail!("unknown encoder {other:?} (hash, minilm)"),
+    };
+    let mut texts = if table.with_extension("json").exists() {
+        EmbeddingTable::load(table)?.index().texts.clone()
+    } else {
+        scenario_instructions()
+    };
+    texts.extend(add.iter().cloned());
+    let built = EmbeddingTable::build(enc.as_ref(), &texts, "")?;
+    built.save(table)?;
+    println!(
+        "{} instructions embedded with {} into {}.npy/.json",
+        built.index().texts.len(),
+        enc.name(),
+        table.display()
+    );
+    Ok(())
+}

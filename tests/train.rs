@@ -1,0 +1,188 @@
+//! End-to-end tests of `mirl train` and `mirl eval`.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn mirl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("mirl runs")
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "mirl failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+fn fails(out: &Output) -> String {
+    assert!(!out.status.success(), "mirl unexpectedly succeeded");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn train_then_eval_through_the_cli() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    ok(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        s(&data),
+    ]));
+    let run = tmp.path().join("run");
+    let args = [
+        "train",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--data",
+        s(&data),
+        "--method",
+        "masked-oracle",
+        "--demos",
+        "4",
+        "--seed",
+        "11",
+        "--epochs",
+        "4",
+        "--finetune-epochs",
+        "2",
+        "--out",
+        s(&run),
+    ];
+    let stdout = ok(&mirl(&args));
+    assert!(
+        stdout.contains("pretrain") && stdout.contains("zero_shot") && stdout.contains("finetuned"),
+        "{stdout}"
+    );
+    for f in [
+        "run.json",
+        "log.jsonl",
+        "metrics.json",
+        "model.safetensors",
+        "pretrained.safetensors",
+    ] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    let log = std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    let epochs = log
+        .lines()
+        .filter(|l| l.contains("\"event\":\"epoch\""))
+        .count();
+    assert_eq!(epochs, 6);
+    for line in log.lines() {
+        serde_json::from_str::<serde_json::Value>(line).unwrap();
+    }
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(record["settings"]["seed"], 11);
+    assert_eq!(record["settings"]["demos_per_preference"], 4);
+    assert_eq!(record["train_preferences"].as_array().unwrap().len(), 10);
+
+    // Evaluating the saved model reproduces the run's fine-tuned test metrics.
+    let metrics_out = tmp.path().join("eval.json");
+    let stdout = ok(&mirl(&[
+        "eval",
+        "--model",
+        s(&run),
+        "--data",
+        s(&data),
+        "--out",
+        s(&metrics_out),
+    ]));
+    assert!(stdout.contains("test_prefs"), "{stdout}");
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&metrics_out).unwrap()).unwrap();
+    let trained: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(eval[1]["preferences"], trained[2]["preferences"]);
+
+    // The same command and seed give the same log.
+    let again = tmp.path().join("again");
+    let mut args2 = args;
+    args2[args2.len() - 1] = s(&again);
+    ok(&mirl(&args2));
+    assert_eq!(
+        log,
+        std::fs::read_to_string(again.join("log.jsonl")).unwrap()
+    );
+}
+
+#[test]
+fn bad_training_input_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    ok(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        s(&data),
+    ]));
+    let run = tmp.path().join("run");
+    let base = |method: &str| {
+        vec![
+            "train".to_string(),
+            "--scenario".into(),
+            "scenarios/smoke.toml".into(),
+            "--data".into(),
+            s(&data).into(),
+            "--method".into(),
+            method.into(),
+            "--epochs".into(),
+            "1".into(),
+            "--finetune-epochs".into(),
+            "1".into(),
+            "--out".into(),
+            s(&run).into(),
+        ]
+    };
+    let run_args = |args: Vec<String>| mirl(&args.iter().map(String::as_str).collect::<Vec<_>>());
+
+    let err = fails(&run_args(base("lc-rl")));
+    assert!(
+        err.contains("lc-rl") && err.contains("masked-oracle"),
+        "{err}"
+    );
+
+    let masks = tmp.path().join("masks.json");
+    std::fs::write(&masks, "{\"1_0_0_0_0\": [1, 0, 1]}").unwrap();
+    let mut args = base("explicit-llm");
+    args.extend(["--llm-masks".to_string(), s(&masks).to_string()]);
+    let err = fails(&run_args(args));
+    assert!(
+        err.contains("masks.json") && err.contains("1_0_0_0_0") && err.contains("3 values"),
+        "{err}"
+    );
+
+    let mut args = base("lcrl");
+    args.extend(["--demos".to_string(), "0".to_string()]);
+    let err = fails(&run_args(args));
+    assert!(err.contains("demos_per_preference"), "{err}");
+
+    let mut args = base("lcrl");
+    args[4] = s(&tmp.path().join("nodata")).to_string();
+    let err = fails(&run_args(args));
+    assert!(err.contains("nodata"), "{err}");
+    assert!(!run.exists(), "a failed run left its directory");
+
+    let err = fails(&mirl(&[
+        "eval",
+        "--model",
+        s(&tmp.path().join("norun")),
+        "--data",
+        s(&data),
+    ]));
+    assert!(err.contains("norun"), "{err}");
+}
