@@ -4,6 +4,7 @@
 
 use crate::encoder::{EMBED_DIM, LanguageEncoder};
 use crate::error::{LearnError, Result};
+use crate::frozen::FrozenModel;
 use crate::loss::{irl_per_instruction, irl_pooled, mask_loss_paper, mask_loss_release};
 use crate::masks::MaskTable;
 use crate::method::{IrlEstimator, MaskLossForm, MaskUse, Method};
@@ -595,7 +596,7 @@ impl<'a> Learner<'a> {
     /// `noise_mask` is 0.
     fn test_costs(
         &self,
-        model: &RewardModel,
+        model: &FrozenModel,
         pref: &Preference,
         noise: Option<(&[f32], &StateMask)>,
     ) -> Vec<f32> {
@@ -610,11 +611,15 @@ impl<'a> Learner<'a> {
                 }
             }
         }
-        self.learned_costs(model, pref, states)
+        if self.method.is_explicit() {
+            apply_mask(&mut states, &self.masks.get(pref));
+        }
+        model.trajectory_costs(&states, &self.embeddings[pref])
     }
 
     /// Evaluates `model` on the test set for `prefs`.
     pub fn evaluate(&self, model: &RewardModel, phase: &str, prefs: &[Preference]) -> PhaseReport {
+        let model = &FrozenModel::new(model);
         let mut rng = stream(self.settings.seed, STREAM_VARIANCE);
         let noises: Vec<Vec<f32>> = (0..self.settings.variance_repeats)
             .map(|_| (0..TRAJ).map(|_| StandardNormal.sample(&mut rng)).collect())

@@ -123,6 +123,23 @@ fn model_gradients_match_finite_differences() {
 }
 
 #[test]
+fn frozen_forward_matches_dfdx() {
+    let model = RewardModel::new(6);
+    let data = smoke_dataset();
+    let states = data.test.states.data.clone();
+    let n = data.test.len();
+    use mirl_learn::encoder::LanguageEncoder;
+    let e = HashEncoder.encode("Stay away from the laptop.").unwrap();
+    let emb: Vec<f32> = (0..n).flat_map(|_| e.clone()).collect();
+    let dfdx_costs = model.trajectory_costs(&model.states(states.clone()), model.embeddings(emb));
+    let fast = mirl_learn::frozen::FrozenModel::new(&model).trajectory_costs(&states, &e);
+    assert_eq!(fast.len(), n);
+    for (a, b) in dfdx_costs.iter().zip(&fast) {
+        assert!((a - b).abs() <= 1e-4 * a.abs().max(1.0), "{a} vs {b}");
+    }
+}
+
+#[test]
 fn checkpoints_round_trip_exactly() {
     let model = RewardModel::new(9);
     let (states, emb) = batch(&model, 4);
