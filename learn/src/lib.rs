@@ -7,6 +7,7 @@
 pub mod encoder;
 pub mod error;
 pub mod frozen;
+pub mod fused;
 pub mod loss;
 pub mod masks;
 pub mod method;

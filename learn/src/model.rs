@@ -85,10 +85,7 @@ impl RewardModel {
         let modulated = gamma.broadcast_like::<_, Axis<1>>(&shape) * states.clone()
             + beta.broadcast_like::<_, Axis<1>>(&shape);
         let rows = modulated.reshape_like(&(n * WAYPOINTS, Const::<{ StateLayout::DIM }>));
-        self.net
-            .3
-            .forward(rows)
-            .reshape_like(&(n, Const::<WAYPOINTS>))
+        crate::fused::mlp_costs(&self.net, &self.dev, rows).reshape_like(&(n, Const::<WAYPOINTS>))
     }
 
     /// Trajectory costs (no gradient) of `states` under `embeddings`.

@@ -294,3 +294,64 @@ fn lcrl_and_explicit_oracle_learn_the_smoke_train_preferences() {
         );
     }
 }
+
+#[test]
+fn fused_mlp_gradients_match_the_dfdx_layers() {
+    let model = RewardModel::new(8);
+    let data = smoke_dataset();
+    let n = 5000;
+    let rows: Vec<f32> = data.train.states.data[..n * 19]
+        .iter()
+        .map(|v| v * 0.7 + 0.1)
+        .collect();
+    let weights: Vec<f32> = (0..n)
+        .map(|i| ((i * 7919) % 13) as f32 / 13.0 - 0.4)
+        .collect();
+    let run = |fused: bool| {
+        let x0 = model.dev.tensor_from_vec(rows.clone(), (n, Const::<19>));
+        let w = model.dev.tensor_from_vec(weights.clone(), (n, Const::<1>));
+        let x = x0.clone().traced(Gradients::leaky());
+        let y = if fused {
+            mirl_learn::fused::mlp_costs(&model.net, &model.dev, x.with_empty_tape())
+        } else {
+            model.net.3.forward(x.with_empty_tape())
+        };
+        let value = y.as_vec();
+        let loss = (y * w).sum::<(), Axes2<0, 1>>() + x.sum::<(), Axes2<0, 1>>() * 0.0;
+        let g = loss.backward();
+        let m = &model.net.3;
+        let grads = vec![
+            g.get(&x0).as_vec(),
+            g.get(&m.0.0.weight).as_vec(),
+            g.get(&m.0.0.bias).as_vec(),
+            g.get(&m.1.0.weight).as_vec(),
+            g.get(&m.1.0.bias).as_vec(),
+            g.get(&m.2.0.weight).as_vec(),
+            g.get(&m.2.0.bias).as_vec(),
+            g.get(&m.3.weight).as_vec(),
+            g.get(&m.3.bias).as_vec(),
+        ];
+        (value, grads)
+    };
+    let (y_ref, g_ref) = run(false);
+    let (y_fused, g_fused) = run(true);
+    let rel = |a: &[f32], b: &[f32]| {
+        let diff: f32 = a
+            .iter()
+            .zip(b)
+            .map(|(p, q)| (p - q) * (p - q))
+            .sum::<f32>()
+            .sqrt();
+        let norm: f32 = a.iter().map(|p| p * p).sum::<f32>().sqrt();
+        diff / norm.max(1e-12)
+    };
+    assert!(
+        rel(&y_ref, &y_fused) < 1e-5,
+        "outputs differ: {}",
+        rel(&y_ref, &y_fused)
+    );
+    for (k, (a, b)) in g_ref.iter().zip(&g_fused).enumerate() {
+        let r = rel(a, b);
+        assert!(r < 1e-4, "gradient {k}: relative difference {r}");
+    }
+}
