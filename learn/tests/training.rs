@@ -355,3 +355,22 @@ fn fused_mlp_gradients_match_the_dfdx_layers() {
         assert!(r < 1e-4, "gradient {k}: relative difference {r}");
     }
 }
+
+#[test]
+fn a_non_finite_loss_stops_the_run_naming_the_epoch() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 0, 1).unwrap();
+    let method = Method::preset("lcrl", None, 1.0).unwrap();
+    let mut s = settings(20);
+    s.lr = 1e300;
+    let learner = Learner::new(data, &method, &HashEncoder, &split, s).unwrap();
+    let err = learner
+        .run(&split, &mut Recorder(vec![]))
+        .err()
+        .expect("training diverges")
+        .to_string();
+    assert!(
+        err.contains("pretrain") && err.contains("non-finite") && err.contains("epoch"),
+        "{err}"
+    );
+}
