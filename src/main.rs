@@ -35,35 +35,7 @@ enum Command {
         urdf: Option<PathBuf>,
     },
     /// Train one method with the scenario's protocol (pretrain, evaluate, fine-tune, evaluate).
-    Train {
-        /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
-        #[arg(long)]
-        scenario: Option<PathBuf>,
-        /// Dataset directory written by `mirl generate`.
-        #[arg(long)]
-        data: PathBuf,
-        /// Method preset: lcrl, explicit-oracle, explicit-llm, masked-oracle, masked-llm.
-        #[arg(long)]
-        method: String,
-        /// Demonstrations per preference.
-        #[arg(long)]
-        demos: Option<usize>,
-        /// Training seed.
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Pretraining epochs.
-        #[arg(long)]
-        epochs: Option<usize>,
-        /// Fine-tuning epochs.
-        #[arg(long)]
-        finetune_epochs: Option<usize>,
-        /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
-        #[arg(long)]
-        llm_masks: Option<PathBuf>,
-        /// Run directory to create (must not exist or be empty).
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Train(training::TrainOptions),
     /// Evaluate a trained run's model on a dataset's test set.
     Eval {
         /// Run directory written by `mirl train`.
@@ -177,27 +149,7 @@ fn main() -> Result<()> {
             urdf,
         } => generate(scenario, out, seed, urdf),
         Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
-        Command::Train {
-            scenario,
-            data,
-            method,
-            demos,
-            seed,
-            epochs,
-            finetune_epochs,
-            llm_masks,
-            out,
-        } => training::train(training::TrainOptions {
-            scenario,
-            data,
-            method,
-            demos,
-            seed,
-            epochs,
-            finetune_epochs,
-            llm_masks,
-            out,
-        }),
+        Command::Train(options) => training::train(options),
         Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
         Command::Embed {
             encoder,

@@ -134,24 +134,34 @@ fn progress_bar(len: u64, unit: &str) -> ProgressBar {
 }
 
 /// Options of `mirl train`.
+#[derive(Debug, clap::Args)]
 pub struct TrainOptions {
-    /// Scenario file (built-in default when `None`).
+    /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
+    #[arg(long)]
     pub scenario: Option<PathBuf>,
-    /// Dataset directory.
+    /// Dataset directory written by `mirl generate`.
+    #[arg(long)]
     pub data: PathBuf,
-    /// Method preset.
+    /// Method preset: lcrl, explicit-oracle, explicit-llm, masked-oracle, masked-llm.
+    #[arg(long)]
     pub method: String,
     /// Demonstrations per preference (overrides the scenario).
+    #[arg(long)]
     pub demos: Option<usize>,
-    /// Seed (overrides the scenario).
+    /// Training seed (overrides the scenario).
+    #[arg(long)]
     pub seed: Option<u64>,
     /// Pretraining epochs (overrides the scenario).
+    #[arg(long)]
     pub epochs: Option<usize>,
     /// Fine-tuning epochs (overrides the scenario).
+    #[arg(long)]
     pub finetune_epochs: Option<usize>,
-    /// Recorded LLM mask file (default `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`).
+    /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
+    #[arg(long)]
     pub llm_masks: Option<PathBuf>,
-    /// Run directory to create.
+    /// Run directory to create (must not exist or be empty).
+    #[arg(long)]
     pub out: PathBuf,
 }
 

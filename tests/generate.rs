@@ -5,30 +5,9 @@ use mirl_sim::features::trajectory_features;
 use mirl_sim::robot::PandaModel;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn mirl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mirl"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("mirl runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "mirl failed:\nstdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
-fn fails(out: &Output) -> String {
-    assert!(!out.status.success(), "mirl unexpectedly succeeded");
-    String::from_utf8_lossy(&out.stderr).to_string()
-}
+mod common;
+use common::{fails, mirl, ok};
 
 fn generate_smoke(dir: &Path, extra: &[&str]) -> String {
     let mut args = vec![

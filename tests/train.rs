@@ -1,46 +1,13 @@
 //! End-to-end tests of `mirl train` and `mirl eval`.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn mirl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mirl"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("mirl runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "mirl failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
-
-fn fails(out: &Output) -> String {
-    assert!(!out.status.success(), "mirl unexpectedly succeeded");
-    String::from_utf8_lossy(&out.stderr).to_string()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{fails, mirl, ok, s, smoke_data};
 
 #[test]
 fn train_then_eval_through_the_cli() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    ok(&mirl(&[
-        "generate",
-        "--scenario",
-        "scenarios/smoke.toml",
-        "--out",
-        s(&data),
-    ]));
+    smoke_data(&data);
     let run = tmp.path().join("run");
     let args = [
         "train",
@@ -123,13 +90,7 @@ fn train_then_eval_through_the_cli() {
 fn bad_training_input_is_named() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    ok(&mirl(&[
-        "generate",
-        "--scenario",
-        "scenarios/smoke.toml",
-        "--out",
-        s(&data),
-    ]));
+    smoke_data(&data);
     let run = tmp.path().join("run");
     let base = |method: &str| {
         vec![

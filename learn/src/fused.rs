@@ -5,7 +5,6 @@
 //! (condition, FiLM, losses, Adam) stays ordinary dfdx; a test checks this operation's
 //! gradients against the plain dfdx layers.
 
-use crate::frozen::fast_tanh;
 use crate::model::{Network, StateDim};
 use dfdx::prelude::*;
 use rayon::prelude::*;
@@ -16,6 +15,26 @@ const H2: usize = 256;
 const H3: usize = 128;
 /// Rows per parallel chunk.
 const CHUNK: usize = 2048;
+
+/// tanh by a rational minimax approximation (the degree-13/6 form Eigen uses for f32), branch
+/// free so that it vectorises; absolute error below 1e-6 (checked by a test).
+#[inline(always)]
+#[allow(clippy::excessive_precision)]
+pub fn fast_tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = x.clamp(-CLAMP, CLAMP);
+    let x2 = x * x;
+    let p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
+    let p = p * x2 + -8.604_671_5e-11;
+    let p = p * x2 + 5.122_297e-8;
+    let p = p * x2 + 1.485_722_4e-5;
+    let p = p * x2 + 6.372_619_3e-4;
+    let p = p * x2 + 4.893_524_6e-3;
+    let q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
+    let q = q * x2 + 2.268_434_6e-3;
+    let q = q * x2 + 4.893_525_2e-3;
+    x * p / q
+}
 
 /// c (m x n) = beta * c + a (m x k) * b (k x n), with explicit row and column strides.
 #[allow(clippy::too_many_arguments)]
@@ -55,7 +74,8 @@ fn mm(
 }
 
 /// The MLP's parameters, row-major (out x in).
-struct Weights {
+#[derive(Clone, Debug)]
+pub(crate) struct Weights {
     w1: Vec<f32>,
     b1: Vec<f32>,
     w2: Vec<f32>,
@@ -92,6 +112,30 @@ fn dense(
     mm(rows, k, n, x, k, 1, w, 1, k, &mut out, 1.0);
     out.iter_mut().for_each(|v| *v = act(*v));
     out
+}
+
+impl Weights {
+    /// Copies the MLP parameters out of `net`.
+    pub(crate) fn from_network(net: &Network) -> Self {
+        let m = &net.3;
+        Weights {
+            w1: m.0.0.weight.as_vec(),
+            b1: m.0.0.bias.as_vec(),
+            w2: m.1.0.weight.as_vec(),
+            b2: m.1.0.bias.as_vec(),
+            w3: m.2.0.weight.as_vec(),
+            b3: m.2.0.bias.as_vec(),
+            w4: m.3.weight.as_vec(),
+            b4: m.3.bias.as_vec()[0],
+        }
+    }
+
+    /// Per-row costs of `x` (rows x 19), row chunks in parallel, no activations kept.
+    pub(crate) fn costs(&self, x: &[f32]) -> Vec<f32> {
+        x.par_chunks(CHUNK * D)
+            .flat_map_iter(|xc| forward(self, xc).y)
+            .collect()
+    }
 }
 
 fn forward(w: &Weights, x: &[f32]) -> Chunk {
@@ -187,16 +231,7 @@ pub fn mlp_costs<T: Tape<f32, Cpu>>(
     rows: Tensor<(usize, StateDim), f32, Cpu, T>,
 ) -> Tensor<(usize, Const<1>), f32, Cpu, T> {
     let m = &net.3;
-    let weights = Weights {
-        w1: m.0.0.weight.as_vec(),
-        b1: m.0.0.bias.as_vec(),
-        w2: m.1.0.weight.as_vec(),
-        b2: m.1.0.bias.as_vec(),
-        w3: m.2.0.weight.as_vec(),
-        b3: m.2.0.bias.as_vec(),
-        w4: m.3.weight.as_vec(),
-        b4: m.3.bias.as_vec()[0],
-    };
+    let weights = Weights::from_network(net);
     let (rows, mut tape) = rows.split_tape();
     let n = rows.shape().0;
     let x = rows.as_vec();
@@ -253,4 +288,20 @@ pub fn mlp_costs<T: Tape<f32, Cpu>>(
         Ok(())
     });
     out.put_tape(tape)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_tanh_is_accurate() {
+        let mut worst = 0f32;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            worst = worst.max((fast_tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 1e-6, "{worst}");
+        assert!((fast_tanh(100.0) - 1.0).abs() < 1e-6);
+    }
 }

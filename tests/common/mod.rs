@@ -1,0 +1,48 @@
+//! Helpers shared by the end-to-end tests: run `mirl` and check its outcome.
+
+#![allow(dead_code)]
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// Runs the `mirl` binary from the repository root.
+pub fn mirl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("mirl runs")
+}
+
+/// Asserts success and returns stdout.
+pub fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "mirl failed:\nstdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+/// Asserts failure and returns stderr.
+pub fn fails(out: &Output) -> String {
+    assert!(!out.status.success(), "mirl unexpectedly succeeded");
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+/// A path as `&str`.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Generates the smoke scenario's dataset into `dir`.
+pub fn smoke_data(dir: &Path) {
+    ok(&mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        s(dir),
+    ]));
+}
