@@ -147,3 +147,33 @@ fn bad_training_input_is_named() {
     ]));
     assert!(err.contains("norun"), "{err}");
 }
+
+#[test]
+fn embed_writes_and_extends_a_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let stem = tmp.path().join("table");
+    let out = ok(&mirl(&["embed", "--encoder", "hash", "--table", s(&stem)]));
+    assert!(out.contains("instructions embedded"), "{out}");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stem.with_extension("json")).unwrap())
+            .unwrap();
+    let texts = index["texts"].as_array().unwrap();
+    assert!(texts.iter().any(|t| t == "Stay away from the laptop."));
+    assert!(texts.iter().any(|t| t == "Stay away."));
+    let n = texts.len();
+    ok(&mirl(&[
+        "embed",
+        "--encoder",
+        "hash",
+        "--table",
+        s(&stem),
+        "--add",
+        "Hand me the mug.",
+    ]));
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stem.with_extension("json")).unwrap())
+            .unwrap();
+    assert_eq!(index["texts"].as_array().unwrap().len(), n + 1);
+    let err = fails(&mirl(&["embed", "--encoder", "bert", "--table", s(&stem)]));
+    assert!(err.contains("bert"), "{err}");
+}
