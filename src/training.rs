@@ -232,24 +232,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
     let split = preference_split(&scenario, settings.seed)?;
     let learner = Learner::new(&dataset, &method, encoder.as_ref(), &split, settings)?;
 
-    let parent = opts
-        .out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = opts
-        .out
-        .file_name()
-        .context("--out has no final component")?
-        .to_string_lossy()
-        .to_string();
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).ok();
-    }
-    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let result = (|| -> Result<()> {
+    mirl_sim::dataset::write_dir_atomically(&opts.out, |tmp| -> Result<()> {
         let log = std::fs::File::create(tmp.join("log.jsonl")).context("creating log.jsonl")?;
         let mut observer = RunObserver {
             log: std::io::BufWriter::new(log),
@@ -291,23 +274,9 @@ pub fn train(opts: TrainOptions) -> Result<()> {
         .context("writing metrics.json")?;
         print_reports(&outcome.reports);
         Ok(())
-    })();
-    match result {
-        Ok(()) => {
-            if opts.out.exists() {
-                std::fs::remove_dir(&opts.out)
-                    .with_context(|| format!("replacing {}", opts.out.display()))?;
-            }
-            std::fs::rename(&tmp, &opts.out)
-                .with_context(|| format!("moving the run to {}", opts.out.display()))?;
-            println!("run written to {}", opts.out.display());
-            Ok(())
-        }
-        Err(e) => {
-            std::fs::remove_dir_all(&tmp).ok();
-            Err(e)
-        }
-    }
+    })?;
+    println!("run written to {}", opts.out.display());
+    Ok(())
 }
 
 fn keys(list: &[String], what: &str) -> Result<Vec<Preference>> {

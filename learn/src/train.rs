@@ -580,16 +580,21 @@ impl<'a> Learner<'a> {
         &self,
         model: &RewardModel,
         pref: &Preference,
+        states: Vec<f32>,
+    ) -> Vec<f32> {
+        self.frozen_costs(&FrozenModel::new(model), pref, states)
+    }
+
+    fn frozen_costs(
+        &self,
+        model: &FrozenModel,
+        pref: &Preference,
         mut states: Vec<f32>,
     ) -> Vec<f32> {
         if self.method.is_explicit() {
             apply_mask(&mut states, &self.masks.get(pref));
         }
-        let n = states.len() / TRAJ;
-        let emb: Vec<f32> = (0..n)
-            .flat_map(|_| self.embeddings[pref].iter().copied())
-            .collect();
-        model.trajectory_costs(&model.states(states), model.embeddings(emb))
+        model.trajectory_costs(&states, &self.embeddings[pref])
     }
 
     /// Learned test-trajectory costs of `pref`, with optional noise (21 x 19) on the dims where
@@ -611,10 +616,7 @@ impl<'a> Learner<'a> {
                 }
             }
         }
-        if self.method.is_explicit() {
-            apply_mask(&mut states, &self.masks.get(pref));
-        }
-        model.trajectory_costs(&states, &self.embeddings[pref])
+        self.frozen_costs(model, pref, states)
     }
 
     /// Evaluates `model` on the test set for `prefs`.

@@ -610,39 +610,50 @@ pub fn check_output_dir(out: &Path) -> Result<()> {
     }
 }
 
+/// Fills a directory atomically: `out` must be absent or empty; `fill` writes into a temporary
+/// sibling directory, which is renamed to `out` when `fill` succeeds and removed when it fails,
+/// so `out` never holds a half-written result.
+pub fn write_dir_atomically<T, E: From<SimError>>(
+    out: &Path,
+    fill: impl FnOnce(&Path) -> std::result::Result<T, E>,
+) -> std::result::Result<T, E> {
+    check_output_dir(out)?;
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent).map_err(|e| SimError::io(&parent, e))?;
+    let name = out
+        .file_name()
+        .ok_or_else(|| SimError::Dataset {
+            path: out.to_path_buf(),
+            message: "output path has no final component".into(),
+        })?
+        .to_string_lossy()
+        .to_string();
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| SimError::io(&tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| SimError::io(&tmp, e))?;
+    let result = fill(&tmp).and_then(|value| {
+        if out.exists() {
+            std::fs::remove_dir(out).map_err(|e| SimError::io(out, e))?;
+        }
+        std::fs::rename(&tmp, out).map_err(|e| SimError::io(out, e))?;
+        Ok(value)
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
 impl Dataset {
     /// Writes the dataset into `out` (absent or empty) atomically: files go to a temporary
     /// sibling directory that is renamed to `out` at the end. `scenario` is recorded verbatim.
     pub fn write(&self, out: &Path, scenario: &serde_json::Value) -> Result<Manifest> {
-        check_output_dir(out)?;
-        let parent = match out.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        std::fs::create_dir_all(&parent).map_err(|e| SimError::io(&parent, e))?;
-        let name = out
-            .file_name()
-            .ok_or_else(|| SimError::Dataset {
-                path: out.to_path_buf(),
-                message: "output path has no final component".into(),
-            })?
-            .to_string_lossy()
-            .to_string();
-        let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-        if tmp.exists() {
-            std::fs::remove_dir_all(&tmp).map_err(|e| SimError::io(&tmp, e))?;
-        }
-        let result = self.write_into(&tmp, scenario).and_then(|manifest| {
-            if out.exists() {
-                std::fs::remove_dir(out).map_err(|e| SimError::io(out, e))?;
-            }
-            std::fs::rename(&tmp, out).map_err(|e| SimError::io(out, e))?;
-            Ok(manifest)
-        });
-        if result.is_err() {
-            let _ = std::fs::remove_dir_all(&tmp);
-        }
-        result
+        write_dir_atomically(out, |dir| self.write_into(dir, scenario))
     }
 
     fn write_into(&self, dir: &Path, scenario: &serde_json::Value) -> Result<Manifest> {
