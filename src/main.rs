@@ -50,9 +50,13 @@ enum Command {
     },
     /// Write or extend an embedding table of instructions.
     Embed {
-        /// Encoder: hash.
+        /// Encoder: hash, or minilm (needs a build with `--features minilm`).
         #[arg(long)]
         encoder: String,
+        /// all-MiniLM-L6-v2 model directory (model.safetensors, vocab.txt); default
+        /// $MIRL_MINILM_MODEL.
+        #[arg(long)]
+        model: Option<PathBuf>,
         /// Table stem (writes STEM.npy and STEM.json).
         #[arg(long)]
         table: PathBuf,
@@ -153,8 +157,9 @@ fn main() -> Result<()> {
         Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
         Command::Embed {
             encoder,
+            model,
             table,
             add,
-        } => training::embed(&encoder, &table, &add),
+        } => training::embed(&encoder, model.as_deref(), &table, &add),
     }
 }

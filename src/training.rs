@@ -347,22 +347,73 @@ pub fn scenario_instructions() -> Vec<String> {
     out
 }
 
-/// `mirl embed`: writes (or extends) an embedding table with `encoder`.
-pub fn embed(encoder: &str, table: &Path, add: &[String]) -> Result<()> {
-    let enc: Box<dyn LanguageEncoder> = match encoder {
-        "hash" => Box::new(HashEncoder),
-        "minilm" => bail!(
-            "this build has no native all-MiniLM-L6-v2 encoder yet; only the `hash` encoder can write tables"
-        ),
+/// The encoder `mirl embed` writes a table with, and the checksum of its model file.
+fn table_encoder(
+    encoder: &str,
+    model: Option<&Path>,
+) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    match encoder {
+        "hash" => Ok((Box::new(HashEncoder), String::new())),
+        "minilm" => minilm_encoder(model),
         other => bail!("unknown encoder {other:?} (hash, minilm)"),
+    }
+}
+
+#[cfg(feature = "minilm")]
+fn minilm_encoder(model: Option<&Path>) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    use mirl_learn::minilm::{MODEL_ENV, MiniLm};
+    let dir = match model {
+        Some(dir) => dir.to_path_buf(),
+        None => std::env::var_os(MODEL_ENV).map(PathBuf::from).with_context(|| {
+            format!(
+                "the minilm encoder needs its model directory: pass --model DIR or set {MODEL_ENV} \
+                 (scripts/fetch-minilm.sh DIR downloads it)"
+            )
+        })?,
     };
+    let m = MiniLm::load(&dir)
+        .with_context(|| format!("loading all-MiniLM-L6-v2 from {}", dir.display()))?;
+    let sha = m.model_sha256().to_string();
+    Ok((Box::new(m), sha))
+}
+
+#[cfg(not(feature = "minilm"))]
+fn minilm_encoder(_model: Option<&Path>) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    bail!(
+        "this build has no native all-MiniLM-L6-v2 encoder; rebuild with `--features minilm` \
+         (the committed table scenarios/embeddings/minilm-l6-v2 needs no rebuild to be read)"
+    )
+}
+
+/// `mirl embed`: writes (or extends) an embedding table with `encoder`. A new table holds every
+/// instruction of [`scenario_instructions`]; an existing one keeps its texts, must come from the
+/// same encoder (and model file), and gains `add`.
+pub fn embed(encoder: &str, model: Option<&Path>, table: &Path, add: &[String]) -> Result<()> {
+    let (enc, sha) = table_encoder(encoder, model)?;
     let mut texts = if table.with_extension("json").exists() {
-        EmbeddingTable::load(table)?.index().texts.clone()
+        let existing = EmbeddingTable::load(table)?;
+        let index = existing.index();
+        if index.encoder != enc.name() || index.model_sha256 != sha {
+            bail!(
+                "{} was written by encoder {:?} (model sha256 {:?}); it cannot be extended with {:?} \
+                 (model sha256 {sha:?})",
+                table.display(),
+                index.encoder,
+                index.model_sha256,
+                enc.name()
+            );
+        }
+        index.texts.clone()
     } else {
         scenario_instructions()
     };
     texts.extend(add.iter().cloned());
-    let built = EmbeddingTable::build(enc.as_ref(), &texts, "")?;
+    let bar = ProgressBar::new(texts.len() as u64).with_style(
+        ProgressStyle::with_template("embedding {bar:30} {pos}/{len} [{elapsed_precise}]")
+            .expect("valid template"),
+    );
+    let built = EmbeddingTable::build_with(enc.as_ref(), &texts, &sha, || bar.inc(1))?;
+    bar.finish_and_clear();
     built.save(table)?;
     println!(
         "{} instructions embedded with {} into {}.npy/.json",

@@ -2,6 +2,8 @@
 
 mod common;
 use common::{fails, mirl, ok, s, smoke_data};
+use mirl_learn::encoder::{EmbeddingTable, LanguageEncoder};
+use std::path::Path;
 
 #[test]
 fn train_then_eval_through_the_cli() {
@@ -176,4 +178,31 @@ fn embed_writes_and_extends_a_table() {
     assert_eq!(index["texts"].as_array().unwrap().len(), n + 1);
     let err = fails(&mirl(&["embed", "--encoder", "bert", "--table", s(&stem)]));
     assert!(err.contains("bert"), "{err}");
+}
+
+#[test]
+fn the_committed_minilm_table_holds_every_scenario_instruction() {
+    let stem = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/embeddings/minilm-l6-v2");
+    let table = EmbeddingTable::load(&stem).unwrap();
+    assert_eq!(table.index().encoder, "minilm-l6-v2");
+    assert_eq!(table.index().model_sha256.len(), 64);
+    for text in masked_irl::training::scenario_instructions() {
+        let e = table.encode(&text).unwrap_or_else(|e| panic!("{e}"));
+        let norm = e.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-5, "{text:?} has norm {norm}");
+    }
+    // A table written by one encoder is not extended by another.
+    let tmp = tempfile::tempdir().unwrap();
+    let copy = tmp.path().join("copy");
+    table.save(&copy).unwrap();
+    let err = fails(&mirl(&[
+        "embed",
+        "--encoder",
+        "hash",
+        "--table",
+        s(&copy),
+        "--add",
+        "x.",
+    ]));
+    assert!(err.contains("cannot be extended"), "{err}");
 }

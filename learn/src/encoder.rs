@@ -87,6 +87,16 @@ impl EmbeddingTable {
         texts: &[String],
         model_sha256: &str,
     ) -> Result<Self> {
+        Self::build_with(encoder, texts, model_sha256, || {})
+    }
+
+    /// [`EmbeddingTable::build`], calling `progress` after each text is encoded.
+    pub fn build_with(
+        encoder: &dyn LanguageEncoder,
+        texts: &[String],
+        model_sha256: &str,
+        progress: impl Fn(),
+    ) -> Result<Self> {
         let mut unique: Vec<String> = Vec::new();
         for t in texts {
             if !unique.contains(t) {
@@ -96,6 +106,7 @@ impl EmbeddingTable {
         let mut vectors = Vec::with_capacity(unique.len() * EMBED_DIM);
         for t in &unique {
             vectors.extend(encoder.encode(t)?);
+            progress();
         }
         let rows = unique
             .iter()

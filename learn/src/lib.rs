@@ -12,6 +12,8 @@ pub mod loss;
 pub mod masks;
 pub mod method;
 pub mod metrics;
+#[cfg(feature = "minilm")]
+pub mod minilm;
 pub mod model;
 pub mod train;
 
