@@ -206,3 +206,52 @@ fn the_committed_minilm_table_holds_every_scenario_instruction() {
     ]));
     assert!(err.contains("cannot be extended"), "{err}");
 }
+
+/// Issue #3's acceptance check: on `scenarios/smoke.toml` every preset learns its train
+/// preferences (pretraining win rate above 0.6). The LLM presets read the release's recorded
+/// GPT-4o masks and are skipped, with a message, when `MIRL_REFERENCE_DATA` is unset.
+#[test]
+fn every_preset_beats_0_6_on_the_smoke_train_preferences() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    smoke_data(&data);
+    let have_llm_masks = std::env::var_os("MIRL_REFERENCE_DATA").is_some();
+    for method in [
+        "lcrl",
+        "explicit-oracle",
+        "explicit-llm",
+        "masked-oracle",
+        "masked-llm",
+    ] {
+        if method.ends_with("-llm") && !have_llm_masks {
+            eprintln!("skipped {method}: MIRL_REFERENCE_DATA is not set");
+            continue;
+        }
+        let run = tmp.path().join(method);
+        let args = [
+            "train",
+            "--scenario",
+            "scenarios/smoke.toml",
+            "--data",
+            s(&data),
+            "--method",
+            method,
+            "--finetune-epochs",
+            "1",
+            "--out",
+            s(&run),
+        ];
+        ok(&mirl(&args));
+        let metrics: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
+                .unwrap();
+        let pretrain = &metrics[0];
+        assert_eq!(pretrain["phase"], "pretrain");
+        let win = pretrain["overall"]["win_rate"].as_f64().unwrap();
+        println!("{method}: pretraining win rate {win:.3}");
+        assert!(
+            win > 0.6,
+            "{method}: win rate {win} on the train preferences"
+        );
+    }
+}

@@ -272,30 +272,6 @@ fn same_seed_gives_identical_runs() {
 }
 
 #[test]
-fn lcrl_and_explicit_oracle_learn_the_smoke_train_preferences() {
-    let data = smoke_dataset();
-    let split = PreferenceSplit::seeded(10, 5, 1).unwrap();
-    let mut lcrl = Method::preset("lcrl", None, 1.0).unwrap();
-    lcrl.irl = IrlEstimator::PerInstruction;
-    let explicit = Method::preset("explicit-oracle", None, 1.0).unwrap();
-    for method in [lcrl, explicit] {
-        let learner = Learner::new(data, &method, &HashEncoder, &split, settings(300)).unwrap();
-        let out = learner.run(&split, &mut Recorder(vec![])).unwrap();
-        let pre = &out.reports[0];
-        println!(
-            "{} ({:?}): pretrain win rate {:.3}",
-            method.name, method.irl, pre.overall.win_rate
-        );
-        assert!(
-            pre.overall.win_rate > 0.6,
-            "{}: {:?}",
-            method.name,
-            pre.overall
-        );
-    }
-}
-
-#[test]
 fn fused_mlp_gradients_match_the_dfdx_layers() {
     let model = RewardModel::new(8);
     let data = smoke_dataset();
