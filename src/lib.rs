@@ -1,7 +1,11 @@
-//! masked-irl: scenario files, dataset commands and the `mirl` command-line interface.
+//! masked-irl: scenario files, dataset commands, sweeps, tables, figures and the `mirl`
+//! command-line interface.
 
 #![warn(missing_docs)]
 
+pub mod figures;
 pub mod inspect;
+pub mod report;
 pub mod scenario;
+pub mod sweep;
 pub mod training;

@@ -64,6 +64,21 @@ enum Command {
         #[arg(long)]
         add: Vec<String>,
     },
+    /// Run every run of a scenario's [sweep] (skipping finished ones), then write the tables,
+    /// summary.md and figures into RESULTS.
+    Sweep {
+        /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Results directory (created if needed; reused to resume).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Rebuild the tables, summary.md and figures of a results directory from its result files.
+    Report {
+        /// Results directory written by `mirl sweep`.
+        results: PathBuf,
+    },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
     /// object configuration.
     Inspect {
@@ -155,6 +170,27 @@ fn main() -> Result<()> {
         Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
         Command::Train(options) => training::train(options),
         Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
+        Command::Sweep { scenario, out } => {
+            let o = masked_irl::sweep::sweep(scenario.as_deref(), &out)?;
+            println!(
+                "{} runs run, {} reused, {} skipped; tables, summary.md and figures in {}",
+                o.ran,
+                o.reused,
+                o.skipped,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Report { results } => {
+            let o = masked_irl::report::report(&results)?;
+            println!(
+                "{} runs in the tables, {} planned runs missing; summary in {}",
+                o.runs,
+                o.missing.len(),
+                results.join("summary.md").display()
+            );
+            Ok(())
+        }
         Command::Embed {
             encoder,
             model,

@@ -56,6 +56,39 @@ pub struct Scenario {
     /// How reward models are trained and evaluated.
     #[serde(default)]
     pub training: TrainingSection,
+    /// The runs `mirl sweep` expands the scenario into.
+    #[serde(default)]
+    pub sweep: SweepSection,
+}
+
+/// The `[sweep]` table: the cartesian product of its lists is the set of runs. An empty list
+/// means the single value of `[training]` (`settings.seed`, `settings.demos_per_preference`,
+/// `lambda`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepSection {
+    /// Method presets (default: all five of the paper).
+    pub methods: Vec<String>,
+    /// Training seeds (paper: 12345, 23451, 34512, 45123, 51234).
+    pub seeds: Vec<u64>,
+    /// Demonstrations per preference (paper: 1, 3, 5, 10, 20, 50).
+    pub demos: Vec<usize>,
+    /// Weights of the masking loss; only methods with the implicit mask vary with it.
+    pub lambdas: Vec<f32>,
+}
+
+impl Default for SweepSection {
+    fn default() -> Self {
+        SweepSection {
+            methods: mirl_learn::method::PRESETS
+                .iter()
+                .map(|m| m.to_string())
+                .collect(),
+            seeds: Vec::new(),
+            demos: Vec::new(),
+            lambdas: Vec::new(),
+        }
+    }
 }
 
 /// Which language encoder turns instructions into embeddings.
@@ -101,6 +134,9 @@ pub struct TrainingSection {
     pub train_preferences: usize,
     /// Test preferences (paper: 30).
     pub test_preferences: usize,
+    /// Recorded LLM masks for the `-llm` presets, relative to the scenario file's directory
+    /// (default: `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`).
+    pub llm_masks: Option<String>,
     /// Optimisation and protocol settings.
     pub settings: TrainSettings,
 }
@@ -117,6 +153,7 @@ impl Default for TrainingSection {
             preference_split: SplitChoice::Release,
             train_preferences: 40,
             test_preferences: 30,
+            llm_masks: None,
             settings: TrainSettings::default(),
         }
     }
@@ -174,6 +211,33 @@ impl Scenario {
         t.settings
             .validate("training.settings")
             .map_err(|e| bad("training.settings", e.to_string()))?;
+        let w = &scenario.sweep;
+        if w.methods.is_empty() {
+            return Err(bad("sweep.methods", "must name at least one method".into()));
+        }
+        for (i, m) in w.methods.iter().enumerate() {
+            if !mirl_learn::method::PRESETS.contains(&m.as_str()) {
+                return Err(bad(
+                    &format!("sweep.methods[{i}]"),
+                    format!(
+                        "unknown method {m:?} (known: {})",
+                        mirl_learn::method::PRESETS.join(", ")
+                    ),
+                ));
+            }
+        }
+        if let Some(i) = w.demos.iter().position(|d| *d == 0) {
+            return Err(bad(
+                &format!("sweep.demos[{i}]"),
+                "must be at least 1".into(),
+            ));
+        }
+        if let Some(i) = w.lambdas.iter().position(|l| !(l.is_finite() && *l >= 0.0)) {
+            return Err(bad(
+                &format!("sweep.lambdas[{i}]"),
+                format!("must be finite and >= 0, got {}", w.lambdas[i]),
+            ));
+        }
         Ok(scenario)
     }
 

@@ -64,7 +64,8 @@ pub fn make_encoder(
     })
 }
 
-fn table_path(scenario: &Scenario, file: Option<&Path>) -> PathBuf {
+/// The embedding table stem of a scenario (relative to its file, or to the built-in scenarios).
+pub fn table_path(scenario: &Scenario, file: Option<&Path>) -> PathBuf {
     let base = file
         .and_then(|f| f.parent())
         .map(Path::to_path_buf)
@@ -87,10 +88,31 @@ pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSpli
     })
 }
 
-/// A method by preset name, with the scenario's masking-loss settings.
+/// The recorded LLM masks the `-llm` presets read: `explicit` if given, else the scenario's
+/// `training.llm_masks` (relative to the scenario file), else the release's GPT-4o masks under
+/// `$MIRL_REFERENCE_DATA`; `None` when none of these is available.
+pub fn llm_mask_file(
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    explicit: Option<&Path>,
+) -> Option<PathBuf> {
+    if let Some(p) = explicit {
+        return Some(p.to_path_buf());
+    }
+    if let Some(rel) = &scenario.training.llm_masks {
+        let base = scenario_file
+            .and_then(|f| f.parent())
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        return Some(base.join(rel));
+    }
+    reference_data().map(|d| d.join(GPT4O_CLEAR_MASKS))
+}
+
+/// A method by preset name, with the scenario's masking-loss settings; `llm_masks` is the file
+/// the `-llm` presets read (see [`llm_mask_file`]).
 pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) -> Result<Method> {
-    let default_masks = reference_data().map(|d| d.join(GPT4O_CLEAR_MASKS));
-    let masks = llm_masks.map(Path::to_path_buf).or(default_masks);
+    let masks = llm_masks.map(Path::to_path_buf);
     let t = &scenario.training;
     let mut method = Method::preset(name, masks.as_deref(), t.lambda)?;
     method.irl = t.irl;
@@ -172,7 +194,8 @@ fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
     })
 }
 
-fn load_dataset(dir: &Path) -> Result<Dataset> {
+/// Loads a dataset directory, with a hint on how to make one.
+pub fn load_dataset(dir: &Path) -> Result<Dataset> {
     Ok(Dataset::load(dir)
         .with_context(|| {
             format!(
@@ -225,7 +248,12 @@ pub fn train(opts: TrainOptions) -> Result<()> {
         settings.finetune_epochs = v;
     }
     let dataset = load_dataset(&opts.data)?;
-    let method = make_method(&opts.method, &scenario, opts.llm_masks.as_deref())?;
+    let masks = llm_mask_file(
+        &scenario,
+        opts.scenario.as_deref(),
+        opts.llm_masks.as_deref(),
+    );
+    let method = make_method(&opts.method, &scenario, masks.as_deref())?;
     let table = (scenario.training.encoder == EncoderChoice::Minilm)
         .then(|| table_path(&scenario, opts.scenario.as_deref()));
     let encoder = make_encoder(scenario.training.encoder, table.as_deref())?;

@@ -1,0 +1,476 @@
+//! `mirl report`: the tables (polars; Parquet and CSV), `summary.md` and the figures of a results
+//! directory, rebuilt from its result files alone.
+
+use crate::figures;
+use crate::sweep::{PlannedRun, RunResult, load_results, write_json};
+use anyhow::{Context, Result};
+use mirl_sim::preferences::Density;
+use polars::prelude::*;
+use std::collections::{BTreeMap, HashSet};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The phases of a run, in protocol order.
+pub const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
+/// Density classes of the summary, `all` being every preference of the phase.
+pub const DENSITIES: [&str; 4] = ["sparse", "medium", "dense", "all"];
+
+fn density_name(d: Density) -> &'static str {
+    match d {
+        Density::Sparse => "sparse",
+        Density::Medium => "medium",
+        Density::Dense => "dense",
+    }
+}
+
+/// One row per run x phase x preference.
+pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
+    let mut run_id = Vec::new();
+    let mut method = Vec::new();
+    let mut mask_source = Vec::new();
+    let mut lambda: Vec<Option<f64>> = Vec::new();
+    let mut seed = Vec::new();
+    let mut demos = Vec::new();
+    let mut phase = Vec::new();
+    let mut preference = Vec::new();
+    let mut density = Vec::new();
+    let mut win_rate = Vec::new();
+    let mut regret = Vec::new();
+    let mut reward_variance: Vec<Option<f64>> = Vec::new();
+    for r in results {
+        for report in &r.reports {
+            for p in &report.preferences {
+                run_id.push(r.id.clone());
+                method.push(r.spec.method.clone());
+                mask_source.push(r.spec.mask_source().to_string());
+                // Through the decimal form, so that 0.01 (f32) is 0.01 in the tables, not 0.0099999998.
+                lambda.push(
+                    r.spec
+                        .lambda
+                        .map(|l| l.to_string().parse::<f64>().unwrap_or(f64::from(l))),
+                );
+                seed.push(r.spec.seed);
+                demos.push(r.spec.demos as u64);
+                phase.push(report.phase.clone());
+                preference.push(p.preference.clone());
+                density.push(density_name(p.density).to_string());
+                win_rate.push(p.win_rate);
+                regret.push(p.regret);
+                reward_variance.push(p.reward_variance);
+            }
+        }
+    }
+    let df = df!(
+        "run_id" => run_id,
+        "method" => method,
+        "mask_source" => mask_source,
+        "lambda" => lambda,
+        "seed" => seed,
+        "demos" => demos,
+        "phase" => phase,
+        "preference" => preference,
+        "density" => density,
+        "win_rate" => win_rate,
+        "regret" => regret,
+        "reward_variance" => reward_variance,
+    )?;
+    Ok(df)
+}
+
+/// Mean and standard error over seeds of the per-run means, by method x lambda x demos x phase x
+/// density (`all` = every preference of the phase).
+pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
+    let run_keys = [
+        "run_id",
+        "method",
+        "mask_source",
+        "lambda",
+        "seed",
+        "demos",
+        "phase",
+    ];
+    let metrics = || {
+        [
+            col("win_rate").mean().alias("win_rate"),
+            col("regret").mean().alias("regret"),
+            col("reward_variance").mean().alias("reward_variance"),
+        ]
+    };
+    let mut by_density: Vec<Expr> = run_keys.iter().map(|k| col(*k)).collect();
+    by_density.push(col("density"));
+    let per_density = long
+        .clone()
+        .lazy()
+        .group_by(by_density)
+        .agg(metrics())
+        .collect()?;
+    let overall = long
+        .clone()
+        .lazy()
+        .group_by(run_keys.iter().map(|k| col(*k)).collect::<Vec<_>>())
+        .agg(metrics())
+        .with_column(lit("all").alias("density"))
+        .collect()?;
+    let order: Vec<&str> = run_keys
+        .iter()
+        .copied()
+        .chain(["density", "win_rate", "regret", "reward_variance"])
+        .collect();
+    let per_run = per_density
+        .select(order.clone())?
+        .vstack(&overall.select(order)?)?;
+    let group = [
+        "method",
+        "mask_source",
+        "lambda",
+        "demos",
+        "phase",
+        "density",
+    ];
+    let mut summary = per_run
+        .lazy()
+        .group_by(group.iter().map(|k| col(*k)).collect::<Vec<_>>())
+        .agg([
+            col("win_rate").mean().alias("win_rate_mean"),
+            col("win_rate").std(1).alias("win_rate_std"),
+            col("seed").count().alias("seeds"),
+            col("regret").mean().alias("regret_mean"),
+            col("regret").std(1).alias("regret_std"),
+            col("reward_variance").mean().alias("reward_variance_mean"),
+        ])
+        .sort(
+            group.to_vec(),
+            SortMultipleOptions::default().with_nulls_last(true),
+        )
+        .collect()?;
+    // Standard errors: std / sqrt(seeds) (0 for a single seed).
+    let seeds: Vec<f64> = summary
+        .column("seeds")?
+        .cast(&DataType::Float64)?
+        .f64()?
+        .iter()
+        .map(|v| v.unwrap_or(0.0))
+        .collect();
+    for (std_col, se_col) in [("win_rate_std", "win_rate_se"), ("regret_std", "regret_se")] {
+        let se: Vec<f64> = summary
+            .column(std_col)?
+            .f64()?
+            .iter()
+            .zip(&seeds)
+            .map(|(s, n)| {
+                if *n > 1.0 {
+                    s.unwrap_or(0.0) / n.sqrt()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        summary.with_column(Column::new(se_col.into(), se))?;
+    }
+    Ok(summary)
+}
+
+/// One row of the summary table, read back into Rust for the figures and the Markdown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Method preset.
+    pub method: String,
+    /// Lambda (implicit-mask methods).
+    pub lambda: Option<f64>,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// Phase.
+    pub phase: String,
+    /// Density class or `all`.
+    pub density: String,
+    /// Mean win rate over seeds.
+    pub win_rate: f64,
+    /// Its standard error.
+    pub win_rate_se: f64,
+    /// Seeds averaged.
+    pub seeds: u64,
+    /// Mean regret.
+    pub regret: f64,
+    /// Mean reward variance (when computed).
+    pub reward_variance: Option<f64>,
+}
+
+impl SummaryRow {
+    /// Method label with lambda when the method has one.
+    pub fn label(&self) -> String {
+        match self.lambda {
+            Some(l) => format!("{} (lambda {l})", self.method),
+            None => self.method.clone(),
+        }
+    }
+}
+
+/// The summary table's rows.
+pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
+    let s = |name: &str| -> Result<Vec<String>> {
+        Ok(summary
+            .column(name)?
+            .str()?
+            .iter()
+            .map(|v| v.unwrap_or_default().to_string())
+            .collect())
+    };
+    let f = |name: &str| -> Result<Vec<Option<f64>>> {
+        Ok(summary
+            .column(name)?
+            .cast(&DataType::Float64)?
+            .f64()?
+            .iter()
+            .collect())
+    };
+    let (method, phase, density) = (s("method")?, s("phase")?, s("density")?);
+    let (lambda, demos, win, se, seeds, regret, variance) = (
+        f("lambda")?,
+        f("demos")?,
+        f("win_rate_mean")?,
+        f("win_rate_se")?,
+        f("seeds")?,
+        f("regret_mean")?,
+        f("reward_variance_mean")?,
+    );
+    Ok((0..summary.height())
+        .map(|i| SummaryRow {
+            method: method[i].clone(),
+            lambda: lambda[i],
+            demos: demos[i].unwrap_or(0.0) as u64,
+            phase: phase[i].clone(),
+            density: density[i].clone(),
+            win_rate: win[i].unwrap_or(f64::NAN),
+            win_rate_se: se[i].unwrap_or(0.0),
+            seeds: seeds[i].unwrap_or(0.0) as u64,
+            regret: regret[i].unwrap_or(f64::NAN),
+            reward_variance: variance[i],
+        })
+        .collect())
+}
+
+fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
+    let csv = stem.with_extension("csv");
+    let parquet = stem.with_extension("parquet");
+    let tmp = |p: &Path| {
+        p.with_file_name(format!(
+            ".{}.tmp",
+            p.file_name().unwrap_or_default().to_string_lossy()
+        ))
+    };
+    {
+        let mut f = std::fs::File::create(tmp(&csv))
+            .with_context(|| format!("creating {}", csv.display()))?;
+        let written = CsvWriter::new(&mut f).finish(df);
+        anyhow::Context::with_context(written, || format!("writing {}", csv.display()))?;
+    }
+    std::fs::rename(tmp(&csv), &csv).with_context(|| format!("writing {}", csv.display()))?;
+    {
+        let mut f = std::fs::File::create(tmp(&parquet))
+            .with_context(|| format!("creating {}", parquet.display()))?;
+        let written = ParquetWriter::new(&mut f).finish(df);
+        anyhow::Context::with_context(written, || format!("writing {}", parquet.display()))?;
+    }
+    std::fs::rename(tmp(&parquet), &parquet)
+        .with_context(|| format!("writing {}", parquet.display()))?;
+    Ok(())
+}
+
+/// Demonstrations LC-RL needs to reach Masked IRL's (oracle) win rate at 5 demonstrations, per
+/// phase, on all preferences: `(phase, masked win rate, Some(demos) or None if never reached)`.
+pub fn sample_efficiency(rows: &[SummaryRow]) -> Vec<(String, f64, Option<u64>)> {
+    let mut out = Vec::new();
+    for phase in ["pretrain", "finetuned"] {
+        let find = |method: &str, demos: u64| {
+            rows.iter().find(|r| {
+                r.method == method && r.phase == phase && r.density == "all" && r.demos == demos
+            })
+        };
+        let Some(masked) = find("masked-oracle", 5) else {
+            continue;
+        };
+        let mut lcrl: Vec<&SummaryRow> = rows
+            .iter()
+            .filter(|r| r.method == "lcrl" && r.phase == phase && r.density == "all")
+            .collect();
+        lcrl.sort_by_key(|r| r.demos);
+        let reached = lcrl
+            .iter()
+            .find(|r| r.win_rate >= masked.win_rate)
+            .map(|r| r.demos);
+        out.push((phase.to_string(), masked.win_rate, reached));
+    }
+    out
+}
+
+fn markdown(
+    rows: &[SummaryRow],
+    planned: &[PlannedRun],
+    results: &[RunResult],
+    unreadable: &[(std::path::PathBuf, String)],
+) -> String {
+    let mut md = String::new();
+    let finished: HashSet<&str> = results.iter().map(|r| r.id.as_str()).collect();
+    let _ = writeln!(md, "# Sweep summary\n");
+    let _ = writeln!(
+        md,
+        "{} runs finished, {} planned. Win rate: mean ± standard error over seeds (n = seeds).\n",
+        results.len(),
+        planned.len()
+    );
+    for phase in PHASES {
+        let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
+        if phase_rows.is_empty() {
+            continue;
+        }
+        let _ = writeln!(md, "## {phase}\n");
+        let _ = writeln!(
+            md,
+            "| method | demos | sparse | medium | dense | all | regret | n |\n|---|---|---|---|---|---|---|---|"
+        );
+        let mut keys: Vec<(String, u64)> = phase_rows
+            .iter()
+            .map(|r| (r.label(), r.demos))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        keys.sort();
+        for (label, demos) in keys {
+            let cell = |density: &str| {
+                phase_rows
+                    .iter()
+                    .find(|r| r.label() == label && r.demos == demos && r.density == density)
+                    .map_or("-".to_string(), |r| {
+                        format!("{:.3} ± {:.3}", r.win_rate, r.win_rate_se)
+                    })
+            };
+            let all = phase_rows
+                .iter()
+                .find(|r| r.label() == label && r.demos == demos && r.density == "all");
+            let _ = writeln!(
+                md,
+                "| {label} | {demos} | {} | {} | {} | {} | {} | {} |",
+                cell("sparse"),
+                cell("medium"),
+                cell("dense"),
+                cell("all"),
+                all.map_or("-".into(), |r| format!("{:.3}", r.regret)),
+                all.map_or(0, |r| r.seeds)
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let efficiency = sample_efficiency(rows);
+    if !efficiency.is_empty() {
+        let _ = writeln!(md, "## Sample efficiency\n");
+        for (phase, win, reached) in efficiency {
+            let _ = match reached {
+                Some(d) => writeln!(
+                    md,
+                    "- {phase}: LC-RL needs {d} demonstrations per preference to match Masked IRL (oracle) at 5 ({win:.3})."
+                ),
+                None => writeln!(
+                    md,
+                    "- {phase}: LC-RL does not reach Masked IRL (oracle) at 5 demonstrations ({win:.3}) at any demonstration count of the sweep."
+                ),
+            };
+        }
+        let _ = writeln!(md);
+    }
+    let skipped: BTreeMap<(String, String), usize> = planned
+        .iter()
+        .filter_map(|p| {
+            p.skipped
+                .as_ref()
+                .map(|why| ((p.spec.method.clone(), why.clone()), 1))
+        })
+        .fold(BTreeMap::new(), |mut m, (k, n)| {
+            *m.entry(k).or_insert(0) += n;
+            m
+        });
+    if !skipped.is_empty() {
+        let _ = writeln!(md, "## Skipped\n");
+        for ((method, why), n) in skipped {
+            let _ = writeln!(md, "- {method}: {n} runs skipped: {why}");
+        }
+        let _ = writeln!(md);
+    }
+    let missing: Vec<&PlannedRun> = planned
+        .iter()
+        .filter(|p| p.skipped.is_none() && !finished.contains(p.id.as_str()))
+        .collect();
+    if !missing.is_empty() || !unreadable.is_empty() {
+        let _ = writeln!(md, "## Missing\n");
+        for p in &missing {
+            let _ = writeln!(
+                md,
+                "- {} ({} seed {} demos {}{})",
+                p.id,
+                p.spec.method,
+                p.spec.seed,
+                p.spec.demos,
+                p.spec
+                    .lambda
+                    .map_or(String::new(), |l| format!(" lambda {l}"))
+            );
+        }
+        for (path, why) in unreadable {
+            let _ = writeln!(md, "- unreadable {}: {why}", path.display());
+        }
+        let _ = writeln!(md);
+    }
+    md
+}
+
+/// What `report` found.
+#[derive(Debug)]
+pub struct ReportOutcome {
+    /// Finished runs in the tables.
+    pub runs: usize,
+    /// Planned runs with no result (not skipped).
+    pub missing: Vec<String>,
+    /// The summary rows.
+    pub rows: Vec<SummaryRow>,
+}
+
+/// Rebuilds `tables/`, `figures/` and `summary.md` of `results` from its result files (and
+/// `plan.json`, when present, for the skipped and missing runs).
+pub fn report(results: &Path) -> Result<ReportOutcome> {
+    if !results.is_dir() {
+        anyhow::bail!("{} is not a results directory", results.display());
+    }
+    let (runs, unreadable) = load_results(results)?;
+    for (path, why) in &unreadable {
+        eprintln!("warning: skipping {}: {why}", path.display());
+    }
+    let plan_path = results.join("plan.json");
+    let planned: Vec<PlannedRun> = if plan_path.exists() {
+        let text = std::fs::read_to_string(&plan_path)
+            .with_context(|| format!("reading {}", plan_path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", plan_path.display()))?
+    } else {
+        Vec::new()
+    };
+    let tables = results.join("tables");
+    std::fs::create_dir_all(&tables).with_context(|| format!("creating {}", tables.display()))?;
+    let mut long = long_table(&runs)?;
+    let mut summary = summary_table(&long)?;
+    write_frame(&mut long, &tables.join("runs_long"))?;
+    write_frame(&mut summary, &tables.join("summary"))?;
+    let rows = summary_rows(&summary)?;
+    let md = markdown(&rows, &planned, &runs, &unreadable);
+    mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
+    figures::fig3(&rows, &results.join("figures"))?;
+    let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
+    let missing: Vec<String> = planned
+        .iter()
+        .filter(|p| p.skipped.is_none() && !finished.contains(p.id.as_str()))
+        .map(|p| p.id.clone())
+        .collect();
+    write_json(&results.join("tables").join("missing.json"), &missing)?;
+    Ok(ReportOutcome {
+        runs: runs.len(),
+        missing,
+        rows,
+    })
+}

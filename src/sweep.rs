@@ -1,0 +1,411 @@
+//! `mirl sweep`: a scenario expanded into runs (methods x seeds x demonstrations x lambdas) with
+//! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
+//! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
+
+use crate::scenario::{EncoderChoice, Scenario, TrainingSection};
+use crate::training::{
+    llm_mask_file, load_dataset, make_encoder, make_method, preference_split, table_path,
+};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport};
+use mirl_sim::dataset::{Dataset, DatasetSpec, Manifest};
+use mirl_sim::robot::PandaModel;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Everything that determines one run's numbers; its hash is the run's id.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Scenario name.
+    pub scenario: String,
+    /// Method preset.
+    pub method: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Demonstrations per preference.
+    pub demos: usize,
+    /// Weight of the masking loss (methods with the implicit mask only).
+    pub lambda: Option<f32>,
+    /// The dataset's specification and seed.
+    pub dataset: DatasetSpec,
+    /// Seed the dataset was generated with.
+    pub dataset_seed: u64,
+    /// The scenario's training section (seed, demos and lambda of this run filled in).
+    pub training: TrainingSection,
+    /// Train preference keys of the resolved split.
+    pub train_preferences: Vec<String>,
+    /// Test preference keys of the resolved split.
+    pub test_preferences: Vec<String>,
+    /// SHA-256 of the recorded LLM mask file (the `-llm` methods).
+    pub llm_masks_sha256: Option<String>,
+}
+
+impl RunSpec {
+    /// Stable id: the first 16 hex digits of the SHA-256 of the spec's JSON.
+    pub fn id(&self) -> String {
+        let json = serde_json::to_vec(self).expect("run specs serialise");
+        Sha256::digest(&json)
+            .iter()
+            .take(8)
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
+    /// The mask source column of the tables: none, oracle or llm.
+    pub fn mask_source(&self) -> &'static str {
+        if self.method == "lcrl" {
+            "none"
+        } else if self.method.ends_with("-llm") {
+            "llm"
+        } else {
+            "oracle"
+        }
+    }
+}
+
+/// One run of a plan: what it is, and why it is skipped if it cannot run here.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedRun {
+    /// The run's id.
+    pub id: String,
+    /// The run.
+    pub spec: RunSpec,
+    /// Why the run is not executed (e.g. no recorded LLM masks), if so.
+    pub skipped: Option<String>,
+}
+
+/// A finished run, as stored in `RESULTS/runs/<id>.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunResult {
+    /// The run's id.
+    pub id: String,
+    /// The run.
+    pub spec: RunSpec,
+    /// Evaluations: pretrain, zero_shot, finetuned.
+    pub reports: Vec<PhaseReport>,
+    /// Wall-clock training and evaluation time.
+    pub seconds: f64,
+    /// Version of the harness that produced it.
+    pub crate_version: String,
+}
+
+fn file_sha256(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+/// Expands `scenario` into its runs. LLM methods without a readable mask file are planned as
+/// skipped, with the reason.
+pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<PlannedRun>> {
+    let t = &scenario.training;
+    let w = &scenario.sweep;
+    let seeds = if w.seeds.is_empty() {
+        vec![t.settings.seed]
+    } else {
+        w.seeds.clone()
+    };
+    let demos = if w.demos.is_empty() {
+        vec![t.settings.demos_per_preference]
+    } else {
+        w.demos.clone()
+    };
+    let lambdas = if w.lambdas.is_empty() {
+        vec![t.lambda]
+    } else {
+        w.lambdas.clone()
+    };
+    let masks = llm_mask_file(scenario, scenario_file, None);
+    let (masks_sha, masks_missing) = match &masks {
+        Some(p) if p.is_file() => (Some(file_sha256(p)?), None),
+        Some(p) => (
+            None,
+            Some(format!("recorded LLM masks {} not found", p.display())),
+        ),
+        None => (
+            None,
+            Some("no recorded LLM masks: set MIRL_REFERENCE_DATA or training.llm_masks".into()),
+        ),
+    };
+    let mut runs = Vec::new();
+    for method in &w.methods {
+        let implicit = method.starts_with("masked-");
+        let llm = method.ends_with("-llm");
+        let method_lambdas: Vec<Option<f32>> = if implicit {
+            lambdas.iter().map(|l| Some(*l)).collect()
+        } else {
+            vec![None]
+        };
+        for &seed in &seeds {
+            let split = preference_split(scenario, seed)?;
+            for &d in &demos {
+                for &lambda in &method_lambdas {
+                    let mut training = t.clone();
+                    training.settings.seed = seed;
+                    training.settings.demos_per_preference = d;
+                    training.lambda = lambda.unwrap_or(t.lambda);
+                    training.llm_masks = None;
+                    let spec = RunSpec {
+                        scenario: scenario.name.clone(),
+                        method: method.clone(),
+                        seed,
+                        demos: d,
+                        lambda,
+                        dataset: scenario.dataset.clone(),
+                        dataset_seed: scenario.seed,
+                        training,
+                        train_preferences: split.train.iter().map(|p| p.key()).collect(),
+                        test_preferences: split.test.iter().map(|p| p.key()).collect(),
+                        llm_masks_sha256: if llm { masks_sha.clone() } else { None },
+                    };
+                    runs.push(PlannedRun {
+                        id: spec.id(),
+                        skipped: if llm { masks_missing.clone() } else { None },
+                        spec,
+                    });
+                }
+            }
+        }
+    }
+    Ok(runs)
+}
+
+/// Reads a result file; errors name the file.
+pub fn load_result(path: &Path) -> Result<RunResult> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let result: RunResult = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a run result", path.display()))?;
+    if result.id != result.spec.id() {
+        bail!(
+            "{}: id {} does not match its spec (hash {})",
+            path.display(),
+            result.id,
+            result.spec.id()
+        );
+    }
+    Ok(result)
+}
+
+/// Every readable result under `RESULTS/runs`, and the files that could not be read (with why).
+pub fn load_results(results: &Path) -> Result<(Vec<RunResult>, Vec<(PathBuf, String)>)> {
+    let dir = results.join("runs");
+    let mut good = Vec::new();
+    let mut bad = Vec::new();
+    if !dir.exists() {
+        return Ok((good, bad));
+    }
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("listing {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "json")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    paths.sort();
+    for p in paths {
+        match load_result(&p) {
+            Ok(r) => good.push(r),
+            Err(e) => bad.push((p, format!("{e:#}"))),
+        }
+    }
+    Ok((good, bad))
+}
+
+struct Quiet;
+impl Observer for Quiet {
+    fn log(&mut self, _: &LogEvent) -> mirl_learn::Result<()> {
+        Ok(())
+    }
+}
+
+/// Trains and evaluates one planned run on `dataset`.
+pub fn execute(
+    spec: &RunSpec,
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    dataset: &Dataset,
+) -> Result<RunResult> {
+    let start = Instant::now();
+    let mut run_scenario = scenario.clone();
+    run_scenario.training = spec.training.clone();
+    let masks = llm_mask_file(scenario, scenario_file, None);
+    if spec.method.ends_with("-llm") {
+        let path = masks.as_deref().context("no recorded LLM masks")?;
+        if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
+            bail!(
+                "the LLM mask file {} changed since the run was planned",
+                path.display()
+            );
+        }
+    }
+    let method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
+    let table = (spec.training.encoder == EncoderChoice::Minilm)
+        .then(|| table_path(scenario, scenario_file));
+    let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
+    let split = preference_split(&run_scenario, spec.seed)?;
+    let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
+    if keys != spec.train_preferences {
+        bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
+    }
+    let learner = Learner::new(
+        dataset,
+        &method,
+        encoder.as_ref(),
+        &split,
+        spec.training.settings,
+    )?;
+    let outcome = learner.run(&split, &mut Quiet).with_context(|| {
+        format!(
+            "run {} ({} seed {} demos {})",
+            spec.id(),
+            spec.method,
+            spec.seed,
+            spec.demos
+        )
+    })?;
+    Ok(RunResult {
+        id: spec.id(),
+        spec: spec.clone(),
+        reports: outcome.reports,
+        seconds: start.elapsed().as_secs_f64(),
+        crate_version: env!("CARGO_PKG_VERSION").to_string(),
+    })
+}
+
+/// Generates the scenario's dataset into `dir`, or loads it if it is already there (and was
+/// made from the same specification and seed).
+pub fn dataset_for(scenario: &Scenario, dir: &Path) -> Result<Dataset> {
+    if dir.join("manifest.json").exists() {
+        let (dataset, manifest): (Dataset, Manifest) = Dataset::load(dir)
+            .with_context(|| format!("loading the sweep's dataset {}", dir.display()))?;
+        if manifest.spec != scenario.dataset || manifest.seed != scenario.seed {
+            bail!(
+                "{} was generated from a different dataset specification or seed than scenario {}; \
+                 remove it or use another results directory",
+                dir.display(),
+                scenario.name
+            );
+        }
+        return Ok(dataset);
+    }
+    let model = PandaModel::new()?;
+    let spec = &scenario.dataset;
+    let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
+        + spec.test_configs * spec.test_pairs_per_config * 2;
+    let bar = ProgressBar::new(total as u64).with_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} trajectories, {elapsed} elapsed, eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!("generating {}", scenario.name));
+    let dataset = Dataset::generate(&model, spec, scenario.seed, &|n| bar.inc(n))
+        .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
+    bar.finish_and_clear();
+    let scenario_json = serde_json::to_value(scenario).context("recording the scenario")?;
+    dataset.write(dir, &scenario_json)?;
+    load_dataset(dir)
+}
+
+/// Writes `value` as pretty JSON through a temporary file and a rename.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    mirl_learn::write_atomically(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// What a sweep did.
+#[derive(Debug, Default)]
+pub struct SweepOutcome {
+    /// Runs finished by this invocation.
+    pub ran: usize,
+    /// Runs whose result was already there.
+    pub reused: usize,
+    /// Runs skipped (with reasons) because they cannot run here.
+    pub skipped: usize,
+    /// Result files that were unreadable and have been redone.
+    pub redone: Vec<PathBuf>,
+}
+
+/// `mirl sweep`: plans the scenario's runs into `results`, generates or reuses its dataset, runs
+/// what has no result yet, and rebuilds the tables and figures.
+pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcome> {
+    let scenario = match scenario_file {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::builtin(),
+    };
+    std::fs::create_dir_all(results.join("runs"))
+        .with_context(|| format!("creating the results directory {}", results.display()))?;
+    let planned = plan(&scenario, scenario_file)?;
+    write_json(&results.join("plan.json"), &planned)?;
+    let dataset = dataset_for(&scenario, &results.join("data"))?;
+
+    let (existing, unreadable) = load_results(results)?;
+    for (_, why) in &unreadable {
+        eprintln!("warning: {why}; the run is redone");
+    }
+    let done: std::collections::HashSet<String> = existing.iter().map(|r| r.id.clone()).collect();
+    let mut outcome = SweepOutcome {
+        redone: unreadable.iter().map(|(p, _)| p.clone()).collect(),
+        ..Default::default()
+    };
+    let mut todo = Vec::new();
+    for run in &planned {
+        if run.skipped.is_some() {
+            outcome.skipped += 1;
+        } else if done.contains(&run.id) {
+            outcome.reused += 1;
+        } else {
+            todo.push(run);
+        }
+    }
+    let bar = ProgressBar::new(todo.len() as u64).with_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!("sweep {}", scenario.name));
+    let failures = Mutex::new(Vec::new());
+    todo.par_iter().for_each(|run| {
+        let result = execute(&run.spec, &scenario, scenario_file, &dataset)
+            .and_then(|r| write_json(&results.join("runs").join(format!("{}.json", r.id)), &r));
+        if let Err(e) = result {
+            failures
+                .lock()
+                .expect("no panics while holding the lock")
+                .push(format!("{} ({}): {e:#}", run.id, run.spec.method));
+        }
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    let failures = failures
+        .into_inner()
+        .expect("no panics while holding the lock");
+    outcome.ran = todo.len() - failures.len();
+    crate::report::report(results)?;
+    if !failures.is_empty() {
+        bail!(
+            "{} of {} runs failed (the others are saved; rerun to retry):\n{}",
+            failures.len(),
+            todo.len(),
+            failures.join("\n")
+        );
+    }
+    Ok(outcome)
+}

@@ -1,0 +1,275 @@
+//! End-to-end tests of `mirl sweep` and `mirl report`: tables, figures, skipped methods,
+//! resuming after a kill, corrupt result files, bad input.
+
+mod common;
+use common::{fails, mirl, ok, s};
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// A tiny sweep: 2 methods x 2 seeds x 2 demo counts that run, and one LLM method skipped for
+/// want of its mask file.
+fn tiny_scenario(dir: &Path, epochs: usize) -> std::path::PathBuf {
+    let path = dir.join("tiny.toml");
+    std::fs::write(
+        &path,
+        format!(
+            r#"name = "tiny"
+seed = 5
+
+[dataset]
+configs = 4
+pairs_per_config = 5
+trajectories_per_pair = 5
+validation_fraction = 0.2
+test_configs = 2
+test_pairs_per_config = 5
+
+[dataset.demonstrations]
+per_preference = 2
+
+[training]
+encoder = "hash"
+preference_split = "seeded"
+train_preferences = 4
+test_preferences = 2
+mask_repeats = 2
+lambda = 0.01
+irl = "per_instruction"
+llm_masks = "no-such-masks.json"
+
+[training.settings]
+epochs = {epochs}
+finetune_epochs = 3
+variance_repeats = 2
+
+[sweep]
+methods = ["lcrl", "masked-oracle", "masked-llm"]
+seeds = [1, 2]
+demos = [2, 4]
+"#
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn sweep_writes_tables_figures_and_reuses_finished_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tiny_scenario(tmp.path(), 8);
+    let out = tmp.path().join("results");
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        stdout.contains("8 runs run, 0 reused, 4 skipped"),
+        "{stdout}"
+    );
+    for f in [
+        "plan.json",
+        "summary.md",
+        "tables/runs_long.csv",
+        "tables/runs_long.parquet",
+        "tables/summary.csv",
+        "tables/summary.parquet",
+        "figures/fig3a-train-pretrain.png",
+        "figures/fig3a-train-pretrain.svg",
+        "figures/fig3b-test-finetuned.png",
+        "figures/fig3b-test-finetuned.svg",
+        "data/manifest.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let long = read(&out.join("tables/runs_long.csv"));
+    let header = long.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "run_id,method,mask_source,lambda,seed,demos,phase,preference,density,win_rate,regret,reward_variance"
+    );
+    // 8 runs x (4 train prefs pretrain + 2 zero-shot + 2 fine-tuned) rows.
+    assert_eq!(long.lines().count() - 1, 8 * (4 + 2 + 2));
+    let summary = read(&out.join("tables/summary.csv"));
+    assert!(
+        summary.lines().next().unwrap().contains("win_rate_se"),
+        "{summary}"
+    );
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("## Skipped"), "{md}");
+    assert!(
+        md.contains("masked-llm: 4 runs skipped") && md.contains("no-such-masks.json"),
+        "{md}"
+    );
+    assert!(!md.contains("## Missing"), "{md}");
+    assert!(
+        md.contains("| lcrl | 2 |") && md.contains("| masked-oracle (lambda 0.01) | 4 |"),
+        "{md}"
+    );
+
+    // A rerun reuses everything and rebuilds identical tables.
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        stdout.contains("0 runs run, 8 reused, 4 skipped"),
+        "{stdout}"
+    );
+    assert_eq!(read(&out.join("tables/runs_long.csv")), long);
+
+    // A corrupt result file is reported and its run redone, giving the same table.
+    let runs: Vec<_> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    std::fs::write(&runs[0], "{ not json").unwrap();
+    let o = mirl(&["sweep", "--scenario", s(&scenario), "--out", s(&out)]);
+    let stdout = ok(&o);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains(runs[0].file_name().unwrap().to_str().unwrap()),
+        "{stderr}"
+    );
+    assert!(stdout.contains("1 runs run, 7 reused"), "{stdout}");
+    assert_eq!(read(&out.join("tables/runs_long.csv")), long);
+
+    // `report` rebuilds from the result files alone and lists missing runs.
+    std::fs::remove_dir_all(out.join("tables")).unwrap();
+    std::fs::remove_file(&runs[1]).unwrap();
+    let stdout = ok(&mirl(&["report", s(&out)]));
+    assert!(
+        stdout.contains("7 runs in the tables, 1 planned runs missing"),
+        "{stdout}"
+    );
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("## Missing"), "{md}");
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_same_tables() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tiny_scenario(tmp.path(), 60);
+    let killed = tmp.path().join("killed");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(["sweep", "--scenario", s(&scenario), "--out", s(&killed)])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let runs = killed.join("runs");
+    let start = Instant::now();
+    let finished = |dir: &Path| {
+        std::fs::read_dir(dir).map_or(0, |d| {
+            d.filter(|e| {
+                let name = e.as_ref().unwrap().file_name();
+                let name = name.to_string_lossy();
+                name.ends_with(".json") && !name.starts_with('.')
+            })
+            .count()
+        })
+    };
+    while finished(&runs) < 2 {
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "no run finished"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before it was killed"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = finished(&runs);
+    assert!(kept < 8, "the sweep finished before it was killed");
+    // Every result file left behind is complete.
+    for e in std::fs::read_dir(&runs).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if !name.starts_with('.') {
+            serde_json::from_str::<serde_json::Value>(&read(&p)).unwrap();
+        }
+    }
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&killed),
+    ]));
+    assert!(
+        stdout.contains(&format!("{} runs run, {kept} reused", 8 - kept)),
+        "{stdout}"
+    );
+    let whole = tmp.path().join("whole");
+    ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&whole),
+    ]));
+    for t in ["tables/runs_long.csv", "tables/summary.csv"] {
+        assert_eq!(read(&killed.join(t)), read(&whole.join(t)), "{t} differs");
+    }
+}
+
+#[test]
+fn bad_sweeps_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tiny_scenario(tmp.path(), 2);
+    let text = read(&scenario).replace("\"lcrl\", ", "\"lcrl\", \"maskd-oracle\", ");
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, text).unwrap();
+    let err = fails(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&bad),
+        "--out",
+        s(&tmp.path().join("r")),
+    ]));
+    assert!(
+        err.contains("sweep.methods[1]") && err.contains("maskd-oracle"),
+        "{err}"
+    );
+    let file = tmp.path().join("file");
+    std::fs::write(&file, "").unwrap();
+    let err = fails(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&file.join("r")),
+    ]));
+    assert!(
+        err.contains("results directory") && err.contains("file"),
+        "{err}"
+    );
+    let err = fails(&mirl(&["report", s(&tmp.path().join("nowhere"))]));
+    assert!(err.contains("nowhere"), "{err}");
+    // A results directory whose dataset came from another scenario.
+    let out = tmp.path().join("r2");
+    ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    let other = tmp.path().join("other.toml");
+    std::fs::write(&other, read(&scenario).replace("seed = 5", "seed = 6")).unwrap();
+    let err = fails(&mirl(&["sweep", "--scenario", s(&other), "--out", s(&out)]));
+    assert!(err.contains("different dataset"), "{err}");
+}
