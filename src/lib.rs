@@ -3,6 +3,7 @@
 
 #![warn(missing_docs)]
 
+pub mod check;
 pub mod figures;
 pub mod inspect;
 pub mod report;

@@ -1,13 +1,13 @@
 //! `mirl`: the command-line interface of the masked-irl harness.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use masked_irl::scenario::Scenario;
 use masked_irl::{inspect, training};
 use mirl_sim::dataset::{Dataset, check_output_dir};
 use mirl_sim::robot::PandaModel;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -73,6 +73,37 @@ enum Command {
         /// Results directory (created if needed; reused to resume).
         #[arg(long)]
         out: PathBuf,
+        /// Instead of running, write a Slurm job array (manifest.jsonl, sweep.sbatch) into DIR.
+        #[arg(long)]
+        emit_slurm: Option<PathBuf>,
+        /// Most array tasks running at once (the %P of --array).
+        #[arg(long, default_value_t = 16)]
+        max_parallel: usize,
+    },
+    /// Run a scenario's sweep and compare its win rates with a committed baseline (fails on a
+    /// regression beyond the baseline's tolerance, or Masked IRL below LC-RL).
+    Check {
+        /// Scenario TOML (e.g. scenarios/ci.toml).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Baseline directory (holds baseline.json).
+        #[arg(long)]
+        baseline: PathBuf,
+        /// Results directory of the sweep (default target/mirl-check-<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write the baseline from this sweep instead of checking against it.
+        #[arg(long)]
+        write_baseline: bool,
+    },
+    /// Run one task of a Slurm manifest written by `mirl sweep --emit-slurm`.
+    RunTask {
+        /// The manifest (manifest.jsonl).
+        #[arg(long)]
+        manifest: PathBuf,
+        /// The task's index ($SLURM_ARRAY_TASK_ID).
+        #[arg(long)]
+        index: usize,
     },
     /// Rebuild the tables, summary.md and figures of a results directory from its result files.
     Report {
@@ -159,6 +190,43 @@ fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Result<
     Ok(())
 }
 
+fn check(scenario: &Path, baseline: &Path, out: Option<PathBuf>, write: bool) -> Result<()> {
+    use masked_irl::check;
+    let name = Scenario::from_file(scenario)?.name;
+    let out = out.unwrap_or_else(|| PathBuf::from(format!("target/mirl-check-{name}")));
+    masked_irl::sweep::sweep(Some(scenario), &out)?;
+    let rows = masked_irl::report::report(&out)?.rows;
+    if write {
+        let b = check::baseline(&name, &rows);
+        masked_irl::sweep::write_json(&baseline.join("baseline.json"), &b)?;
+        for f in ["summary.md", "tables/summary.csv"] {
+            let to = baseline.join(Path::new(f).file_name().expect("a file name"));
+            std::fs::copy(out.join(f), &to)
+                .with_context(|| format!("copying {f} to {}", to.display()))?;
+        }
+        println!(
+            "baseline of {} cells written to {} (tolerance {:.3})",
+            b.cells.len(),
+            baseline.display(),
+            b.tolerance
+        );
+        return Ok(());
+    }
+    let b = check::load_baseline(baseline)?;
+    if b.scenario != name {
+        bail!(
+            "the baseline was measured with scenario {:?}, not {name:?}",
+            b.scenario
+        );
+    }
+    let (report, ok) = check::compare(&b, &rows);
+    print!("{report}");
+    if !ok {
+        bail!("win-rate regression against {}", baseline.display());
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Generate {
@@ -170,7 +238,32 @@ fn main() -> Result<()> {
         Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
         Command::Train(options) => training::train(options),
         Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
-        Command::Sweep { scenario, out } => {
+        Command::Sweep {
+            scenario,
+            out,
+            emit_slurm: Some(dir),
+            max_parallel,
+        } => {
+            let n = masked_irl::sweep::emit_slurm(scenario.as_deref(), &out, &dir, max_parallel)?;
+            println!(
+                "{n} tasks in {}; submit with `sbatch {}`, then `mirl report {}`",
+                dir.join("manifest.jsonl").display(),
+                dir.join("sweep.sbatch").display(),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Check {
+            scenario,
+            baseline,
+            out,
+            write_baseline,
+        } => check(&scenario, &baseline, out, write_baseline),
+        Command::RunTask { manifest, index } => {
+            println!("{}", masked_irl::sweep::run_task(&manifest, index)?);
+            Ok(())
+        }
+        Command::Sweep { scenario, out, .. } => {
             let o = masked_irl::sweep::sweep(scenario.as_deref(), &out)?;
             println!(
                 "{} runs run, {} reused, {} skipped; tables, summary.md and figures in {}",

@@ -409,3 +409,144 @@ pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcom
     }
     Ok(outcome)
 }
+
+/// One line of a Slurm manifest: a run and where its result goes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskLine {
+    /// Array index of the task.
+    pub index: usize,
+    /// The run's id.
+    pub id: String,
+    /// The run.
+    pub spec: RunSpec,
+    /// The scenario, as planned.
+    pub scenario: Scenario,
+    /// The scenario file (relative paths in the scenario resolve against it), absolute.
+    pub scenario_file: Option<PathBuf>,
+    /// The results directory (absolute), holding `data/` and `runs/`.
+    pub results: PathBuf,
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))
+}
+
+/// `mirl sweep --emit-slurm DIR`: plans the sweep into `results`, generates its dataset, and
+/// writes `DIR/manifest.jsonl` (one line per run still to do) and `DIR/sweep.sbatch`, an
+/// `sbatch --array=0-N%P` script whose tasks run `mirl run-task`. Returns the number of tasks.
+pub fn emit_slurm(
+    scenario_file: Option<&Path>,
+    results: &Path,
+    dir: &Path,
+    max_parallel: usize,
+) -> Result<usize> {
+    let scenario = match scenario_file {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::builtin(),
+    };
+    std::fs::create_dir_all(results.join("runs"))
+        .with_context(|| format!("creating the results directory {}", results.display()))?;
+    std::fs::create_dir_all(dir.join("logs"))
+        .with_context(|| format!("creating the Slurm directory {}", dir.display()))?;
+    let planned = plan(&scenario, scenario_file)?;
+    write_json(&results.join("plan.json"), &planned)?;
+    dataset_for(&scenario, &results.join("data"))?;
+    let (existing, _) = load_results(results)?;
+    let done: std::collections::HashSet<String> = existing.into_iter().map(|r| r.id).collect();
+    let results_abs = absolute(results)?;
+    let scenario_abs = scenario_file.map(absolute).transpose()?;
+    let mut lines = String::new();
+    let mut n = 0;
+    for run in planned
+        .iter()
+        .filter(|r| r.skipped.is_none() && !done.contains(&r.id))
+    {
+        let line = TaskLine {
+            index: n,
+            id: run.id.clone(),
+            spec: run.spec.clone(),
+            scenario: scenario.clone(),
+            scenario_file: scenario_abs.clone(),
+            results: results_abs.clone(),
+        };
+        lines.push_str(&serde_json::to_string(&line)?);
+        lines.push('\n');
+        n += 1;
+    }
+    if max_parallel == 0 {
+        bail!("--max-parallel must be at least 1");
+    }
+    let manifest = absolute(&dir.join("manifest.jsonl"))?;
+    mirl_learn::write_atomically(&manifest, lines.as_bytes())?;
+    if n == 0 {
+        return Ok(0);
+    }
+    let exe = std::env::current_exe().context("locating the mirl binary")?;
+    let logs = absolute(&dir.join("logs"))?;
+    let script = format!(
+        "#!/bin/bash\n\
+         # {n} runs of scenario {name}; submit with `sbatch {script}`, then `mirl report {results}`.\n\
+         #SBATCH --job-name=mirl-{name}\n\
+         #SBATCH --array=0-{last}%{max_parallel}\n\
+         #SBATCH --cpus-per-task=2\n\
+         #SBATCH --output={logs}/%A_%a.out\n\
+         set -euo pipefail\n\
+         export RAYON_NUM_THREADS=\"${{SLURM_CPUS_PER_TASK:-2}}\"\n\
+         exec \"{exe}\" run-task --manifest \"{manifest}\" --index \"$SLURM_ARRAY_TASK_ID\"\n",
+        name = scenario.name,
+        script = absolute(&dir.join("sweep.sbatch"))?.display(),
+        results = results_abs.display(),
+        last = n.saturating_sub(1),
+        logs = logs.display(),
+        exe = exe.display(),
+        manifest = manifest.display(),
+    );
+    let script_path = dir.join("sweep.sbatch");
+    mirl_learn::write_atomically(&script_path, script.as_bytes())?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&script_path, std::fs::Permissions::from_mode(0o755))
+            .with_context(|| format!("making {} executable", script_path.display()))?;
+    }
+    Ok(n)
+}
+
+/// `mirl run-task`: runs line `index` of a Slurm manifest (nothing if its result exists).
+pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
+    let text = std::fs::read_to_string(manifest)
+        .with_context(|| format!("reading {}", manifest.display()))?;
+    let line = text.lines().nth(index).with_context(|| {
+        format!(
+            "{} has no task {index} ({} lines)",
+            manifest.display(),
+            text.lines().count()
+        )
+    })?;
+    let task: TaskLine = serde_json::from_str(line)
+        .with_context(|| format!("{} line {}: not a task", manifest.display(), index + 1))?;
+    if task.index != index || task.id != task.spec.id() {
+        bail!(
+            "{} line {}: index or id does not match",
+            manifest.display(),
+            index + 1
+        );
+    }
+    let out = task.results.join("runs").join(format!("{}.json", task.id));
+    if out.exists() && load_result(&out).is_ok() {
+        return Ok(format!("run {} already finished", task.id));
+    }
+    let dataset = load_dataset(&task.results.join("data"))?;
+    let result = execute(
+        &task.spec,
+        &task.scenario,
+        task.scenario_file.as_deref(),
+        &dataset,
+    )?;
+    write_json(&out, &result)?;
+    Ok(format!(
+        "run {} ({} seed {} demos {}) finished in {:.1} s",
+        task.id, task.spec.method, task.spec.seed, task.spec.demos, result.seconds
+    ))
+}
