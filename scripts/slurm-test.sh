@@ -35,7 +35,7 @@ head -c 1024 /dev/urandom > "$work/munge/munge.key"
 chmod 400 "$work/munge/munge.key"
 munged -F --force --key-file="$work/munge/munge.key" --socket="$work/munge/munge.socket" \
     --pid-file="$work/munge/munged.pid" --seed-file="$work/munge/munged.seed" \
-    --log-file="$work/log/munged.log" &
+    --log-file="$work/log/munged.log" 2>"$work/log/munged.err" &
 pids+=($!)
 for _ in $(seq 50); do [ -S "$work/munge/munge.socket" ] && break; sleep 0.1; done
 

@@ -101,13 +101,13 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     let per_density = long
         .clone()
         .lazy()
-        .group_by(by_density)
+        .group_by_stable(by_density)
         .agg(metrics())
         .collect()?;
     let overall = long
         .clone()
         .lazy()
-        .group_by(run_keys.iter().map(|k| col(*k)).collect::<Vec<_>>())
+        .group_by_stable(run_keys.iter().map(|k| col(*k)).collect::<Vec<_>>())
         .agg(metrics())
         .with_column(lit("all").alias("density"))
         .collect()?;
@@ -129,7 +129,7 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     ];
     let mut summary = per_run
         .lazy()
-        .group_by(group.iter().map(|k| col(*k)).collect::<Vec<_>>())
+        .group_by_stable(group.iter().map(|k| col(*k)).collect::<Vec<_>>())
         .agg([
             col("win_rate").mean().alias("win_rate_mean"),
             col("win_rate").std(1).alias("win_rate_std"),
