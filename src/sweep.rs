@@ -160,7 +160,7 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                         seed,
                         demos: d,
                         lambda,
-                        dataset: scenario.dataset.clone(),
+                        dataset: scenario.dataset,
                         dataset_seed: scenario.seed,
                         training,
                         train_preferences: split.train.iter().map(|p| p.key()).collect(),
@@ -196,8 +196,11 @@ pub fn load_result(path: &Path) -> Result<RunResult> {
     Ok(result)
 }
 
-/// Every readable result under `RESULTS/runs`, and the files that could not be read (with why).
-pub fn load_results(results: &Path) -> Result<(Vec<RunResult>, Vec<(PathBuf, String)>)> {
+/// Result files that could not be read, with why.
+pub type Unreadable = Vec<(PathBuf, String)>;
+
+/// Every readable result under `RESULTS/runs`, and the files that could not be read.
+pub fn load_results(results: &Path) -> Result<(Vec<RunResult>, Unreadable)> {
     let dir = results.join("runs");
     let mut good = Vec::new();
     let mut bad = Vec::new();
