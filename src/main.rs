@@ -2,7 +2,6 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use masked_irl::scenario::Scenario;
 use masked_irl::{inspect, training};
 use mirl_sim::dataset::{Dataset, check_output_dir};
@@ -146,21 +145,8 @@ fn generate(
         Some(p) => PandaModel::from_urdf_file(p)?,
         None => PandaModel::new()?,
     };
-    let spec = &scenario.dataset;
-    let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
-        + spec.test_configs * spec.test_pairs_per_config * 2;
-    let bar = ProgressBar::new(total as u64).with_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} trajectories, {elapsed} elapsed, eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
-    bar.set_message(format!("generating {}", scenario.name));
     let start = Instant::now();
-    let dataset = Dataset::generate(&model, spec, scenario.seed, &|n| bar.inc(n))
-        .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
-    bar.finish_and_clear();
+    let dataset = masked_irl::sweep::generate_with_progress(&model, &scenario)?;
     let elapsed = start.elapsed();
     let scenario_json = serde_json::to_value(&scenario).context("recording the scenario")?;
     dataset.write(&out, &scenario_json)?;

@@ -304,7 +304,15 @@ pub fn dataset_for(scenario: &Scenario, dir: &Path) -> Result<Dataset> {
         }
         return Ok(dataset);
     }
-    let model = PandaModel::new()?;
+    let dataset = generate_with_progress(&PandaModel::new()?, scenario)?;
+    let scenario_json = serde_json::to_value(scenario).context("recording the scenario")?;
+    dataset.write(dir, &scenario_json)?;
+    // Read back, so that a fresh and a reused dataset feed the runs the very same numbers.
+    load_dataset(dir)
+}
+
+/// Generates `scenario`'s dataset with a progress bar over trajectories.
+pub fn generate_with_progress(model: &PandaModel, scenario: &Scenario) -> Result<Dataset> {
     let spec = &scenario.dataset;
     let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
         + spec.test_configs * spec.test_pairs_per_config * 2;
@@ -316,12 +324,10 @@ pub fn dataset_for(scenario: &Scenario, dir: &Path) -> Result<Dataset> {
         .progress_chars("=> "),
     );
     bar.set_message(format!("generating {}", scenario.name));
-    let dataset = Dataset::generate(&model, spec, scenario.seed, &|n| bar.inc(n))
+    let dataset = Dataset::generate(model, spec, scenario.seed, &|n| bar.inc(n))
         .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
     bar.finish_and_clear();
-    let scenario_json = serde_json::to_value(scenario).context("recording the scenario")?;
-    dataset.write(dir, &scenario_json)?;
-    load_dataset(dir)
+    Ok(dataset)
 }
 
 /// Writes `value` as pretty JSON through a temporary file and a rename.
