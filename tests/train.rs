@@ -255,3 +255,44 @@ fn every_preset_beats_0_6_on_the_smoke_train_preferences() {
         );
     }
 }
+
+/// `mirl embed --encoder minilm` (feature `minilm`, model in `MIRL_MINILM_MODEL`) writes a new
+/// table whose rows are the committed table's.
+#[cfg(feature = "minilm")]
+#[test]
+fn embed_with_minilm_reproduces_the_committed_table() {
+    let Some(model) = std::env::var_os("MIRL_MINILM_MODEL") else {
+        eprintln!("skipped: MIRL_MINILM_MODEL is not set");
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let stem = tmp.path().join("t");
+    let out = ok(&mirl(&[
+        "embed",
+        "--encoder",
+        "minilm",
+        "--model",
+        model.to_str().unwrap(),
+        "--table",
+        s(&stem),
+        "--add",
+        "Hand me the mug.",
+    ]));
+    assert!(
+        out.contains("366 instructions embedded with minilm-l6-v2"),
+        "{out}"
+    );
+    let fresh = EmbeddingTable::load(&stem).unwrap();
+    let committed = EmbeddingTable::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/embeddings/minilm-l6-v2"),
+    )
+    .unwrap();
+    assert_eq!(fresh.index().model_sha256, committed.index().model_sha256);
+    for text in ["Stay away from the laptop.", "table. laptop. coffee."] {
+        assert_eq!(
+            fresh.encode(text).unwrap(),
+            committed.encode(text).unwrap(),
+            "{text}"
+        );
+    }
+}
