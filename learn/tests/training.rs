@@ -4,7 +4,7 @@
 use dfdx::prelude::*;
 use mirl_learn::encoder::HashEncoder;
 use mirl_learn::loss::{mask_loss_paper, mask_loss_release};
-use mirl_learn::method::{IrlEstimator, Method};
+use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
 use mirl_sim::dataset::{Dataset, DatasetSpec};

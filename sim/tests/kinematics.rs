@@ -42,9 +42,9 @@ fn dh_hand(q: &[f64; 7]) -> M4 {
         (0.088, 0.0, H),
     ];
     let mut t: M4 = [
-        [1.0, 0.0, 0.0, BASE_POSITION[0] as f64],
-        [0.0, 1.0, 0.0, BASE_POSITION[1] as f64],
-        [0.0, 0.0, 1.0, BASE_POSITION[2] as f64],
+        [1.0, 0.0, 0.0, BASE_POSITION[0]],
+        [0.0, 1.0, 0.0, BASE_POSITION[1]],
+        [0.0, 0.0, 1.0, BASE_POSITION[2]],
         [0.0, 0.0, 0.0, 1.0],
     ];
     for (i, (a, d, alpha)) in rows.iter().enumerate() {
@@ -67,12 +67,12 @@ fn rapier_fk_matches_modified_dh() {
         let t = dh_hand(&qd);
         let hand = model.hand_pose(&q);
         // Frame origin.
-        for j in 0..3 {
-            worst_pos = worst_pos.max((hand.frame_origin[j] as f64 - t[j][3]).abs());
+        for (j, row) in t.iter().take(3).enumerate() {
+            worst_pos = worst_pos.max((hand.frame_origin[j] as f64 - row[3]).abs());
         }
         // End-effector point: 0.04 m along the hand's z axis.
-        for j in 0..3 {
-            let expect = t[j][3] + 0.04 * t[j][2];
+        for (j, row) in t.iter().take(3).enumerate() {
+            let expect = row[3] + 0.04 * row[2];
             worst_pos = worst_pos.max((hand.eef[j] as f64 - expect).abs());
         }
         // Rotation: angle of E = R_dh^T R_rapier, from its skew part (precise for small angles).

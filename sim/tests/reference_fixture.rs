@@ -33,8 +33,8 @@ fn release_fixed_features_match_the_pybullet_fixture() {
     for i in 0..n {
         let raw = trajectory_features(&states.data[i * 21 * 19..(i + 1) * 21 * 19], &params);
         let got = scaling.normalize(&raw);
-        for k in 0..5 {
-            worst = worst.max((got[k] - expected.data[i * 5 + k]).abs());
+        for (g, e) in got.iter().zip(&expected.data[i * 5..(i + 1) * 5]) {
+            worst = worst.max((g - e).abs());
         }
     }
     println!("{n} fixture trajectories, worst feature error {worst:e}");
