@@ -124,10 +124,7 @@ enum Command {
 }
 
 fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
-    Ok(match path {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::builtin(),
-    })
+    Ok(Scenario::from_file_or_builtin(path.as_deref())?)
 }
 
 fn generate(

@@ -250,6 +250,14 @@ impl Scenario {
         Self::parse(&text, path)
     }
 
+    /// The scenario file at `path`, or the built-in default scenario when there is none.
+    pub fn from_file_or_builtin(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
+        match path {
+            Some(p) => Self::from_file(p),
+            None => Ok(Self::builtin()),
+        }
+    }
+
     /// The built-in default scenario.
     pub fn builtin() -> Scenario {
         Self::parse(DEFAULT_SCENARIO, Path::new("built-in scenarios/paper.toml"))

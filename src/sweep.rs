@@ -337,6 +337,34 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// A results directory made ready for running: its plan written, its dataset there.
+struct Prepared {
+    scenario: Scenario,
+    planned: Vec<PlannedRun>,
+    dataset: Dataset,
+    existing: Vec<RunResult>,
+    unreadable: Unreadable,
+}
+
+/// Reads the scenario, creates `results/runs`, writes `plan.json`, generates or reuses the
+/// dataset and reads the results already there (shared by `sweep` and `--emit-slurm`).
+fn prepare(scenario_file: Option<&Path>, results: &Path) -> Result<Prepared> {
+    let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+    std::fs::create_dir_all(results.join("runs"))
+        .with_context(|| format!("creating the results directory {}", results.display()))?;
+    let planned = plan(&scenario, scenario_file)?;
+    write_json(&results.join("plan.json"), &planned)?;
+    let dataset = dataset_for(&scenario, &results.join("data"))?;
+    let (existing, unreadable) = load_results(results)?;
+    Ok(Prepared {
+        scenario,
+        planned,
+        dataset,
+        existing,
+        unreadable,
+    })
+}
+
 /// What a sweep did.
 #[derive(Debug, Default)]
 pub struct SweepOutcome {
@@ -353,17 +381,13 @@ pub struct SweepOutcome {
 /// `mirl sweep`: plans the scenario's runs into `results`, generates or reuses its dataset, runs
 /// what has no result yet, and rebuilds the tables and figures.
 pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcome> {
-    let scenario = match scenario_file {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::builtin(),
-    };
-    std::fs::create_dir_all(results.join("runs"))
-        .with_context(|| format!("creating the results directory {}", results.display()))?;
-    let planned = plan(&scenario, scenario_file)?;
-    write_json(&results.join("plan.json"), &planned)?;
-    let dataset = dataset_for(&scenario, &results.join("data"))?;
-
-    let (existing, unreadable) = load_results(results)?;
+    let Prepared {
+        scenario,
+        planned,
+        dataset,
+        existing,
+        unreadable,
+    } = prepare(scenario_file, results)?;
     for (_, why) in &unreadable {
         eprintln!("warning: {why}; the run is redone");
     }
@@ -450,18 +474,14 @@ pub fn emit_slurm(
     dir: &Path,
     max_parallel: usize,
 ) -> Result<usize> {
-    let scenario = match scenario_file {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::builtin(),
-    };
-    std::fs::create_dir_all(results.join("runs"))
-        .with_context(|| format!("creating the results directory {}", results.display()))?;
     std::fs::create_dir_all(dir.join("logs"))
         .with_context(|| format!("creating the Slurm directory {}", dir.display()))?;
-    let planned = plan(&scenario, scenario_file)?;
-    write_json(&results.join("plan.json"), &planned)?;
-    dataset_for(&scenario, &results.join("data"))?;
-    let (existing, _) = load_results(results)?;
+    let Prepared {
+        scenario,
+        planned,
+        existing,
+        ..
+    } = prepare(scenario_file, results)?;
     let done: std::collections::HashSet<String> = existing.into_iter().map(|r| r.id).collect();
     let results_abs = absolute(results)?;
     let scenario_abs = scenario_file.map(absolute).transpose()?;

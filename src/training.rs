@@ -188,10 +188,7 @@ pub struct TrainOptions {
 }
 
 fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
-    Ok(match path {
-        Some(p) => Scenario::from_file(p)?,
-        None => Scenario::builtin(),
-    })
+    Ok(Scenario::from_file_or_builtin(path.as_deref())?)
 }
 
 /// Loads a dataset directory, with a hint on how to make one.
