@@ -132,7 +132,16 @@ pub fn compare(baseline: &Baseline, rows: &[SummaryRow]) -> (String, bool) {
             }
         }
     }
-    for c in now.iter().filter(|c| c.method.starts_with("masked-oracle")) {
+    // Corrupted oracle masks (a mask-noise sweep) are not the oracle this rule is about.
+    let noisy: std::collections::HashSet<String> = rows
+        .iter()
+        .filter(|r| r.mask_noise.is_some())
+        .map(|r| r.label())
+        .collect();
+    for c in now
+        .iter()
+        .filter(|c| c.method.starts_with("masked-oracle") && !noisy.contains(&c.method))
+    {
         if let Some(l) = now
             .iter()
             .find(|l| l.method == "lcrl" && l.demos == c.demos && l.phase == c.phase)

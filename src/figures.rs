@@ -1,5 +1,7 @@
 //! Figures of a results directory (plotters, PNG and SVG, text in the committed DejaVu Sans):
-//! the paper's Fig. 3, win rate against demonstrations per preference, one panel per density.
+//! the paper's Fig. 3, win rate against demonstrations per preference, one panel per density;
+//! and the mask-noise figure, win rate against the false-positive and false-negative rates of
+//! corrupted oracle masks.
 
 use crate::inspect::register_fonts;
 use crate::report::SummaryRow;
@@ -144,8 +146,30 @@ where
     Ok(())
 }
 
+/// What a figure file shows.
+enum Figure<'a> {
+    /// One Fig. 3 panel row: a phase against demonstrations.
+    Fig3 { phase: &'a str, title: &'a str },
+    /// The mask-noise figure at one demonstration count.
+    MaskNoise { demos: u64 },
+}
+
+fn draw_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[SummaryRow],
+    figure: &Figure,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    match figure {
+        Figure::Fig3 { phase, title } => draw(root, rows, phase, title),
+        Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
+    }
+}
+
 /// Writes `stem.png` and `stem.svg`, each through a temporary file and a rename.
-fn render(rows: &[SummaryRow], phase: &str, title: &str, stem: &Path) -> Result<()> {
+fn render(rows: &[SummaryRow], figure: &Figure, stem: &Path) -> Result<()> {
     let size = (1600, 480);
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
@@ -156,18 +180,16 @@ fn render(rows: &[SummaryRow], phase: &str, title: &str, stem: &Path) -> Result<
         ))
     };
     let (tmp_png, tmp_svg) = (tmp(&png, "png"), tmp(&svg, "svg"));
-    draw(
+    draw_figure(
         &BitMapBackend::new(&tmp_png, size).into_drawing_area(),
         rows,
-        phase,
-        title,
+        figure,
     )
     .with_context(|| format!("drawing {}", png.display()))?;
-    draw(
+    draw_figure(
         &SVGBackend::new(&tmp_svg, size).into_drawing_area(),
         rows,
-        phase,
-        title,
+        figure,
     )
     .with_context(|| format!("drawing {}", svg.display()))?;
     std::fs::rename(&tmp_png, &png).with_context(|| format!("writing {}", png.display()))?;
@@ -177,19 +199,201 @@ fn render(rows: &[SummaryRow], phase: &str, title: &str, stem: &Path) -> Result<
 
 /// The paper's Fig. 3: (a) train preferences after pretraining, (b) test preferences after
 /// fine-tuning, into `dir/fig3a-train-pretrain.{png,svg}` and `dir/fig3b-test-finetuned.{png,svg}`.
+/// Runs with corrupted oracle masks are left out (they have their own figure).
 pub fn fig3(rows: &[SummaryRow], dir: &Path) -> Result<()> {
     register_fonts()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let rows: Vec<SummaryRow> = rows
+        .iter()
+        .filter(|r| r.mask_noise.is_none())
+        .cloned()
+        .collect();
     render(
-        rows,
-        "pretrain",
-        "(a) Win rate on train preferences after pretraining",
+        &rows,
+        &Figure::Fig3 {
+            phase: "pretrain",
+            title: "(a) Win rate on train preferences after pretraining",
+        },
         &dir.join("fig3a-train-pretrain"),
     )?;
     render(
-        rows,
-        "finetuned",
-        "(b) Win rate on test preferences after fine-tuning",
+        &rows,
+        &Figure::Fig3 {
+            phase: "finetuned",
+            title: "(b) Win rate on test preferences after fine-tuning",
+        },
         &dir.join("fig3b-test-finetuned"),
     )
+}
+
+/// Panels of the mask-noise figure: (phase, which rate is varied, caption).
+const NOISE_PANELS: [(&str, Rate, &str); 4] = [
+    ("pretrain", Rate::FalsePositive, "Train, pretrained: false positives"),
+    ("pretrain", Rate::FalseNegative, "Train, pretrained: false negatives"),
+    ("finetuned", Rate::FalsePositive, "Test, fine-tuned: false positives"),
+    ("finetuned", Rate::FalseNegative, "Test, fine-tuned: false negatives"),
+];
+
+/// The corruption rate on a mask-noise panel's x axis.
+#[derive(Clone, Copy, PartialEq)]
+enum Rate {
+    FalsePositive,
+    FalseNegative,
+}
+
+/// `(varied rate, other rate)` of a row: the oracle is (0, 0).
+fn rates(row: &SummaryRow, rate: Rate) -> (f64, f64) {
+    let (fp, fn_) = row.mask_noise.unwrap_or((0.0, 0.0));
+    match rate {
+        Rate::FalsePositive => (fp, fn_),
+        Rate::FalseNegative => (fn_, fp),
+    }
+}
+
+fn draw_mask_noise<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[SummaryRow],
+    demos: u64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, rest) = root.split_vertically(45);
+    let (legend, body) = rest.split_vertically(35);
+    top.titled(
+        &format!("Win rate under corrupted oracle masks ({demos} demonstrations per preference)"),
+        ("sans-serif", 26),
+    )?;
+    let rows: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.demos == demos && r.density == "all")
+        .collect();
+    // Lines: the oracle-mask methods; LC-RL (no masks) as a flat reference band.
+    let mut labels: Vec<String> = rows
+        .iter()
+        .filter(|r| r.method.ends_with("-oracle"))
+        .map(|r| r.method_label())
+        .collect();
+    labels.sort();
+    labels.dedup();
+    let reference: Vec<&SummaryRow> = rows
+        .iter()
+        .copied()
+        .filter(|r| r.method == "lcrl")
+        .collect();
+    let max_rate = rows
+        .iter()
+        .filter_map(|r| r.mask_noise)
+        .map(|(fp, fn_)| fp.max(fn_))
+        .fold(0.1f64, f64::max);
+    let lowest = rows
+        .iter()
+        .map(|r| r.win_rate - r.win_rate_se)
+        .filter(|v| v.is_finite())
+        .fold(0.3f64, f64::min);
+    let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
+    let mut x = 70;
+    let mut entries: Vec<(String, RGBColor)> =
+        labels.iter().map(|l| (l.clone(), method_color(l))).collect();
+    if !reference.is_empty() {
+        entries.push(("lcrl (no masks)".into(), method_color("lcrl")));
+    }
+    for (label, color) in &entries {
+        legend.draw(&PathElement::new(
+            [(x, 17), (x + 30, 17)],
+            color.stroke_width(4),
+        ))?;
+        legend.draw(&Text::new(label.clone(), (x + 38, 8), ("sans-serif", 17)))?;
+        x += 38 + 9 * label.len() as i32 + 40;
+    }
+    let panels = body.split_evenly((1, NOISE_PANELS.len()));
+    for (k, (panel, (phase, rate, caption))) in panels.iter().zip(NOISE_PANELS).enumerate() {
+        let x_max = max_rate * 1.05;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(caption, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(if k == 0 { 60 } else { 40 })
+            .build_cartesian_2d(-0.02f64..x_max, y_min..1.0f64)?;
+        chart
+            .configure_mesh()
+            .x_desc(match rate {
+                Rate::FalsePositive => "false-positive rate",
+                Rate::FalseNegative => "false-negative rate",
+            })
+            .y_desc(if k == 0 { "win rate (all preferences)" } else { "" })
+            .light_line_style(RGBColor(238, 238, 238))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .draw()?;
+        if let Some(r) = reference.iter().find(|r| r.phase == phase) {
+            let color = method_color("lcrl");
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(-0.02, r.win_rate - r.win_rate_se), (x_max, r.win_rate + r.win_rate_se)],
+                color.mix(0.15).filled(),
+            )))?;
+            chart.draw_series(DashedLineSeries::new(
+                [(-0.02, r.win_rate), (x_max, r.win_rate)],
+                8,
+                5,
+                color.stroke_width(2),
+            ))?;
+        }
+        for label in &labels {
+            let mut points: Vec<(f64, f64, f64)> = rows
+                .iter()
+                .filter(|r| r.phase == phase && &r.method_label() == label)
+                .filter_map(|r| {
+                    let (varied, other) = rates(r, rate);
+                    (other == 0.0).then_some((varied, r.win_rate, r.win_rate_se))
+                })
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let color = method_color(label);
+            if points.len() > 1 {
+                let band: Vec<(f64, f64)> = points
+                    .iter()
+                    .map(|p| (p.0, p.1 + p.2))
+                    .chain(points.iter().rev().map(|p| (p.0, p.1 - p.2)))
+                    .collect();
+                chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled())))?;
+            }
+            let line: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
+            chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(3)))?;
+            chart.draw_series(line.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The mask-noise figure, `dir/fig-mask-noise-demos<D>.{png,svg}` for every demonstration count
+/// that has runs with corrupted oracle masks (nothing when the sweep has none): win rate on all
+/// preferences against each rate (the other held at 0), train preferences after pretraining and
+/// test preferences after fine-tuning, one line per oracle-mask method, LC-RL as a reference.
+pub fn mask_noise(rows: &[SummaryRow], dir: &Path) -> Result<()> {
+    let mut demos: Vec<u64> = rows
+        .iter()
+        .filter(|r| r.mask_noise.is_some())
+        .map(|r| r.demos)
+        .collect();
+    demos.sort_unstable();
+    demos.dedup();
+    if demos.is_empty() {
+        return Ok(());
+    }
+    register_fonts()?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for d in demos {
+        render(
+            rows,
+            &Figure::MaskNoise { demos: d },
+            &dir.join(format!("fig-mask-noise-demos{d}")),
+        )?;
+    }
+    Ok(())
 }

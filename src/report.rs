@@ -29,6 +29,8 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
     let mut method = Vec::new();
     let mut mask_source = Vec::new();
     let mut lambda: Vec<Option<f64>> = Vec::new();
+    let mut false_positive: Vec<Option<f64>> = Vec::new();
+    let mut false_negative: Vec<Option<f64>> = Vec::new();
     let mut seed = Vec::new();
     let mut demos = Vec::new();
     let mut phase = Vec::new();
@@ -49,6 +51,8 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                         .lambda
                         .map(|l| l.to_string().parse::<f64>().unwrap_or(f64::from(l))),
                 );
+                false_positive.push(r.spec.mask_noise.map(|n| n.false_positive));
+                false_negative.push(r.spec.mask_noise.map(|n| n.false_negative));
                 seed.push(r.spec.seed);
                 demos.push(r.spec.demos as u64);
                 phase.push(report.phase.clone());
@@ -65,6 +69,8 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
         "method" => method,
         "mask_source" => mask_source,
         "lambda" => lambda,
+        "false_positive" => false_positive,
+        "false_negative" => false_negative,
         "seed" => seed,
         "demos" => demos,
         "phase" => phase,
@@ -77,14 +83,16 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
     Ok(df)
 }
 
-/// Mean and standard error over seeds of the per-run means, by method x lambda x demos x phase x
-/// density (`all` = every preference of the phase).
+/// Mean and standard error over seeds of the per-run means, by method x lambda x mask noise x
+/// demos x phase x density (`all` = every preference of the phase).
 pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     let run_keys = [
         "run_id",
         "method",
         "mask_source",
         "lambda",
+        "false_positive",
+        "false_negative",
         "seed",
         "demos",
         "phase",
@@ -123,6 +131,8 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
         "method",
         "mask_source",
         "lambda",
+        "false_positive",
+        "false_negative",
         "demos",
         "phase",
         "density",
@@ -177,6 +187,8 @@ pub struct SummaryRow {
     pub method: String,
     /// Lambda (implicit-mask methods).
     pub lambda: Option<f64>,
+    /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
+    pub mask_noise: Option<(f64, f64)>,
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
@@ -196,8 +208,17 @@ pub struct SummaryRow {
 }
 
 impl SummaryRow {
-    /// Method label with lambda when the method has one.
+    /// Method label with lambda and mask noise when the method has them.
     pub fn label(&self) -> String {
+        let mut label = self.method_label();
+        if let Some((fp, fn_)) = self.mask_noise {
+            let _ = write!(label, " (FP {fp}, FN {fn_})");
+        }
+        label
+    }
+
+    /// Method label with lambda, without the mask noise (the lines of the mask-noise figure).
+    pub fn method_label(&self) -> String {
         match self.lambda {
             Some(l) => format!("{} (lambda {l})", self.method),
             None => self.method.clone(),
@@ -224,6 +245,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
             .collect())
     };
     let (method, phase, density) = (s("method")?, s("phase")?, s("density")?);
+    let (fp, fn_) = (f("false_positive")?, f("false_negative")?);
     let (lambda, demos, win, se, seeds, regret, variance) = (
         f("lambda")?,
         f("demos")?,
@@ -237,6 +259,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         .map(|i| SummaryRow {
             method: method[i].clone(),
             lambda: lambda[i],
+            mask_noise: fp[i].zip(fn_[i]),
             demos: demos[i].unwrap_or(0.0) as u64,
             phase: phase[i].clone(),
             density: density[i].clone(),
@@ -283,7 +306,11 @@ pub fn sample_efficiency(rows: &[SummaryRow]) -> Vec<(String, f64, Option<u64>)>
     for phase in ["pretrain", "finetuned"] {
         let find = |method: &str, demos: u64| {
             rows.iter().find(|r| {
-                r.method == method && r.phase == phase && r.density == "all" && r.demos == demos
+                r.method == method
+                    && r.mask_noise.is_none()
+                    && r.phase == phase
+                    && r.density == "all"
+                    && r.demos == demos
             })
         };
         let Some(masked) = find("masked-oracle", 5) else {
@@ -291,7 +318,9 @@ pub fn sample_efficiency(rows: &[SummaryRow]) -> Vec<(String, f64, Option<u64>)>
         };
         let mut lcrl: Vec<&SummaryRow> = rows
             .iter()
-            .filter(|r| r.method == "lcrl" && r.phase == phase && r.density == "all")
+            .filter(|r| {
+                r.method == "lcrl" && r.mask_noise.is_none() && r.phase == phase && r.density == "all"
+            })
             .collect();
         lcrl.sort_by_key(|r| r.demos);
         let reached = lcrl
@@ -404,14 +433,18 @@ fn markdown(
         for p in &missing {
             let _ = writeln!(
                 md,
-                "- {} ({} seed {} demos {}{})",
+                "- {} ({} seed {} demos {}{}{})",
                 p.id,
                 p.spec.method,
                 p.spec.seed,
                 p.spec.demos,
                 p.spec
                     .lambda
-                    .map_or(String::new(), |l| format!(" lambda {l}"))
+                    .map_or(String::new(), |l| format!(" lambda {l}")),
+                p.spec.mask_noise.map_or(String::new(), |n| format!(
+                    " mask noise FP {} FN {}",
+                    n.false_positive, n.false_negative
+                ))
             );
         }
         for (path, why) in unreadable {
@@ -461,6 +494,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     let md = markdown(&rows, &planned, &runs, &unreadable);
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
     figures::fig3(&rows, &results.join("figures"))?;
+    figures::mask_noise(&rows, &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned
         .iter()

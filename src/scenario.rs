@@ -75,6 +75,28 @@ pub struct SweepSection {
     pub demos: Vec<usize>,
     /// Weights of the masking loss; only methods with the implicit mask vary with it.
     pub lambdas: Vec<f32>,
+    /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
+    /// `masked-oracle`) vary with it. Empty: the plain oracle. A level of 0 and 0 is the oracle.
+    pub mask_noise: Vec<MaskNoise>,
+}
+
+/// A corruption of the oracle masks: each irrelevant dimension is marked relevant with
+/// probability `false_positive`, each relevant one irrelevant with probability `false_negative`,
+/// drawn per preference from the run's seed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaskNoise {
+    /// Probability that an irrelevant dimension is marked relevant.
+    pub false_positive: f64,
+    /// Probability that a relevant dimension is marked irrelevant.
+    pub false_negative: f64,
+}
+
+impl MaskNoise {
+    /// True for the uncorrupted oracle (both rates 0).
+    pub fn is_none(&self) -> bool {
+        self.false_positive == 0.0 && self.false_negative == 0.0
+    }
 }
 
 impl Default for SweepSection {
@@ -87,6 +109,7 @@ impl Default for SweepSection {
             seeds: Vec::new(),
             demos: Vec::new(),
             lambdas: Vec::new(),
+            mask_noise: Vec::new(),
         }
     }
 }
@@ -238,6 +261,19 @@ impl Scenario {
                 format!("must be finite and >= 0, got {}", w.lambdas[i]),
             ));
         }
+        for (i, n) in w.mask_noise.iter().enumerate() {
+            for (key, v) in [
+                ("false_positive", n.false_positive),
+                ("false_negative", n.false_negative),
+            ] {
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(bad(
+                        &format!("sweep.mask_noise[{i}].{key}"),
+                        format!("must be a probability in [0, 1], got {v}"),
+                    ));
+                }
+            }
+        }
         Ok(scenario)
     }
 
@@ -276,7 +312,7 @@ mod tests {
             s.dataset.configs * s.dataset.pairs_per_config * s.dataset.trajectories_per_pair,
             1000
         );
-        for name in ["paper", "smoke"] {
+        for name in ["paper", "paper-rq1", "smoke", "ci", "mask-noise"] {
             let path =
                 PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
             Scenario::from_file(&path).unwrap();
@@ -328,5 +364,46 @@ mod tests {
             e.to_string().contains("dataset.generator.ik.damping"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn mask_noise_levels_are_checked_and_named() {
+        let p = Path::new("s.toml");
+        let good = Scenario::parse(
+            "name = 'x'\nseed = 1\n[sweep]\nmask_noise = [{ false_positive = 0.2, false_negative = 0.0 }]\n",
+            p,
+        )
+        .unwrap();
+        assert_eq!(
+            good.sweep.mask_noise,
+            vec![MaskNoise {
+                false_positive: 0.2,
+                false_negative: 0.0
+            }]
+        );
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[sweep]\nmask_noise = [{ false_positive = 0.2, false_negative = 0.0 }, { false_positive = 0.1, false_negative = 1.5 }]\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("sweep.mask_noise[1].false_negative"),
+            "{e}"
+        );
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[sweep]\nmask_noise = [{ false_positive = nan, false_negative = 0.0 }]\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("sweep.mask_noise[0].false_positive"),
+            "{e}"
+        );
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[sweep]\nmask_noise = [{ false_positive = 0.1, fn = 0.0 }]\n",
+            p,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("fn"), "{e}");
     }
 }

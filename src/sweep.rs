@@ -2,12 +2,14 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
-use crate::scenario::{EncoderChoice, Scenario, TrainingSection};
+use crate::scenario::{EncoderChoice, MaskNoise, Scenario, TrainingSection};
 use crate::training::{
     llm_mask_file, load_dataset, make_encoder, make_method, preference_split, table_path,
 };
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use mirl_learn::masks::MaskSource;
+use mirl_learn::method::MaskUse;
 use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport};
 use mirl_sim::dataset::{Dataset, DatasetSpec, Manifest};
 use mirl_sim::robot::PandaModel;
@@ -44,6 +46,10 @@ pub struct RunSpec {
     pub test_preferences: Vec<String>,
     /// SHA-256 of the recorded LLM mask file (the `-llm` methods).
     pub llm_masks_sha256: Option<String>,
+    /// Corruption of the oracle masks (oracle-mask methods of a mask-noise sweep). Absent from
+    /// the JSON when there is none, so that plain runs keep their ids.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_noise: Option<MaskNoise>,
 }
 
 impl RunSpec {
@@ -57,12 +63,14 @@ impl RunSpec {
             .collect()
     }
 
-    /// The mask source column of the tables: none, oracle or llm.
+    /// The mask source column of the tables: none, oracle, noisy_oracle or llm.
     pub fn mask_source(&self) -> &'static str {
         if self.method == "lcrl" {
             "none"
         } else if self.method.ends_with("-llm") {
             "llm"
+        } else if self.mask_noise.is_some() {
+            "noisy_oracle"
         } else {
             "oracle"
         }
@@ -124,6 +132,19 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
     } else {
         w.lambdas.clone()
     };
+    // The oracle itself (0, 0) is the plain oracle run, shared with sweeps without noise.
+    let noise_levels: Vec<Option<MaskNoise>> = if w.mask_noise.is_empty() {
+        vec![None]
+    } else {
+        let mut levels: Vec<Option<MaskNoise>> = Vec::new();
+        for n in &w.mask_noise {
+            let level = (!n.is_none()).then_some(*n);
+            if !levels.contains(&level) {
+                levels.push(level);
+            }
+        }
+        levels
+    };
     let masks = llm_mask_file(scenario, scenario_file, None);
     let (masks_sha, masks_missing) = match &masks {
         Some(p) if p.is_file() => (Some(file_sha256(p)?), None),
@@ -145,10 +166,18 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         } else {
             vec![None]
         };
+        let method_noise: &[Option<MaskNoise>] = if method.ends_with("-oracle") {
+            &noise_levels
+        } else {
+            &[None]
+        };
         for &seed in &seeds {
             let split = preference_split(scenario, seed)?;
             for &d in &demos {
-                for &lambda in &method_lambdas {
+                for (&lambda, &mask_noise) in method_lambdas
+                    .iter()
+                    .flat_map(|l| method_noise.iter().map(move |n| (l, n)))
+                {
                     let mut training = t.clone();
                     training.settings.seed = seed;
                     training.settings.demos_per_preference = d;
@@ -166,6 +195,7 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                         train_preferences: split.train.iter().map(|p| p.key()).collect(),
                         test_preferences: split.test.iter().map(|p| p.key()).collect(),
                         llm_masks_sha256: if llm { masks_sha.clone() } else { None },
+                        mask_noise,
                     };
                     runs.push(PlannedRun {
                         id: spec.id(),
@@ -254,7 +284,21 @@ pub fn execute(
             );
         }
     }
-    let method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
+    let mut method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
+    if let Some(noise) = spec.mask_noise {
+        match &mut method.masks {
+            MaskUse::Explicit { source } | MaskUse::Implicit { source, .. }
+                if *source == MaskSource::Oracle =>
+            {
+                *source = MaskSource::NoisyOracle {
+                    false_positive: noise.false_positive,
+                    false_negative: noise.false_negative,
+                    seed: spec.seed,
+                };
+            }
+            _ => bail!("mask noise applies to oracle-mask methods, not {}", spec.method),
+        }
+    }
     let table = (spec.training.encoder == EncoderChoice::Minilm)
         .then(|| table_path(scenario, scenario_file));
     let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
@@ -578,4 +622,49 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
         "run {} ({} seed {} demos {}) finished in {:.1} s",
         task.id, task.spec.method, task.spec.seed, task.spec.demos, result.seconds
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(sweep: &str) -> Scenario {
+        let text = format!(
+            "name = 'noise'\nseed = 1\n[training]\nencoder = 'hash'\npreference_split = 'seeded'\n\
+             train_preferences = 4\ntest_preferences = 2\n[sweep]\n{sweep}"
+        );
+        Scenario::parse(&text, Path::new("noise.toml")).unwrap()
+    }
+
+    #[test]
+    fn mask_noise_multiplies_only_the_oracle_mask_methods_and_keeps_plain_ids() {
+        let methods = "methods = ['lcrl', 'explicit-oracle', 'masked-oracle']\nseeds = [1, 2]\n";
+        let plain = plan(&scenario(methods), None).unwrap();
+        let noisy = plan(
+            &scenario(&format!(
+                "{methods}mask_noise = [{{ false_positive = 0.0, false_negative = 0.0 }}, \
+                 {{ false_positive = 0.3, false_negative = 0.0 }}, \
+                 {{ false_positive = 0.0, false_negative = 0.5 }}]\n"
+            )),
+            None,
+        )
+        .unwrap();
+        assert_eq!(plain.len(), 3 * 2);
+        // lcrl 2 runs; each oracle method 3 levels x 2 seeds.
+        assert_eq!(noisy.len(), 2 + 2 * 3 * 2);
+        // The (0, 0) level is the plain oracle: the same runs, the same ids.
+        for run in &plain {
+            assert!(noisy.iter().any(|n| n.id == run.id), "{} missing", run.id);
+        }
+        let corrupted: Vec<&PlannedRun> =
+            noisy.iter().filter(|r| r.spec.mask_noise.is_some()).collect();
+        assert_eq!(corrupted.len(), 2 * 2 * 2);
+        assert!(corrupted.iter().all(|r| r.spec.method != "lcrl"
+            && r.spec.mask_source() == "noisy_oracle"));
+        let ids: std::collections::HashSet<&str> = noisy.iter().map(|r| r.id.as_str()).collect();
+        assert_eq!(ids.len(), noisy.len(), "ids are unique");
+        // Plain runs do not mention mask noise in the spec their id hashes.
+        let json = serde_json::to_string(&plain[0].spec).unwrap();
+        assert!(!json.contains("mask_noise"), "{json}");
+    }
 }

@@ -93,7 +93,7 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     let header = long.lines().next().unwrap();
     assert_eq!(
         header,
-        "run_id,method,mask_source,lambda,seed,demos,phase,preference,density,win_rate,regret,reward_variance"
+        "run_id,method,mask_source,lambda,false_positive,false_negative,seed,demos,phase,preference,density,win_rate,regret,reward_variance"
     );
     // 8 runs x (4 train prefs pretrain + 2 zero-shot + 2 fine-tuned) rows.
     assert_eq!(long.lines().count() - 1, 8 * (4 + 2 + 2));
@@ -154,6 +154,69 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     );
     let md = read(&out.join("summary.md"));
     assert!(md.contains("## Missing"), "{md}");
+}
+
+#[test]
+fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 6));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let scenario = tmp.path().join("noise.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "{head}[sweep]\nmethods = [\"lcrl\", \"explicit-oracle\", \"masked-oracle\"]\n\
+             seeds = [1, 2]\ndemos = [2]\nmask_noise = [\n\
+             {{ false_positive = 0.0, false_negative = 0.0 }},\n\
+             {{ false_positive = 0.6, false_negative = 0.0 }},\n\
+             {{ false_positive = 0.0, false_negative = 0.6 }},\n]\n"
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("results");
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        stdout.contains("14 runs run, 0 reused, 0 skipped"),
+        "{stdout}"
+    );
+    for f in [
+        "figures/fig-mask-noise-demos2.png",
+        "figures/fig-mask-noise-demos2.svg",
+        "figures/fig3a-train-pretrain.png",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let md = read(&out.join("summary.md"));
+    for label in [
+        "| explicit-oracle | 2 |",
+        "| explicit-oracle (FP 0.6, FN 0) | 2 |",
+        "| masked-oracle (lambda 0.01) (FP 0, FN 0.6) | 2 |",
+    ] {
+        assert!(md.contains(label), "{label} not in\n{md}");
+    }
+    // The corrupted explicit masks change what the model sees, hence its rewards and win rates.
+    let long = read(&out.join("tables/runs_long.csv"));
+    let rows = |source: &str, fp: &str| -> Vec<String> {
+        long.lines()
+            .filter(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                c[1] == "explicit-oracle" && c[2] == source && c[4] == fp && c[6] == "1"
+            })
+            .map(|l| l.split(',').skip(7).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    let (clean, corrupted) = (rows("oracle", ""), rows("noisy_oracle", "0.6"));
+    assert_eq!(clean.len(), corrupted.len());
+    assert!(!clean.is_empty());
+    assert_ne!(clean, corrupted, "corrupted masks gave the oracle's numbers");
+    let svg = read(&out.join("figures/fig-mask-noise-demos2.svg"));
+    assert!(svg.contains("false-positive rate") && svg.contains("lcrl (no masks)"));
 }
 
 #[test]
