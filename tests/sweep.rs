@@ -219,6 +219,55 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     assert!(svg.contains("false-positive rate") && svg.contains("lcrl (no masks)"));
 }
 
+/// The README's main command in small: LLM methods are skipped, with the reason, when no
+/// recorded masks are there, and run when `MIRL_REFERENCE_DATA` points at them.
+#[test]
+fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 4));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let head = head.replace("llm_masks = \"no-such-masks.json\"\n", "");
+    let scenario = tmp.path().join("default.toml");
+    std::fs::write(
+        &scenario,
+        format!("{head}[sweep]\nmethods = [\"lcrl\", \"explicit-llm\"]\nseeds = [1]\ndemos = [2]\n"),
+    )
+    .unwrap();
+    let run = |out: &Path, reference: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_mirl"));
+        cmd.args(["sweep", "--scenario", s(&scenario), "--out", s(out)])
+            .env_remove("MIRL_REFERENCE_DATA");
+        if let Some(r) = reference {
+            cmd.env("MIRL_REFERENCE_DATA", r);
+        }
+        ok(&cmd.output().unwrap())
+    };
+    let without = tmp.path().join("without");
+    let stdout = run(&without, None);
+    assert!(stdout.contains("1 runs run, 0 reused, 1 skipped"), "{stdout}");
+    let md = read(&without.join("summary.md"));
+    assert!(
+        md.contains("- explicit-llm: 1 runs skipped: no recorded LLM masks: set MIRL_REFERENCE_DATA"),
+        "{md}"
+    );
+    assert!(!md.contains("| explicit-llm |"), "skipped runs appear as numbers:\n{md}");
+    let long = read(&without.join("tables/runs_long.csv"));
+    assert!(!long.contains("explicit-llm"), "skipped runs in the table");
+
+    let Ok(reference) = std::env::var("MIRL_REFERENCE_DATA") else {
+        eprintln!("skipped the run with recorded masks: MIRL_REFERENCE_DATA is not set");
+        return;
+    };
+    let masks = Path::new(&reference).join("llm/gpt4o_masks_clear.json");
+    assert!(masks.is_file(), "{} missing", masks.display());
+    let with = tmp.path().join("with");
+    let stdout = run(&with, Some(&reference));
+    assert!(stdout.contains("2 runs run, 0 reused, 0 skipped"), "{stdout}");
+    let md = read(&with.join("summary.md"));
+    assert!(md.contains("| explicit-llm | 2 |") && !md.contains("## Skipped"), "{md}");
+    assert!(read(&with.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
+}
+
 #[test]
 fn a_killed_sweep_resumes_to_the_same_tables() {
     let tmp = tempfile::tempdir().unwrap();
