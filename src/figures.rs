@@ -228,10 +228,26 @@ pub fn fig3(rows: &[SummaryRow], dir: &Path) -> Result<()> {
 
 /// Panels of the mask-noise figure: (phase, which rate is varied, caption).
 const NOISE_PANELS: [(&str, Rate, &str); 4] = [
-    ("pretrain", Rate::FalsePositive, "Train, pretrained: false positives"),
-    ("pretrain", Rate::FalseNegative, "Train, pretrained: false negatives"),
-    ("finetuned", Rate::FalsePositive, "Test, fine-tuned: false positives"),
-    ("finetuned", Rate::FalseNegative, "Test, fine-tuned: false negatives"),
+    (
+        "pretrain",
+        Rate::FalsePositive,
+        "Train, pretrained: false positives",
+    ),
+    (
+        "pretrain",
+        Rate::FalseNegative,
+        "Train, pretrained: false negatives",
+    ),
+    (
+        "finetuned",
+        Rate::FalsePositive,
+        "Test, fine-tuned: false positives",
+    ),
+    (
+        "finetuned",
+        Rate::FalseNegative,
+        "Test, fine-tuned: false negatives",
+    ),
 ];
 
 /// The corruption rate on a mask-noise panel's x axis.
@@ -294,8 +310,10 @@ where
         .fold(0.3f64, f64::min);
     let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
     let mut x = 70;
-    let mut entries: Vec<(String, RGBColor)> =
-        labels.iter().map(|l| (l.clone(), method_color(l))).collect();
+    let mut entries: Vec<(String, RGBColor)> = labels
+        .iter()
+        .map(|l| (l.clone(), method_color(l)))
+        .collect();
     if !reference.is_empty() {
         entries.push(("lcrl (no masks)".into(), method_color("lcrl")));
     }
@@ -322,7 +340,11 @@ where
                 Rate::FalsePositive => "false-positive rate",
                 Rate::FalseNegative => "false-negative rate",
             })
-            .y_desc(if k == 0 { "win rate (all preferences)" } else { "" })
+            .y_desc(if k == 0 {
+                "win rate (all preferences)"
+            } else {
+                ""
+            })
             .light_line_style(RGBColor(238, 238, 238))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 15))
@@ -330,7 +352,10 @@ where
         if let Some(r) = reference.iter().find(|r| r.phase == phase) {
             let color = method_color("lcrl");
             chart.draw_series(std::iter::once(Rectangle::new(
-                [(-0.02, r.win_rate - r.win_rate_se), (x_max, r.win_rate + r.win_rate_se)],
+                [
+                    (-0.02, r.win_rate - r.win_rate_se),
+                    (x_max, r.win_rate + r.win_rate_se),
+                ],
                 color.mix(0.15).filled(),
             )))?;
             chart.draw_series(DashedLineSeries::new(
@@ -360,7 +385,10 @@ where
                     .map(|p| (p.0, p.1 + p.2))
                     .chain(points.iter().rev().map(|p| (p.0, p.1 - p.2)))
                     .collect();
-                chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.18).filled())))?;
+                chart.draw_series(std::iter::once(Polygon::new(
+                    band,
+                    color.mix(0.18).filled(),
+                )))?;
             }
             let line: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
             chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(3)))?;

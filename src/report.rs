@@ -319,7 +319,10 @@ pub fn sample_efficiency(rows: &[SummaryRow]) -> Vec<(String, f64, Option<u64>)>
         let mut lcrl: Vec<&SummaryRow> = rows
             .iter()
             .filter(|r| {
-                r.method == "lcrl" && r.mask_noise.is_none() && r.phase == phase && r.density == "all"
+                r.method == "lcrl"
+                    && r.mask_noise.is_none()
+                    && r.phase == phase
+                    && r.density == "all"
             })
             .collect();
         lcrl.sort_by_key(|r| r.demos);

@@ -296,7 +296,10 @@ pub fn execute(
                     seed: spec.seed,
                 };
             }
-            _ => bail!("mask noise applies to oracle-mask methods, not {}", spec.method),
+            _ => bail!(
+                "mask noise applies to oracle-mask methods, not {}",
+                spec.method
+            ),
         }
     }
     let table = (spec.training.encoder == EncoderChoice::Minilm)
@@ -656,11 +659,16 @@ mod tests {
         for run in &plain {
             assert!(noisy.iter().any(|n| n.id == run.id), "{} missing", run.id);
         }
-        let corrupted: Vec<&PlannedRun> =
-            noisy.iter().filter(|r| r.spec.mask_noise.is_some()).collect();
+        let corrupted: Vec<&PlannedRun> = noisy
+            .iter()
+            .filter(|r| r.spec.mask_noise.is_some())
+            .collect();
         assert_eq!(corrupted.len(), 2 * 2 * 2);
-        assert!(corrupted.iter().all(|r| r.spec.method != "lcrl"
-            && r.spec.mask_source() == "noisy_oracle"));
+        assert!(
+            corrupted
+                .iter()
+                .all(|r| r.spec.method != "lcrl" && r.spec.mask_source() == "noisy_oracle")
+        );
         let ids: std::collections::HashSet<&str> = noisy.iter().map(|r| r.id.as_str()).collect();
         assert_eq!(ids.len(), noisy.len(), "ids are unique");
         // Plain runs do not mention mask noise in the spec their id hashes.

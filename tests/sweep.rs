@@ -214,7 +214,10 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     let (clean, corrupted) = (rows("oracle", ""), rows("noisy_oracle", "0.6"));
     assert_eq!(clean.len(), corrupted.len());
     assert!(!clean.is_empty());
-    assert_ne!(clean, corrupted, "corrupted masks gave the oracle's numbers");
+    assert_ne!(
+        clean, corrupted,
+        "corrupted masks gave the oracle's numbers"
+    );
     let svg = read(&out.join("figures/fig-mask-noise-demos2.svg"));
     assert!(svg.contains("false-positive rate") && svg.contains("lcrl (no masks)"));
 }
@@ -230,7 +233,9 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     let scenario = tmp.path().join("default.toml");
     std::fs::write(
         &scenario,
-        format!("{head}[sweep]\nmethods = [\"lcrl\", \"explicit-llm\"]\nseeds = [1]\ndemos = [2]\n"),
+        format!(
+            "{head}[sweep]\nmethods = [\"lcrl\", \"explicit-llm\"]\nseeds = [1]\ndemos = [2]\n"
+        ),
     )
     .unwrap();
     let run = |out: &Path, reference: Option<&str>| {
@@ -244,13 +249,21 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     };
     let without = tmp.path().join("without");
     let stdout = run(&without, None);
-    assert!(stdout.contains("1 runs run, 0 reused, 1 skipped"), "{stdout}");
+    assert!(
+        stdout.contains("1 runs run, 0 reused, 1 skipped"),
+        "{stdout}"
+    );
     let md = read(&without.join("summary.md"));
     assert!(
-        md.contains("- explicit-llm: 1 runs skipped: no recorded LLM masks: set MIRL_REFERENCE_DATA"),
+        md.contains(
+            "- explicit-llm: 1 runs skipped: no recorded LLM masks: set MIRL_REFERENCE_DATA"
+        ),
         "{md}"
     );
-    assert!(!md.contains("| explicit-llm |"), "skipped runs appear as numbers:\n{md}");
+    assert!(
+        !md.contains("| explicit-llm |"),
+        "skipped runs appear as numbers:\n{md}"
+    );
     let long = read(&without.join("tables/runs_long.csv"));
     assert!(!long.contains("explicit-llm"), "skipped runs in the table");
 
@@ -262,9 +275,15 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     assert!(masks.is_file(), "{} missing", masks.display());
     let with = tmp.path().join("with");
     let stdout = run(&with, Some(&reference));
-    assert!(stdout.contains("2 runs run, 0 reused, 0 skipped"), "{stdout}");
+    assert!(
+        stdout.contains("2 runs run, 0 reused, 0 skipped"),
+        "{stdout}"
+    );
     let md = read(&with.join("summary.md"));
-    assert!(md.contains("| explicit-llm | 2 |") && !md.contains("## Skipped"), "{md}");
+    assert!(
+        md.contains("| explicit-llm | 2 |") && !md.contains("## Skipped"),
+        "{md}"
+    );
     assert!(read(&with.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
 }
 

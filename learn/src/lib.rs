@@ -8,6 +8,7 @@ pub mod encoder;
 pub mod error;
 pub mod frozen;
 pub mod fused;
+pub mod llm;
 pub mod loss;
 pub mod masks;
 pub mod method;
@@ -15,6 +16,7 @@ pub mod metrics;
 #[cfg(feature = "minilm")]
 pub mod minilm;
 pub mod model;
+pub mod replies;
 pub mod train;
 
 pub use error::{LearnError, Result};
