@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 
+pub mod disambiguate;
 pub mod encoder;
 pub mod error;
 pub mod frozen;
@@ -16,6 +17,8 @@ pub mod metrics;
 #[cfg(feature = "minilm")]
 pub mod minilm;
 pub mod model;
+pub mod prompts;
+pub mod recorded;
 pub mod replies;
 pub mod train;
 

@@ -177,6 +177,47 @@ pub fn mask_scores(predicted: &StateMask, truth: &StateMask) -> (f64, f64, f64) 
     (precision, recall, f1)
 }
 
+/// Precision, recall and F1 of a set of predicted masks against the truth, as the release
+/// computes them: precision and recall averaged over the masks, F1 the harmonic mean of the two
+/// averages.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MaskScores {
+    /// Mean precision.
+    pub precision: f64,
+    /// Mean recall.
+    pub recall: f64,
+    /// Harmonic mean of the mean precision and recall.
+    pub f1: f64,
+    /// Masks scored.
+    pub masks: usize,
+}
+
+impl MaskScores {
+    /// Scores `(predicted, truth)` pairs; `None` when there are none.
+    pub fn of(pairs: &[(StateMask, StateMask)]) -> Option<MaskScores> {
+        if pairs.is_empty() {
+            return None;
+        }
+        let n = pairs.len() as f64;
+        let (p, r) = pairs.iter().fold((0.0, 0.0), |(p, r), (pred, truth)| {
+            let (pi, ri, _) = mask_scores(pred, truth);
+            (p + pi, r + ri)
+        });
+        let (precision, recall) = (p / n, r / n);
+        let f1 = if precision + recall > 0.0 {
+            2.0 * precision * recall / (precision + recall)
+        } else {
+            0.0
+        };
+        Some(MaskScores {
+            precision,
+            recall,
+            f1,
+            masks: pairs.len(),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,3 +28,70 @@ fn gpt4o_clear_masks_score_as_reported() {
     println!("GPT-4o clear masks: precision {p:.3}, recall {r:.3}, F1 {f1:.3}");
     assert!((p - 0.846).abs() < 5e-4 && (r - 0.905).abs() < 5e-4 && (f1 - 0.875).abs() < 5e-4);
 }
+
+/// The recorded ambiguous masks and disambiguations load, and their statistics are those of the
+/// release's files: 20 ambiguous masks; 88 per-demonstration queries with 75.0% instruction
+/// accuracy and 1.125 candidates per query (the paper reports 76.4% and 1.12 over its rounds).
+#[test]
+fn recorded_ambiguous_masks_and_disambiguations_load() {
+    use mirl_learn::disambiguate::is_correct;
+    use mirl_learn::masks::MaskScores;
+    use mirl_learn::recorded::{read_ambiguous_masks, read_per_demo, read_per_preference};
+    use mirl_learn::replies::Command;
+    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
+        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
+        return;
+    };
+    let ambiguous = read_ambiguous_masks(&dir.join("llm/gpt4o_masks_ambiguous.json")).unwrap();
+    assert_eq!(ambiguous.len(), 20);
+    let pairs: Vec<_> = ambiguous
+        .iter()
+        .map(|m| (m.mask, m.preference.oracle_mask()))
+        .collect();
+    let s = MaskScores::of(&pairs).unwrap();
+    assert!((s.precision - 0.507).abs() < 1e-3 && (s.recall - 0.725).abs() < 1e-3, "{s:?}");
+
+    let queries = read_per_demo(&dir.join("llm/gpt5_disambiguation_per_demo.json")).unwrap();
+    assert_eq!(queries.len(), 88);
+    let correct = queries
+        .iter()
+        .filter(|q| {
+            let c: Vec<Command> = q.candidates.iter().filter_map(|t| Command::understand(t)).collect();
+            is_correct(&c, &q.preference)
+        })
+        .count();
+    let candidates: usize = queries.iter().map(|q| q.candidates.len()).sum();
+    assert_eq!(correct, 66);
+    assert_eq!(candidates, 99);
+    let per_pref = read_per_preference(&dir.join("llm/llm_disambiguation_per_pref.json")).unwrap();
+    assert_eq!(per_pref.len(), 12);
+}
+
+#[test]
+fn malformed_recorded_files_are_named() {
+    use mirl_learn::recorded::{read_ambiguous_masks, read_per_demo};
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let ones = format!("[{}]", vec!["1"; 19].join(","));
+    let short = format!("[{}]", vec!["1"; 18].join(","));
+    let p = write(
+        "a.json",
+        &format!("{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"pred_state_mask\": {ones}}}, \"omit_expression\": {{\"pred_state_mask\": {short}}}}}}}"),
+    );
+    let e = read_ambiguous_masks(&p).unwrap_err().to_string();
+    assert!(e.contains("1_0_0_0_0.omit_expression") && e.contains("18 values"), "{e}");
+    let p = write(
+        "d.json",
+        &format!("{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"disambiguated_instructions\": {{\"7\": [\"a\", \"b\"]}}, \"pred_state_masks\": {{\"7\": [{ones}]}}}}, \"omit_expression\": {{\"disambiguated_instructions\": {{}}, \"pred_state_masks\": {{}}}}}}}}"),
+    );
+    let e = read_per_demo(&p).unwrap_err().to_string();
+    assert!(e.contains("1_0_0_0_0.omit_referent.7") && e.contains("2 candidates but 1 masks"), "{e}");
+    let p = write("k.json", "{\"2_0_0_0_0\": {}}");
+    assert!(read_per_demo(&p).unwrap_err().to_string().contains("2_0_0_0_0"));
+    let p = write("j.json", "[1, 2");
+    assert!(read_per_demo(&p).unwrap_err().to_string().contains("j.json"));
+}

@@ -258,6 +258,44 @@ pub fn straight_line(a: &JointVector, b: &JointVector) -> JointPath {
     })
 }
 
+/// The shortest-path reference of a trajectory (the paper's "reference trajectory"): the
+/// straight joint-space line between its first and last waypoints, as 21 x 19 states whose
+/// object dimensions are copied from the trajectory's first state. `joints` is the trajectory's
+/// 21 x 7 joint angles, `states` its 21 x 19 states.
+pub fn reference_states(model: &PandaModel, joints: &[f32], states: &[f32]) -> Result<Vec<f32>> {
+    use crate::state::StateLayout;
+    if joints.len() != WAYPOINTS * NUM_JOINTS || states.len() != WAYPOINTS * StateLayout::DIM {
+        return Err(SimError::InvalidConfig {
+            key: "reference_states".into(),
+            message: format!(
+                "expected {} joint angles and {} state values, got {} and {}",
+                WAYPOINTS * NUM_JOINTS,
+                WAYPOINTS * StateLayout::DIM,
+                joints.len(),
+                states.len()
+            ),
+        });
+    }
+    let q = |w: usize| -> JointVector {
+        std::array::from_fn(|j| f64::from(joints[w * NUM_JOINTS + j]))
+    };
+    let line = straight_line(&q(0), &q(WAYPOINTS - 1));
+    let mut out = Vec::with_capacity(states.len());
+    for q in &line {
+        let hand = model.hand_pose(q);
+        let mut s = [0f32; StateLayout::DIM];
+        for j in 0..3 {
+            s[StateLayout::EEF_POSITION.start + j] = hand.eef[j] as f32;
+            for i in 0..3 {
+                s[StateLayout::rotation(j, i)] = hand.rotation.col(i)[j] as f32;
+            }
+        }
+        s[StateLayout::HUMAN.start..].copy_from_slice(&states[StateLayout::HUMAN.start..StateLayout::DIM]);
+        out.extend_from_slice(&s);
+    }
+    Ok(out)
+}
+
 /// Summed per-waypoint Euclidean joint-space distance between two paths (rad).
 pub fn path_distance(a: &JointPath, b: &JointPath) -> f64 {
     a.iter()
@@ -575,6 +613,38 @@ mod tests {
     use crate::scene::ObjectConfig;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_reference_of_a_straight_joint_line_is_itself() {
+        use crate::state::StateLayout;
+        let model = PandaModel::new().unwrap();
+        let a = model.limits().middle();
+        let mut b = a;
+        b[0] += 0.4;
+        b[3] -= 0.3;
+        let line = straight_line(&a, &b);
+        let mut joints = Vec::new();
+        let mut states = Vec::new();
+        for q in &line {
+            joints.extend(q.iter().map(|v| *v as f32));
+            let hand = model.hand_pose(q);
+            let mut s = [0f32; StateLayout::DIM];
+            for j in 0..3 {
+                s[j] = hand.eef[j] as f32;
+                for i in 0..3 {
+                    s[StateLayout::rotation(j, i)] = hand.rotation.col(i)[j] as f32;
+                }
+            }
+            s[12..].copy_from_slice(&[-0.5, -0.8, 0.9, -0.6, 0.1, 0.7, 0.625]);
+            states.extend_from_slice(&s);
+        }
+        let reference = reference_states(&model, &joints, &states).unwrap();
+        assert_eq!(reference.len(), states.len());
+        for (r, s) in reference.iter().zip(&states) {
+            assert!((r - s).abs() < 1e-5, "{r} vs {s}");
+        }
+        assert!(reference_states(&model, &joints[..7], &states).is_err());
+    }
 
     #[test]
     fn profiles_have_norm_sqrt_n_and_solve_r() {
