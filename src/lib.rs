@@ -6,6 +6,7 @@
 pub mod check;
 pub mod figures;
 pub mod inspect;
+pub mod language;
 pub mod report;
 pub mod scenario;
 pub mod sweep;

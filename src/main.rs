@@ -109,6 +109,26 @@ enum Command {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
+    /// Ask an LLM (or its cache) for state masks or clarified instructions.
+    Llm {
+        #[command(subcommand)]
+        command: LlmCommand,
+    },
+    /// Table I: mask precision, recall and F1 for clear, ambiguous and disambiguated
+    /// instructions, and instruction accuracy, from every source available.
+    Table1 {
+        /// Dataset whose demonstrations are disambiguated (e.g. from `mirl generate`).
+        #[arg(long)]
+        data: PathBuf,
+        /// Demonstrations per preference and ambiguity style.
+        #[arg(long, default_value_t = 10)]
+        demos: usize,
+        /// Output directory (table1.md, table1.csv, table1.json).
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        llm: masked_irl::language::LlmOptions,
+    },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
     /// object configuration.
     Inspect {
@@ -120,6 +140,32 @@ enum Command {
         /// Where to write the PNG (default DIR/topview-config-<N>.png).
         #[arg(long)]
         png: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum LlmCommand {
+    /// Masks of every preference's instruction in a style, one release-format file per round.
+    Masks {
+        /// clear (all 242 preferences), omit-referent or omit-expression (the six RQ2 ones).
+        #[arg(long, default_value = "clear")]
+        style: String,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        llm: masked_irl::language::LlmOptions,
+    },
+    /// Clarify the RQ2 ambiguous instructions given a dataset's demonstrations.
+    Disambiguate {
+        /// Dataset directory.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        llm: masked_irl::language::LlmOptions,
     },
 }
 
@@ -265,6 +311,23 @@ fn main() -> Result<()> {
                 o.missing.len(),
                 results.join("summary.md").display()
             );
+            Ok(())
+        }
+        Command::Llm {
+            command: LlmCommand::Masks { style, out, llm },
+        } => masked_irl::language::llm_masks(&llm, &style, &out),
+        Command::Llm {
+            command: LlmCommand::Disambiguate { data, out, llm },
+        } => masked_irl::language::llm_disambiguate(&llm, &data, &out),
+        Command::Table1 {
+            data,
+            demos,
+            out,
+            llm,
+        } => {
+            let t = masked_irl::language::table1(&data, &llm, demos, &out)?;
+            print!("{}", masked_irl::language::markdown(&t));
+            println!("\nwritten to {}", out.join("table1.md").display());
             Ok(())
         }
         Command::Embed {

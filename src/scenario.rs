@@ -59,6 +59,45 @@ pub struct Scenario {
     /// The runs `mirl sweep` expands the scenario into.
     #[serde(default)]
     pub sweep: SweepSection,
+    /// The LLM endpoint and prompts of `mirl llm` and `mirl table1` (defaults when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub llm: Option<LlmSection>,
+}
+
+/// The `[llm]` table: where masks and disambiguations are asked, with which prompts, how often.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LlmSection {
+    /// The chat-completions endpoint (`[llm.endpoint]`: base_url, model, api_key_env,
+    /// temperature, max_tokens, timeout_seconds, max_retries, backoff_seconds,
+    /// invalid_reply_retries).
+    pub endpoint: mirl_learn::llm::LlmConfig,
+    /// Model for disambiguation, if not the endpoint's (the paper: GPT-5, masks by GPT-4o).
+    pub disambiguation_model: Option<String>,
+    /// Independent query rounds (the paper: 5).
+    pub rounds: u32,
+    /// Demonstrations per preference and ambiguity style to disambiguate (the paper: 10).
+    pub demos: usize,
+    /// Mask-prediction prompt template, relative to the scenario file's directory.
+    pub mask_prompt: String,
+    /// Disambiguation prompt template, relative to the scenario file's directory.
+    pub disambiguation_prompt: String,
+}
+
+impl Default for LlmSection {
+    fn default() -> Self {
+        LlmSection {
+            endpoint: mirl_learn::llm::LlmConfig {
+                temperature: 1.0,
+                ..Default::default()
+            },
+            disambiguation_model: None,
+            rounds: 5,
+            demos: 10,
+            mask_prompt: "prompts/mask-v1.txt".into(),
+            disambiguation_prompt: "prompts/disambiguate-v1.txt".into(),
+        }
+    }
 }
 
 /// The `[sweep]` table: the cartesian product of its lists is the set of runs. An empty list
@@ -260,6 +299,17 @@ impl Scenario {
                 &format!("sweep.lambdas[{i}]"),
                 format!("must be finite and >= 0, got {}", w.lambdas[i]),
             ));
+        }
+        if let Some(l) = &scenario.llm {
+            l.endpoint
+                .validate()
+                .map_err(|e| bad("llm.endpoint", e.to_string()))?;
+            if l.rounds == 0 {
+                return Err(bad("llm.rounds", "must be at least 1".into()));
+            }
+            if l.demos == 0 {
+                return Err(bad("llm.demos", "must be at least 1".into()));
+            }
         }
         for (i, n) in w.mask_noise.iter().enumerate() {
             for (key, v) in [

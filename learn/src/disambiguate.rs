@@ -26,31 +26,31 @@ impl Evidence {
     }
 }
 
-fn mean_distance(states: &[f32], object: SceneObject) -> f64 {
+fn mean_distance(states: &[f32], object: SceneObject, table_height: f64) -> f64 {
     let rows = states.chunks_exact(StateLayout::DIM);
     let n = rows.len().max(1) as f64;
     rows.map(|s| {
         let (x, y, z) = (f64::from(s[0]), f64::from(s[1]), f64::from(s[2]));
         match object {
-            SceneObject::Table => z - f64::from(s[StateLayout::TABLE]),
-            SceneObject::Laptop => {
-                (x - f64::from(s[StateLayout::LAPTOP_X])).hypot(y - f64::from(s[StateLayout::LAPTOP_Y]))
-            }
-            SceneObject::Human => {
-                (x - f64::from(s[StateLayout::HUMAN_X])).hypot(y - f64::from(s[StateLayout::HUMAN_Y]))
-            }
+            SceneObject::Table => z - table_height,
+            SceneObject::Laptop => (x - f64::from(s[StateLayout::LAPTOP_X]))
+                .hypot(y - f64::from(s[StateLayout::LAPTOP_Y])),
+            SceneObject::Human => (x - f64::from(s[StateLayout::HUMAN_X]))
+                .hypot(y - f64::from(s[StateLayout::HUMAN_Y])),
         }
     })
     .sum::<f64>()
         / n
 }
 
-/// Evidence for every object from a demonstration and its reference (both 21 x 19 states).
-pub fn evidence(demo: &[f32], reference: &[f32]) -> [Evidence; 3] {
+/// Evidence for every object from a demonstration and its reference (both 21 x 19 states);
+/// `table_height` is the tabletop's z (0.65 in simulation, 0 on the real robot; the state's
+/// table slot does not hold it).
+pub fn evidence(demo: &[f32], reference: &[f32], table_height: f64) -> [Evidence; 3] {
     SceneObject::ALL.map(|object| Evidence {
         object,
-        demo: mean_distance(demo, object),
-        reference: mean_distance(reference, object),
+        demo: mean_distance(demo, object, table_height),
+        reference: mean_distance(reference, object, table_height),
     })
 }
 
@@ -190,8 +190,10 @@ pub fn rq2_preferences() -> Vec<Preference> {
 }
 
 /// The two ambiguous forms of a preference's instruction.
-pub const AMBIGUOUS_STYLES: [InstructionStyle; 2] =
-    [InstructionStyle::OmitReferent, InstructionStyle::OmitExpression];
+pub const AMBIGUOUS_STYLES: [InstructionStyle; 2] = [
+    InstructionStyle::OmitReferent,
+    InstructionStyle::OmitExpression,
+];
 
 /// Whether `candidates` include a command equivalent to `preference`'s clear instruction.
 pub fn is_correct(candidates: &[Command], preference: &Preference) -> bool {
@@ -235,11 +237,17 @@ mod tests {
         );
         let c = geometric("Stay close.", &ev(0.5, 0.4, -0.3), s).unwrap();
         assert_eq!(c[0].object, SceneObject::Laptop);
-        assert_eq!(c[0].preference(), Preference::from_key("0_0_-1_0_0").unwrap());
+        assert_eq!(
+            c[0].preference(),
+            Preference::from_key("0_0_-1_0_0").unwrap()
+        );
         let c = geometric("laptop.", &ev(0.0, 0.0, 0.2), s).unwrap();
         assert_eq!(c[0].text, "Stay away from the laptop.");
         let c = geometric("human.", &ev(0.0, -0.2, 0.2), s).unwrap();
-        assert_eq!(c[0].preference(), Preference::from_key("0_-1_0_0_0").unwrap());
+        assert_eq!(
+            c[0].preference(),
+            Preference::from_key("0_-1_0_0_0").unwrap()
+        );
         assert!(geometric("Keep it upright.", &ev(0.0, 0.0, 0.0), s).is_none());
     }
 

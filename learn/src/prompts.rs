@@ -136,12 +136,17 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/prompts");
         let mask = PromptTemplate::load(&dir.join("mask-v1.txt")).unwrap();
         assert_eq!(mask.placeholders(), ["instruction"]);
-        let m = mask.render(&[("instruction", "Keep the cup upright.")]).unwrap();
+        let m = mask
+            .render(&[("instruction", "Keep the cup upright.")])
+            .unwrap();
         assert_eq!(m[0].role, "system");
         assert!(m[0].content.contains("\"eef_pos\"") && !m[0].content.contains('#'));
         assert!(m[1].content.ends_with("Keep the cup upright."));
         let e = mask.render(&[]).unwrap_err().to_string();
-        assert!(e.contains("{{instruction}}") && e.contains("mask-v1.txt"), "{e}");
+        assert!(
+            e.contains("{{instruction}}") && e.contains("mask-v1.txt"),
+            "{e}"
+        );
         let e = mask
             .render(&[("instruction", "x"), ("demo", "y")])
             .unwrap_err()

@@ -131,7 +131,10 @@ pub fn read_ambiguous_masks(path: &Path) -> Result<Vec<AmbiguousMask>> {
         for (name, style) in STYLES {
             let at = format!("{key}.{name}");
             let entry = r.get(&v, name, &key)?;
-            let mask = r.mask(r.get(entry, "pred_state_mask", &at)?, &format!("{at}.pred_state_mask"))?;
+            let mask = r.mask(
+                r.get(entry, "pred_state_mask", &at)?,
+                &format!("{at}.pred_state_mask"),
+            )?;
             out.push(AmbiguousMask {
                 preference,
                 style,
@@ -197,7 +200,10 @@ pub fn read_per_preference(path: &Path) -> Result<Vec<RecordedQuery>> {
             let at = format!("{key}.{name}");
             let entry = r.get(&v, name, &key)?;
             let candidates = r.strings(r.get(entry, "disambiguated_instruction", &at)?, &at)?;
-            let masks = r.masks(r.get(entry, "pred_state_masks", &at)?, &format!("{at}.pred_state_masks"))?;
+            let masks = r.masks(
+                r.get(entry, "pred_state_masks", &at)?,
+                &format!("{at}.pred_state_masks"),
+            )?;
             if masks.len() != candidates.len() {
                 return Err(r.bad(
                     &at,

@@ -49,14 +49,21 @@ fn recorded_ambiguous_masks_and_disambiguations_load() {
         .map(|m| (m.mask, m.preference.oracle_mask()))
         .collect();
     let s = MaskScores::of(&pairs).unwrap();
-    assert!((s.precision - 0.507).abs() < 1e-3 && (s.recall - 0.725).abs() < 1e-3, "{s:?}");
+    assert!(
+        (s.precision - 0.507).abs() < 1e-3 && (s.recall - 0.725).abs() < 1e-3,
+        "{s:?}"
+    );
 
     let queries = read_per_demo(&dir.join("llm/gpt5_disambiguation_per_demo.json")).unwrap();
     assert_eq!(queries.len(), 88);
     let correct = queries
         .iter()
         .filter(|q| {
-            let c: Vec<Command> = q.candidates.iter().filter_map(|t| Command::understand(t)).collect();
+            let c: Vec<Command> = q
+                .candidates
+                .iter()
+                .filter_map(|t| Command::understand(t))
+                .collect();
             is_correct(&c, &q.preference)
         })
         .count();
@@ -80,18 +87,38 @@ fn malformed_recorded_files_are_named() {
     let short = format!("[{}]", vec!["1"; 18].join(","));
     let p = write(
         "a.json",
-        &format!("{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"pred_state_mask\": {ones}}}, \"omit_expression\": {{\"pred_state_mask\": {short}}}}}}}"),
+        &format!(
+            "{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"pred_state_mask\": {ones}}}, \"omit_expression\": {{\"pred_state_mask\": {short}}}}}}}"
+        ),
     );
     let e = read_ambiguous_masks(&p).unwrap_err().to_string();
-    assert!(e.contains("1_0_0_0_0.omit_expression") && e.contains("18 values"), "{e}");
+    assert!(
+        e.contains("1_0_0_0_0.omit_expression") && e.contains("18 values"),
+        "{e}"
+    );
     let p = write(
         "d.json",
-        &format!("{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"disambiguated_instructions\": {{\"7\": [\"a\", \"b\"]}}, \"pred_state_masks\": {{\"7\": [{ones}]}}}}, \"omit_expression\": {{\"disambiguated_instructions\": {{}}, \"pred_state_masks\": {{}}}}}}}}"),
+        &format!(
+            "{{\"1_0_0_0_0\": {{\"omit_referent\": {{\"disambiguated_instructions\": {{\"7\": [\"a\", \"b\"]}}, \"pred_state_masks\": {{\"7\": [{ones}]}}}}, \"omit_expression\": {{\"disambiguated_instructions\": {{}}, \"pred_state_masks\": {{}}}}}}}}"
+        ),
     );
     let e = read_per_demo(&p).unwrap_err().to_string();
-    assert!(e.contains("1_0_0_0_0.omit_referent.7") && e.contains("2 candidates but 1 masks"), "{e}");
+    assert!(
+        e.contains("1_0_0_0_0.omit_referent.7") && e.contains("2 candidates but 1 masks"),
+        "{e}"
+    );
     let p = write("k.json", "{\"2_0_0_0_0\": {}}");
-    assert!(read_per_demo(&p).unwrap_err().to_string().contains("2_0_0_0_0"));
+    assert!(
+        read_per_demo(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("2_0_0_0_0")
+    );
     let p = write("j.json", "[1, 2");
-    assert!(read_per_demo(&p).unwrap_err().to_string().contains("j.json"));
+    assert!(
+        read_per_demo(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("j.json")
+    );
 }

@@ -290,7 +290,8 @@ pub fn reference_states(model: &PandaModel, joints: &[f32], states: &[f32]) -> R
                 s[StateLayout::rotation(j, i)] = hand.rotation.col(i)[j] as f32;
             }
         }
-        s[StateLayout::HUMAN.start..].copy_from_slice(&states[StateLayout::HUMAN.start..StateLayout::DIM]);
+        s[StateLayout::HUMAN.start..]
+            .copy_from_slice(&states[StateLayout::HUMAN.start..StateLayout::DIM]);
         out.extend_from_slice(&s);
     }
     Ok(out)

@@ -1,0 +1,784 @@
+//! `mirl llm masks`, `mirl llm disambiguate` and `mirl table1`: state masks and clarified
+//! instructions from an LLM (live, or offline from the cache), from the release's recorded
+//! outputs and from the geometric disambiguator, scored against the oracle as in Table I.
+
+use crate::scenario::{LlmSection, Scenario};
+use crate::sweep::write_json;
+use crate::training::{load_dataset, reference_data};
+use anyhow::{Context, Result, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use mirl_learn::disambiguate::{
+    AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric, is_correct,
+    rq2_preferences, template_mask,
+};
+use mirl_learn::llm::{LlmClient, LlmMode};
+use mirl_learn::masks::MaskScores;
+use mirl_learn::prompts::{PromptTemplate, trajectory_table};
+use mirl_learn::recorded;
+use mirl_learn::replies::{Command, parse_commands_reply, parse_mask_reply};
+use mirl_sim::dataset::Dataset;
+use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
+use mirl_sim::robot::{NUM_JOINTS, PandaModel};
+use mirl_sim::state::WAYPOINTS;
+use mirl_sim::trajectory::reference_states;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Options shared by the LLM commands.
+#[derive(clap::Args, Clone, Debug)]
+pub struct LlmOptions {
+    /// Scenario TOML whose [llm] table configures the endpoint and prompts (defaults otherwise).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// `live` (cache first, then the endpoint) or `offline` (cache only; a miss is an error).
+    /// `mirl llm` defaults to live; `mirl table1` asks the LLM only when this is given.
+    #[arg(long)]
+    pub llm: Option<String>,
+    /// Cache directory of requests and replies.
+    #[arg(long, default_value = ".mirl-cache/llm")]
+    pub cache: PathBuf,
+    /// Override the endpoint's base URL.
+    #[arg(long)]
+    pub base_url: Option<String>,
+    /// Override the model.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Override the number of rounds.
+    #[arg(long)]
+    pub rounds: Option<u32>,
+}
+
+/// The LLM setup of a command: the section, its prompts and the clients.
+pub struct LlmSetup {
+    /// The scenario's [llm] table with the command-line overrides.
+    pub section: LlmSection,
+    mask_prompt: PromptTemplate,
+    disambiguation_prompt: PromptTemplate,
+    masks: LlmClient,
+    disambiguation: LlmClient,
+}
+
+fn mode(name: &str) -> Result<LlmMode> {
+    match name {
+        "live" => Ok(LlmMode::Live),
+        "offline" => Ok(LlmMode::Offline),
+        other => bail!("--llm must be live or offline, not {other:?}"),
+    }
+}
+
+impl LlmSetup {
+    /// Reads the scenario's [llm] table, applies the overrides, loads the prompts and makes the
+    /// clients.
+    pub fn new(o: &LlmOptions) -> Result<LlmSetup> {
+        let scenario = Scenario::from_file_or_builtin(o.scenario.as_deref())?;
+        let mut section = scenario.llm.clone().unwrap_or_default();
+        if let Some(u) = &o.base_url {
+            section.endpoint.base_url = u.clone();
+        }
+        if let Some(m) = &o.model {
+            section.endpoint.model = m.clone();
+            section.disambiguation_model = None;
+        }
+        if let Some(r) = o.rounds {
+            if r == 0 {
+                bail!("--rounds must be at least 1");
+            }
+            section.rounds = r;
+        }
+        let base = o
+            .scenario
+            .as_deref()
+            .and_then(Path::parent)
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
+        let mask_prompt = PromptTemplate::load(&base.join(&section.mask_prompt))?;
+        let disambiguation_prompt =
+            PromptTemplate::load(&base.join(&section.disambiguation_prompt))?;
+        let mode = mode(o.llm.as_deref().unwrap_or("live"))?;
+        let masks = LlmClient::new(section.endpoint.clone(), &o.cache, mode)
+            .context("setting up the LLM client")?;
+        let mut d = section.endpoint.clone();
+        if let Some(m) = &section.disambiguation_model {
+            d.model = m.clone();
+        }
+        let disambiguation =
+            LlmClient::new(d, &o.cache, mode).context("setting up the LLM client")?;
+        Ok(LlmSetup {
+            section,
+            mask_prompt,
+            disambiguation_prompt,
+            masks,
+            disambiguation,
+        })
+    }
+
+    /// The mask of `instruction` in `round`: `Ok(Err(reason))` when every reply was invalid.
+    pub fn mask(&self, instruction: &str, round: u32) -> Result<Result<StateMask, String>> {
+        let messages = self.mask_prompt.render(&[("instruction", instruction)])?;
+        let answer = self.masks.ask(
+            &messages,
+            round,
+            &format!("mask of {instruction:?}, round {round}"),
+            |t| parse_mask_reply(t).map_err(|e| e.to_string()),
+        )?;
+        Ok(answer.value)
+    }
+
+    /// The clarified commands of `instruction` given a demonstration and its reference.
+    pub fn disambiguate(
+        &self,
+        instruction: &str,
+        demo: &[f32],
+        reference: &[f32],
+        round: u32,
+        what: &str,
+    ) -> Result<Result<Vec<Command>, String>> {
+        let messages = self.disambiguation_prompt.render(&[
+            ("instruction", instruction),
+            ("demo", &trajectory_table(demo)),
+            ("reference", &trajectory_table(reference)),
+        ])?;
+        let answer = self.disambiguation.ask(&messages, round, what, |t| {
+            parse_commands_reply(t).map_err(|e| e.to_string())
+        })?;
+        Ok(answer.value)
+    }
+}
+
+fn bar(len: usize, what: &str) -> ProgressBar {
+    let b = ProgressBar::new(len as u64).with_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len}, {elapsed} elapsed, eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b.set_message(what.to_string());
+    b
+}
+
+fn style_name(style: InstructionStyle) -> &'static str {
+    match style {
+        InstructionStyle::Clear => "clear",
+        InstructionStyle::OmitReferent => "omit_referent",
+        InstructionStyle::OmitExpression => "omit_expression",
+    }
+}
+
+fn parse_style(name: &str) -> Result<InstructionStyle> {
+    Ok(match name {
+        "clear" => InstructionStyle::Clear,
+        "omit-referent" | "omit_referent" => InstructionStyle::OmitReferent,
+        "omit-expression" | "omit_expression" => InstructionStyle::OmitExpression,
+        other => bail!("--style must be clear, omit-referent or omit-expression, not {other:?}"),
+    })
+}
+
+/// `mirl llm masks`: the masks of every preference's instruction in `style` (clear: all 242;
+/// ambiguous: the six RQ2 preferences), one file per round in the release's format
+/// (`OUT/masks-<style>-round<r>.json`, usable as `training.llm_masks`), and `OUT/failures.json`.
+pub fn llm_masks(o: &LlmOptions, style: &str, out: &Path) -> Result<()> {
+    let setup = LlmSetup::new(o)?;
+    let style = parse_style(style)?;
+    let prefs = if style == InstructionStyle::Clear {
+        Preference::all()
+    } else {
+        rq2_preferences()
+    };
+    let rounds = setup.section.rounds;
+    let b = bar(prefs.len() * rounds as usize, "masks");
+    let mut failures = Vec::new();
+    for round in 0..rounds {
+        let mut masks: BTreeMap<String, Vec<u8>> = BTreeMap::new();
+        for p in &prefs {
+            let text = p.instruction(style);
+            match setup.mask(&text, round)? {
+                Ok(m) => {
+                    masks.insert(p.key(), m.to_vec());
+                }
+                Err(why) => failures.push(serde_json::json!({
+                    "round": round, "preference": p.key(), "instruction": text, "reason": why
+                })),
+            }
+            b.inc(1);
+        }
+        write_json(
+            &out.join(format!("masks-{}-round{round}.json", style_name(style))),
+            &masks,
+        )?;
+    }
+    b.finish_and_clear();
+    write_json(&out.join("failures.json"), &failures)?;
+    println!(
+        "{} masks in {} round(s) written to {}; {} invalid replies recorded in failures.json",
+        prefs.len() * rounds as usize - failures.len(),
+        rounds,
+        out.display(),
+        failures.len()
+    );
+    Ok(())
+}
+
+/// One disambiguation query of the RQ2 protocol: a preference, an ambiguous form of its
+/// instruction, and one of its demonstrations with the reference path.
+pub struct Query {
+    /// The preference.
+    pub preference: Preference,
+    /// How its instruction is made ambiguous.
+    pub style: InstructionStyle,
+    /// The ambiguous instruction.
+    pub instruction: String,
+    /// Training-set index of the demonstration.
+    pub demo_index: usize,
+    /// Its 21 x 19 states.
+    pub demo: Vec<f32>,
+    /// The shortest-path reference, 21 x 19.
+    pub reference: Vec<f32>,
+}
+
+/// The RQ2 queries of a dataset: the six single-feature preferences x both ambiguous forms x
+/// the first `demos` demonstrations of each preference.
+pub fn queries(dataset: &Dataset, demos: usize) -> Result<Vec<Query>> {
+    let model = PandaModel::new()?;
+    let per = dataset.demos.indices.shape[1];
+    if demos > per {
+        bail!("the dataset has {per} demonstrations per preference, {demos} asked");
+    }
+    let mut out = Vec::new();
+    for p in rq2_preferences() {
+        let row = dataset
+            .demos
+            .preferences
+            .iter()
+            .position(|q| *q == p)
+            .context("the dataset's demonstrations miss a preference")?;
+        for style in AMBIGUOUS_STYLES {
+            for k in 0..demos {
+                let i = dataset.demos.indices.data[row * per + k] as usize;
+                let states = dataset.train.trajectory_states(i).to_vec();
+                let n = WAYPOINTS * NUM_JOINTS;
+                let joints = &dataset.train.joints.data[i * n..(i + 1) * n];
+                let reference = reference_states(&model, joints, &states)?;
+                out.push(Query {
+                    preference: p,
+                    style,
+                    instruction: p.instruction(style),
+                    demo_index: i,
+                    demo: states,
+                    reference,
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// `mirl llm disambiguate`: clarifies the RQ2 queries of `data` with the LLM, one file per round
+/// (`OUT/disambiguation-round<r>.json`: per preference and style, a list of
+/// `{"demo": training-set index, "instructions": [...]}` or `{"demo": .., "failure": why}`).
+pub fn llm_disambiguate(o: &LlmOptions, data: &Path, out: &Path) -> Result<()> {
+    let setup = LlmSetup::new(o)?;
+    let dataset = load_dataset(data)?;
+    let qs = queries(&dataset, setup.section.demos)?;
+    let rounds = setup.section.rounds;
+    let b = bar(qs.len() * rounds as usize, "disambiguation");
+    let mut failed = 0;
+    for round in 0..rounds {
+        let mut file: BTreeMap<String, BTreeMap<&str, Vec<serde_json::Value>>> = BTreeMap::new();
+        for q in &qs {
+            let what = format!(
+                "disambiguation of {:?} (preference {}, demo {}), round {round}",
+                q.instruction,
+                q.preference.key(),
+                q.demo_index
+            );
+            let entry =
+                match setup.disambiguate(&q.instruction, &q.demo, &q.reference, round, &what)? {
+                    Ok(c) => serde_json::json!({
+                        "demo": q.demo_index,
+                        "instructions": c.iter().map(|c| c.text.clone()).collect::<Vec<_>>(),
+                    }),
+                    Err(why) => {
+                        failed += 1;
+                        serde_json::json!({"demo": q.demo_index, "failure": why})
+                    }
+                };
+            file.entry(q.preference.key())
+                .or_default()
+                .entry(style_name(q.style))
+                .or_default()
+                .push(entry);
+            b.inc(1);
+        }
+        write_json(
+            &out.join(format!("disambiguation-round{round}.json")),
+            &file,
+        )?;
+    }
+    b.finish_and_clear();
+    println!(
+        "{} queries x {rounds} round(s) written to {}; {failed} failed (recorded in the files)",
+        qs.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// One row of Table I: mask scores of one source on one kind of instruction.
+#[derive(Clone, Debug, Serialize)]
+pub struct MaskRow {
+    /// Where the masks come from.
+    pub source: String,
+    /// Clear, ambiguous or disambiguated (and over which preferences).
+    pub instructions: String,
+    /// Mean over rounds of the mean precision.
+    pub precision: f64,
+    /// Its standard error over rounds (`None` for one round).
+    pub precision_se: Option<f64>,
+    /// Mean recall.
+    pub recall: f64,
+    /// Its standard error.
+    pub recall_se: Option<f64>,
+    /// F1 (harmonic mean of the mean precision and recall).
+    pub f1: f64,
+    /// Its standard error.
+    pub f1_se: Option<f64>,
+    /// Masks per round.
+    pub masks: usize,
+    /// Rounds.
+    pub rounds: usize,
+    /// Queries whose replies were all invalid (no mask).
+    pub failures: usize,
+}
+
+/// Instruction accuracy of one disambiguator.
+#[derive(Clone, Debug, Serialize)]
+pub struct DisambiguationRow {
+    /// The disambiguator.
+    pub source: String,
+    /// Ambiguity style (or `all`).
+    pub style: String,
+    /// Queries per round.
+    pub queries: usize,
+    /// Share of queries whose candidates include the intended command (mean over rounds).
+    pub accuracy: f64,
+    /// Its standard error over rounds.
+    pub accuracy_se: Option<f64>,
+    /// Mean candidates per answered query.
+    pub candidates_per_query: f64,
+    /// Rounds.
+    pub rounds: usize,
+    /// Queries without a valid answer.
+    pub failures: usize,
+}
+
+fn mean_se(values: &[f64]) -> (f64, Option<f64>) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, None);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, Some((var / n).sqrt()))
+}
+
+fn mask_row(
+    source: &str,
+    instructions: &str,
+    rounds: &[Vec<(StateMask, StateMask)>],
+    failures: usize,
+) -> Option<MaskRow> {
+    let scores: Vec<MaskScores> = rounds.iter().filter_map(|r| MaskScores::of(r)).collect();
+    if scores.is_empty() {
+        return None;
+    }
+    let (precision, precision_se) =
+        mean_se(&scores.iter().map(|s| s.precision).collect::<Vec<_>>());
+    let (recall, recall_se) = mean_se(&scores.iter().map(|s| s.recall).collect::<Vec<_>>());
+    let (f1, f1_se) = mean_se(&scores.iter().map(|s| s.f1).collect::<Vec<_>>());
+    Some(MaskRow {
+        source: source.into(),
+        instructions: instructions.into(),
+        precision,
+        precision_se,
+        recall,
+        recall_se,
+        f1,
+        f1_se,
+        masks: scores[0].masks,
+        rounds: scores.len(),
+        failures,
+    })
+}
+
+/// Per-round answers of a disambiguator: per query, its preference, style, and candidates (or
+/// none when it failed).
+type Answers = Vec<Vec<(Preference, InstructionStyle, Option<Vec<Command>>)>>;
+
+fn disambiguation_rows(source: &str, answers: &Answers) -> Vec<DisambiguationRow> {
+    let mut rows = Vec::new();
+    for style in [
+        None,
+        Some(InstructionStyle::OmitReferent),
+        Some(InstructionStyle::OmitExpression),
+    ] {
+        let mut accuracies = Vec::new();
+        let (mut candidates, mut answered, mut failures, mut queries) = (0, 0, 0, 0);
+        for round in answers {
+            let of_style: Vec<_> = round
+                .iter()
+                .filter(|(_, s, _)| style.is_none_or(|x| x == *s))
+                .collect();
+            if of_style.is_empty() {
+                continue;
+            }
+            queries = of_style.len();
+            let correct = of_style
+                .iter()
+                .filter(|(p, _, c)| c.as_ref().is_some_and(|c| is_correct(c, p)))
+                .count();
+            accuracies.push(correct as f64 / of_style.len() as f64);
+            for (_, _, c) in &of_style {
+                match c {
+                    Some(c) => {
+                        candidates += c.len();
+                        answered += 1;
+                    }
+                    None => failures += 1,
+                }
+            }
+        }
+        if accuracies.is_empty() {
+            continue;
+        }
+        let (accuracy, accuracy_se) = mean_se(&accuracies);
+        rows.push(DisambiguationRow {
+            source: source.into(),
+            style: style.map_or("all", style_name).into(),
+            queries,
+            accuracy,
+            accuracy_se,
+            candidates_per_query: candidates as f64 / answered.max(1) as f64,
+            rounds: accuracies.len(),
+            failures,
+        });
+    }
+    rows
+}
+
+/// Table I and the disambiguation statistics.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Table1 {
+    /// Mask scores.
+    pub masks: Vec<MaskRow>,
+    /// Instruction accuracy.
+    pub disambiguation: Vec<DisambiguationRow>,
+    /// Sources that could not be computed, with why.
+    pub skipped: Vec<String>,
+}
+
+fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
+    let clear = dir.join(mirl_learn::method::GPT4O_CLEAR_MASKS);
+    let all = Preference::all();
+    let table = mirl_learn::masks::MaskSource::File {
+        path: clear.clone(),
+    }
+    .resolve(&all)?;
+    let pairs = |prefs: &[Preference]| -> Vec<(StateMask, StateMask)> {
+        prefs
+            .iter()
+            .map(|p| (table.get(p), p.oracle_mask()))
+            .collect()
+    };
+    let src = "recorded GPT-4o (release)";
+    t.masks.extend(mask_row(
+        src,
+        "clear, RQ2 preferences",
+        &[pairs(&rq2_preferences())],
+        0,
+    ));
+    let ambiguous = recorded::read_ambiguous_masks(&dir.join(recorded::GPT4O_AMBIGUOUS_MASKS))?;
+    let rq2 = rq2_preferences();
+    let amb: Vec<_> = ambiguous
+        .iter()
+        .filter(|m| rq2.contains(&m.preference))
+        .map(|m| (m.mask, m.preference.oracle_mask()))
+        .collect();
+    t.masks
+        .extend(mask_row(src, "ambiguous, RQ2 preferences", &[amb], 0));
+    let per_demo = recorded::read_per_demo(&dir.join(recorded::GPT5_PER_DEMO))?;
+    let dis: Vec<_> = per_demo
+        .iter()
+        .flat_map(|q| q.masks.iter().map(|m| (*m, q.preference.oracle_mask())))
+        .collect();
+    t.masks.extend(mask_row(
+        "recorded GPT-5 + GPT-4o (release)",
+        "disambiguated, RQ2 preferences",
+        &[dis],
+        0,
+    ));
+    t.masks.extend(mask_row(
+        src,
+        "clear, all 242 preferences",
+        &[pairs(&all)],
+        0,
+    ));
+    let answers: Answers = vec![
+        per_demo
+            .iter()
+            .map(|q| {
+                let c: Vec<Command> = q
+                    .candidates
+                    .iter()
+                    .filter_map(|s| Command::understand(s))
+                    .collect();
+                (q.preference, q.style, Some(c))
+            })
+            .collect(),
+    ];
+    t.disambiguation.extend(disambiguation_rows(
+        "recorded GPT-5 (release; the release's demonstrations)",
+        &answers,
+    ));
+    Ok(())
+}
+
+fn geometric_rows(qs: &[Query], table_height: f64, t: &mut Table1) {
+    let src = "geometric + template masks";
+    let rq2 = rq2_preferences();
+    let clear: Vec<_> = rq2
+        .iter()
+        .filter_map(|p| {
+            Command::understand(&p.instruction(InstructionStyle::Clear))
+                .map(|c| (template_mask(&c), p.oracle_mask()))
+        })
+        .collect();
+    t.masks
+        .extend(mask_row(src, "clear, RQ2 preferences", &[clear], 0));
+    let amb: Vec<_> = rq2
+        .iter()
+        .flat_map(|p| AMBIGUOUS_STYLES.map(|s| (p, s)))
+        .filter_map(|(p, s)| {
+            ambiguous_template_mask(&p.instruction(s)).map(|m| (m, p.oracle_mask()))
+        })
+        .collect();
+    t.masks
+        .extend(mask_row(src, "ambiguous, RQ2 preferences", &[amb], 0));
+    let settings = GeometricSettings::default();
+    let answers: Vec<_> = qs
+        .iter()
+        .map(|q| {
+            let e = evidence(&q.demo, &q.reference, table_height);
+            (
+                q.preference,
+                q.style,
+                geometric(&q.instruction, &e, settings),
+            )
+        })
+        .collect();
+    let dis: Vec<_> = answers
+        .iter()
+        .flat_map(|(p, _, c)| {
+            c.iter()
+                .flatten()
+                .map(|c| (template_mask(c), p.oracle_mask()))
+        })
+        .collect();
+    t.masks
+        .extend(mask_row(src, "disambiguated, RQ2 preferences", &[dis], 0));
+    t.disambiguation.extend(disambiguation_rows(
+        "geometric (this dataset's demonstrations)",
+        &vec![answers],
+    ));
+}
+
+fn llm_rows(setup: &LlmSetup, qs: &[Query], t: &mut Table1) -> Result<()> {
+    let src = format!("LLM {}", setup.section.endpoint.model);
+    let rounds = setup.section.rounds;
+    let rq2 = rq2_preferences();
+    let total = (rq2.len() * 3 + qs.len()) * rounds as usize;
+    let b = bar(total, "table1 (LLM)");
+    let mut clear = Vec::new();
+    let mut amb = Vec::new();
+    let mut dis = Vec::new();
+    let mut answers: Answers = Vec::new();
+    let (mut clear_failed, mut amb_failed, mut dis_failed) = (0, 0, 0);
+    for round in 0..rounds {
+        let (mut c, mut a, mut d, mut ans) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for p in &rq2 {
+            match setup.mask(&p.instruction(InstructionStyle::Clear), round)? {
+                Ok(m) => c.push((m, p.oracle_mask())),
+                Err(_) => clear_failed += 1,
+            }
+            b.inc(1);
+            for s in AMBIGUOUS_STYLES {
+                match setup.mask(&p.instruction(s), round)? {
+                    Ok(m) => a.push((m, p.oracle_mask())),
+                    Err(_) => amb_failed += 1,
+                }
+                b.inc(1);
+            }
+        }
+        for q in qs {
+            let what = format!(
+                "disambiguation of {:?} (preference {}, demo {}), round {round}",
+                q.instruction,
+                q.preference.key(),
+                q.demo_index
+            );
+            let answer = setup
+                .disambiguate(&q.instruction, &q.demo, &q.reference, round, &what)?
+                .ok();
+            for cmd in answer.iter().flatten() {
+                match setup.mask(&cmd.text, round)? {
+                    Ok(m) => d.push((m, q.preference.oracle_mask())),
+                    Err(_) => dis_failed += 1,
+                }
+            }
+            ans.push((q.preference, q.style, answer));
+            b.inc(1);
+        }
+        clear.push(c);
+        amb.push(a);
+        dis.push(d);
+        answers.push(ans);
+    }
+    b.finish_and_clear();
+    t.masks.extend(mask_row(
+        &src,
+        "clear, RQ2 preferences",
+        &clear,
+        clear_failed,
+    ));
+    t.masks.extend(mask_row(
+        &src,
+        "ambiguous, RQ2 preferences",
+        &amb,
+        amb_failed,
+    ));
+    t.masks.extend(mask_row(
+        &src,
+        "disambiguated, RQ2 preferences",
+        &dis,
+        dis_failed,
+    ));
+    let dsrc = format!(
+        "LLM {}",
+        setup
+            .section
+            .disambiguation_model
+            .as_deref()
+            .unwrap_or(&setup.section.endpoint.model)
+    );
+    t.disambiguation
+        .extend(disambiguation_rows(&dsrc, &answers));
+    Ok(())
+}
+
+fn cell(v: f64, se: Option<f64>) -> String {
+    match se {
+        Some(se) => format!("{v:.3} ± {se:.3}"),
+        None => format!("{v:.3}"),
+    }
+}
+
+/// Table I as Markdown.
+pub fn markdown(t: &Table1) -> String {
+    let mut md = String::from("# Table I: state masks from instructions\n\n");
+    md.push_str("Precision and recall are means over masks, F1 their harmonic mean (as the release computes them); ± is the standard error over rounds.\n\n");
+    md.push_str("| source | instructions | precision | recall | F1 | masks | rounds | failed |\n|---|---|---|---|---|---|---|---|\n");
+    for r in &t.masks {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.source,
+            r.instructions,
+            cell(r.precision, r.precision_se),
+            cell(r.recall, r.recall_se),
+            cell(r.f1, r.f1_se),
+            r.masks,
+            r.rounds,
+            r.failures
+        );
+    }
+    md.push_str("\n## Disambiguation\n\nInstruction accuracy: a query is correct when its candidates include the intended command (paper: 76.4%, 1.12 candidates per query).\n\n");
+    md.push_str("| disambiguator | style | queries | accuracy | candidates per query | rounds | failed |\n|---|---|---|---|---|---|---|\n");
+    for r in &t.disambiguation {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.3} | {} | {} |",
+            r.source,
+            r.style,
+            r.queries,
+            cell(r.accuracy, r.accuracy_se),
+            r.candidates_per_query,
+            r.rounds,
+            r.failures
+        );
+    }
+    if !t.skipped.is_empty() {
+        md.push_str("\n## Skipped\n\n");
+        for s in &t.skipped {
+            let _ = writeln!(md, "- {s}");
+        }
+    }
+    md
+}
+
+fn csv(t: &Table1) -> String {
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v}"));
+    let mut out = String::from(
+        "source,instructions,precision,precision_se,recall,recall_se,f1,f1_se,masks,rounds,failures\n",
+    );
+    for r in &t.masks {
+        let _ = writeln!(
+            out,
+            "\"{}\",\"{}\",{},{},{},{},{},{},{},{},{}",
+            r.source,
+            r.instructions,
+            r.precision,
+            opt(r.precision_se),
+            r.recall,
+            opt(r.recall_se),
+            r.f1,
+            opt(r.f1_se),
+            r.masks,
+            r.rounds,
+            r.failures
+        );
+    }
+    out
+}
+
+/// `mirl table1`: Table I and the disambiguation statistics from every source available: the
+/// release's recorded outputs ($MIRL_REFERENCE_DATA), the geometric disambiguator on `data`'s
+/// demonstrations, and the LLM when `llm.llm` is given (`live` or `offline`). Writes
+/// `OUT/table1.{md,csv,json}`.
+pub fn table1(data: &Path, llm: &LlmOptions, demos: usize, out: &Path) -> Result<Table1> {
+    let llm = llm.llm.is_some().then_some(llm);
+    let dataset = load_dataset(data)?;
+    let qs = queries(&dataset, demos)?;
+    let mut t = Table1::default();
+    match reference_data() {
+        Some(dir) => recorded_rows(&dir, &mut t)
+            .with_context(|| format!("reading the recorded LLM outputs in {}", dir.display()))?,
+        None => t
+            .skipped
+            .push("recorded GPT-4o/GPT-5 outputs: MIRL_REFERENCE_DATA is not set".into()),
+    }
+    geometric_rows(&qs, dataset.spec.feature_params().table_height, &mut t);
+    match llm {
+        Some(o) => {
+            let setup = LlmSetup::new(o)?;
+            llm_rows(&setup, &qs, &mut t)?;
+        }
+        None => t
+            .skipped
+            .push("live LLM: not asked (give --llm live or --llm offline)".into()),
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    mirl_learn::write_atomically(&out.join("table1.md"), markdown(&t).as_bytes())?;
+    mirl_learn::write_atomically(&out.join("table1.csv"), csv(&t).as_bytes())?;
+    write_json(&out.join("table1.json"), &t)?;
+    Ok(t)
+}
