@@ -193,6 +193,43 @@ fn llm_masks_and_disambiguations_are_cached_and_replay_offline() {
     let human = d["0_1_0_0_0"]["omit_expression"].as_array().unwrap();
     assert!(human.iter().all(|e| e["failure"].is_string()), "{human:?}");
 
+    // Clear masks of all 242 preferences train an explicit-LLM model.
+    let clear = tmp.path().join("clear");
+    let stdout = ok(&mirl(&[
+        "llm",
+        "masks",
+        "--style",
+        "clear",
+        "--scenario",
+        s(&sc),
+        "--cache",
+        s(&cache),
+        "--rounds",
+        "1",
+        "--out",
+        s(&clear),
+    ]));
+    assert!(stdout.contains("242 masks in 1 round(s)"), "{stdout}");
+    let run = tmp.path().join("run");
+    ok(&mirl(&[
+        "train",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--data",
+        s(&data),
+        "--method",
+        "explicit-llm",
+        "--llm-masks",
+        s(&clear.join("masks-clear-round0.json")),
+        "--epochs",
+        "1",
+        "--finetune-epochs",
+        "1",
+        "--out",
+        s(&run),
+    ]));
+    assert!(run.join("metrics.json").exists());
+
     // Table I from the cache: the LLM rows are there and no request is made.
     let before = count.load(Ordering::SeqCst);
     let t1 = tmp.path().join("t1");

@@ -21,6 +21,15 @@ pub enum MaskSource {
         /// The file.
         path: PathBuf,
     },
+    /// Masks predicted from ambiguous instructions, read from a file in the release's
+    /// `gpt4o_masks_ambiguous.json` format (`{key: {omit_referent|omit_expression:
+    /// {pred_state_mask}}}`), for one ambiguity style.
+    AmbiguousFile {
+        /// The file.
+        path: PathBuf,
+        /// `omit_referent` or `omit_expression`.
+        style: mirl_sim::preferences::InstructionStyle,
+    },
     /// The oracle with each irrelevant dimension turned on with probability `false_positive`
     /// and each relevant one turned off with probability `false_negative` (seeded, per preference).
     NoisyOracle {
@@ -99,6 +108,19 @@ impl MaskSource {
                         message: format!("no mask for preference {}", p.key()),
                     })?;
                     masks.insert(*p, *m);
+                }
+            }
+            MaskSource::AmbiguousFile { path, style } => {
+                let all = crate::recorded::read_ambiguous_masks(path)?;
+                for p in preferences {
+                    let m = all
+                        .iter()
+                        .find(|m| m.preference == *p && m.style == *style)
+                        .ok_or_else(|| LearnError::File {
+                            path: path.clone(),
+                            message: format!("no {style:?} mask for preference {}", p.key()),
+                        })?;
+                    masks.insert(*p, m.mask);
                 }
             }
             MaskSource::NoisyOracle {

@@ -72,6 +72,37 @@ fn recorded_ambiguous_masks_and_disambiguations_load() {
     assert_eq!(candidates, 99);
     let per_pref = read_per_preference(&dir.join("llm/llm_disambiguation_per_pref.json")).unwrap();
     assert_eq!(per_pref.len(), 12);
+
+    // The ambiguous masks load as a mask source, one style at a time.
+    use mirl_sim::preferences::InstructionStyle;
+    let path = dir.join("llm/gpt4o_masks_ambiguous.json");
+    let p = Preference::from_key("-1_0_0_0_0").unwrap();
+    for style in [
+        InstructionStyle::OmitReferent,
+        InstructionStyle::OmitExpression,
+    ] {
+        let t = MaskSource::AmbiguousFile {
+            path: path.clone(),
+            style,
+        }
+        .resolve(&[p])
+        .unwrap();
+        let want = ambiguous
+            .iter()
+            .find(|m| m.preference == p && m.style == style)
+            .unwrap()
+            .mask;
+        assert_eq!(t.get(&p), want);
+    }
+    let dense = Preference::from_key("1_1_1_1_1").unwrap();
+    let e = MaskSource::AmbiguousFile {
+        path,
+        style: InstructionStyle::OmitReferent,
+    }
+    .resolve(&[dense])
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("1_1_1_1_1"), "{e}");
 }
 
 #[test]
