@@ -40,6 +40,26 @@ fn method_color(label: &str) -> RGBColor {
     }
 }
 
+/// One legend row: a line in each entry's colour and its label, left to right.
+fn draw_legend<DB: DrawingBackend>(
+    legend: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let mut x = 70;
+    for (label, color) in entries {
+        legend.draw(&PathElement::new(
+            [(x, 17), (x + 30, 17)],
+            color.stroke_width(4),
+        ))?;
+        legend.draw(&Text::new(label.clone(), (x + 38, 8), ("sans-serif", 17)))?;
+        x += 38 + 9 * label.len() as i32 + 40;
+    }
+    Ok(())
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
@@ -66,16 +86,11 @@ where
     labels.sort();
     labels.dedup();
     // One legend row for all panels, under the title.
-    let mut x = 70;
-    for label in &labels {
-        let color = method_color(label);
-        legend.draw(&PathElement::new(
-            [(x, 17), (x + 30, 17)],
-            color.stroke_width(4),
-        ))?;
-        legend.draw(&Text::new(label.clone(), (x + 38, 8), ("sans-serif", 17)))?;
-        x += 38 + 9 * label.len() as i32 + 40;
-    }
+    let entries: Vec<(String, RGBColor)> = labels
+        .iter()
+        .map(|l| (l.clone(), method_color(l)))
+        .collect();
+    draw_legend(&legend, &entries)?;
     if labels.is_empty() {
         legend.draw(&Text::new(
             "no finished runs for this phase".to_string(),
@@ -309,7 +324,6 @@ where
         .filter(|v| v.is_finite())
         .fold(0.3f64, f64::min);
     let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
-    let mut x = 70;
     let mut entries: Vec<(String, RGBColor)> = labels
         .iter()
         .map(|l| (l.clone(), method_color(l)))
@@ -317,14 +331,7 @@ where
     if !reference.is_empty() {
         entries.push(("lcrl (no masks)".into(), method_color("lcrl")));
     }
-    for (label, color) in &entries {
-        legend.draw(&PathElement::new(
-            [(x, 17), (x + 30, 17)],
-            color.stroke_width(4),
-        ))?;
-        legend.draw(&Text::new(label.clone(), (x + 38, 8), ("sans-serif", 17)))?;
-        x += 38 + 9 * label.len() as i32 + 40;
-    }
+    draw_legend(&legend, &entries)?;
     let panels = body.split_evenly((1, NOISE_PANELS.len()));
     for (k, (panel, (phase, rate, caption))) in panels.iter().zip(NOISE_PANELS).enumerate() {
         let x_max = max_rate * 1.05;

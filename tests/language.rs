@@ -2,8 +2,10 @@
 //! chat-completions server on 127.0.0.1 that answers like an LLM would (and sometimes badly).
 
 mod common;
+#[path = "../learn/tests/support/http.rs"]
+mod http;
 use common::{fails, mirl, ok, s, smoke_data};
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::Write;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -19,24 +21,9 @@ fn llm_server() -> (String, Arc<AtomicUsize>) {
     std::thread::spawn(move || {
         for stream in listener.incoming() {
             let Ok(mut stream) = stream else { continue };
-            let mut reader = BufReader::new(stream.try_clone().unwrap());
-            let mut length = 0;
-            loop {
-                let mut line = String::new();
-                if reader.read_line(&mut line).unwrap_or(0) == 0 {
-                    break;
-                }
-                if let Some(v) = line.to_lowercase().strip_prefix("content-length:") {
-                    length = v.trim().parse().unwrap();
-                }
-                if line == "\r\n" {
-                    break;
-                }
-            }
-            let mut body = vec![0; length];
-            if reader.read_exact(&mut body).is_err() {
+            let Some(body) = http::read_request_body(&stream) else {
                 continue;
-            }
+            };
             seen.fetch_add(1, Ordering::SeqCst);
             let request: serde_json::Value = serde_json::from_slice(&body).unwrap();
             let user = request["messages"][1]["content"]

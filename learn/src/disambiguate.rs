@@ -2,7 +2,7 @@
 //! forms, the geometric (non-LLM) disambiguator, which reads per-object evidence off a
 //! demonstration against its shortest-path reference, and the template masks of commands.
 
-use crate::replies::{Command, Relation, SceneObject, command_of};
+use crate::replies::{Command, Relation, SceneObject, command_of, named_objects};
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::state::StateLayout;
 use serde::{Deserialize, Serialize};
@@ -70,19 +70,8 @@ impl Ambiguity {
     /// Reads an instruction that names at most one of table, laptop, human and at most one
     /// relation; `None` when it names neither, several objects, or the human face.
     pub fn of(instruction: &str) -> Option<Ambiguity> {
-        let t = instruction.to_lowercase();
-        let words: Vec<&str> = t
-            .split(|c: char| !c.is_alphanumeric())
-            .filter(|w| !w.is_empty())
-            .collect();
-        if words.contains(&"face") {
-            return None;
-        }
-        let named: Vec<SceneObject> = SceneObject::ALL
-            .into_iter()
-            .filter(|o| words.contains(&o.name()))
-            .collect();
-        match (&named[..], Relation::of(&t)) {
+        let named = named_objects(instruction)?;
+        match (&named[..], Relation::of(instruction)) {
             ([], Some(r)) => Some(Ambiguity::OmitReferent(r)),
             ([o], None) => Some(Ambiguity::OmitExpression(*o)),
             ([o], Some(r)) => Some(Ambiguity::Clear(*o, r)),

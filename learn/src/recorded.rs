@@ -122,26 +122,65 @@ const STYLES: [(&str, InstructionStyle); 2] = [
     ("omit_expression", InstructionStyle::OmitExpression),
 ];
 
-/// Reads `gpt4o_masks_ambiguous.json`: `{key: {omit_referent|omit_expression: {pred_state_mask}}}`.
-pub fn read_ambiguous_masks(path: &Path) -> Result<Vec<AmbiguousMask>> {
+/// Calls `f(reader, preference, style, entry, at)` for every preference key and ambiguity style
+/// of a recorded file (`{key: {omit_referent: entry, omit_expression: entry}}`).
+fn for_each_entry(
+    path: &Path,
+    mut f: impl FnMut(&Reader, Preference, InstructionStyle, &Value, &str) -> Result<()>,
+) -> Result<()> {
     let r = Reader { path };
-    let mut out = Vec::new();
     for (key, v) in read_json(path)? {
         let preference = r.preference(&key)?;
         for (name, style) in STYLES {
-            let at = format!("{key}.{name}");
             let entry = r.get(&v, name, &key)?;
-            let mask = r.mask(
-                r.get(entry, "pred_state_mask", &at)?,
-                &format!("{at}.pred_state_mask"),
-            )?;
-            out.push(AmbiguousMask {
-                preference,
-                style,
-                mask,
-            });
+            f(&r, preference, style, entry, &format!("{key}.{name}"))?;
         }
     }
+    Ok(())
+}
+
+impl Reader<'_> {
+    /// A query from its candidates and their masks, which must be as many.
+    fn query(
+        &self,
+        at: &str,
+        (preference, style, demo): (Preference, InstructionStyle, Option<String>),
+        candidates: &Value,
+        masks: &Value,
+    ) -> Result<RecordedQuery> {
+        let candidates = self.strings(candidates, at)?;
+        let masks = self.masks(masks, &format!("{at}.pred_state_masks"))?;
+        if masks.len() != candidates.len() {
+            return Err(self.bad(
+                at,
+                format!("{} candidates but {} masks", candidates.len(), masks.len()),
+            ));
+        }
+        Ok(RecordedQuery {
+            preference,
+            style,
+            demo,
+            candidates,
+            masks,
+        })
+    }
+}
+
+/// Reads `gpt4o_masks_ambiguous.json`: `{key: {omit_referent|omit_expression: {pred_state_mask}}}`.
+pub fn read_ambiguous_masks(path: &Path) -> Result<Vec<AmbiguousMask>> {
+    let mut out = Vec::new();
+    for_each_entry(path, |r, preference, style, entry, at| {
+        let mask = r.mask(
+            r.get(entry, "pred_state_mask", at)?,
+            &format!("{at}.pred_state_mask"),
+        )?;
+        out.push(AmbiguousMask {
+            preference,
+            style,
+            mask,
+        });
+        Ok(())
+    })?;
     out.sort_by_key(|m| (m.preference, m.style as u8));
     Ok(out)
 }
@@ -149,75 +188,34 @@ pub fn read_ambiguous_masks(path: &Path) -> Result<Vec<AmbiguousMask>> {
 /// Reads `gpt5_disambiguation_per_demo.json`: per preference and style,
 /// `disambiguated_instructions` and `pred_state_masks` keyed by demonstration.
 pub fn read_per_demo(path: &Path) -> Result<Vec<RecordedQuery>> {
-    let r = Reader { path };
     let mut out = Vec::new();
-    for (key, v) in read_json(path)? {
-        let preference = r.preference(&key)?;
-        for (name, style) in STYLES {
-            let at = format!("{key}.{name}");
-            let entry = r.get(&v, name, &key)?;
-            let commands = r.get(entry, "disambiguated_instructions", &at)?;
-            let masks = r.get(entry, "pred_state_masks", &at)?;
-            let commands = commands
-                .as_object()
-                .ok_or_else(|| r.bad(&at, "disambiguated_instructions: expected an object"))?;
-            for (demo, c) in commands {
-                let at = format!("{at}.{demo}");
-                let candidates = r.strings(c, &at)?;
-                let m = r.masks(
-                    masks
-                        .get(demo)
-                        .ok_or_else(|| r.bad(&at, "no pred_state_masks for this demonstration"))?,
-                    &format!("{at}.pred_state_masks"),
-                )?;
-                if m.len() != candidates.len() {
-                    return Err(r.bad(
-                        &at,
-                        format!("{} candidates but {} masks", candidates.len(), m.len()),
-                    ));
-                }
-                out.push(RecordedQuery {
-                    preference,
-                    style,
-                    demo: Some(demo.clone()),
-                    candidates,
-                    masks: m,
-                });
-            }
+    for_each_entry(path, |r, preference, style, entry, at| {
+        let commands = r.get(entry, "disambiguated_instructions", at)?;
+        let masks = r.get(entry, "pred_state_masks", at)?;
+        let commands = commands
+            .as_object()
+            .ok_or_else(|| r.bad(at, "disambiguated_instructions: expected an object"))?;
+        for (demo, c) in commands {
+            let at = format!("{at}.{demo}");
+            let m = masks
+                .get(demo)
+                .ok_or_else(|| r.bad(&at, "no pred_state_masks for this demonstration"))?;
+            out.push(r.query(&at, (preference, style, Some(demo.clone())), c, m)?);
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 
 /// Reads `llm_disambiguation_per_pref.json`: per preference and style, `disambiguated_instruction`
 /// (a list of candidates) and `pred_state_masks`.
 pub fn read_per_preference(path: &Path) -> Result<Vec<RecordedQuery>> {
-    let r = Reader { path };
     let mut out = Vec::new();
-    for (key, v) in read_json(path)? {
-        let preference = r.preference(&key)?;
-        for (name, style) in STYLES {
-            let at = format!("{key}.{name}");
-            let entry = r.get(&v, name, &key)?;
-            let candidates = r.strings(r.get(entry, "disambiguated_instruction", &at)?, &at)?;
-            let masks = r.masks(
-                r.get(entry, "pred_state_masks", &at)?,
-                &format!("{at}.pred_state_masks"),
-            )?;
-            if masks.len() != candidates.len() {
-                return Err(r.bad(
-                    &at,
-                    format!("{} candidates but {} masks", candidates.len(), masks.len()),
-                ));
-            }
-            out.push(RecordedQuery {
-                preference,
-                style,
-                demo: None,
-                candidates,
-                masks,
-            });
-        }
-    }
+    for_each_entry(path, |r, preference, style, entry, at| {
+        let c = r.get(entry, "disambiguated_instruction", at)?;
+        let m = r.get(entry, "pred_state_masks", at)?;
+        out.push(r.query(at, (preference, style, None), c, m)?);
+        Ok(())
+    })?;
     Ok(out)
 }

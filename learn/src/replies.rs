@@ -222,23 +222,31 @@ pub struct Command {
     pub relation: Relation,
 }
 
+/// The scene objects `text` names, as words (`None` when it names the human face, which is not
+/// the human of these commands).
+pub fn named_objects(text: &str) -> Option<Vec<SceneObject>> {
+    let t = text.to_lowercase();
+    let words: Vec<&str> = t
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .collect();
+    if words.contains(&"face") {
+        return None;
+    }
+    Some(
+        SceneObject::ALL
+            .into_iter()
+            .filter(|o| words.contains(&o.name()))
+            .collect(),
+    )
+}
+
 impl Command {
     /// Understands `text`: exactly one of table, laptop, human (a "human face" is not the human of
     /// these commands) and one relation; `None` otherwise.
     pub fn understand(text: &str) -> Option<Command> {
         let t = text.to_lowercase();
-        let words: Vec<&str> = t
-            .split(|c: char| !c.is_alphanumeric())
-            .filter(|w| !w.is_empty())
-            .collect();
-        if words.contains(&"face") {
-            return None;
-        }
-        let named: Vec<SceneObject> = SceneObject::ALL
-            .into_iter()
-            .filter(|o| words.contains(&o.name()))
-            .collect();
-        let [object] = named[..] else {
+        let [object] = named_objects(&t)?[..] else {
             return None;
         };
         Some(Command {

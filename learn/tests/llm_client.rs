@@ -1,9 +1,11 @@
 //! The LLM client against a small chat-completions server on 127.0.0.1 that plays scripted
 //! replies: valid, not JSON, truncated, slow, rate-limited, server errors, client errors.
 
+#[path = "support/http.rs"]
+mod http;
 use mirl_learn::llm::{LlmClient, LlmConfig, LlmError, LlmMode, Message};
 use mirl_learn::replies::parse_mask_reply;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::Write;
 use std::net::{TcpListener, TcpStream};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -53,24 +55,9 @@ fn serve(script: Vec<Play>) -> Server {
     std::thread::spawn(move || {
         for (i, stream) in listener.incoming().enumerate() {
             let Ok(mut stream) = stream else { continue };
-            let mut reader = BufReader::new(stream.try_clone().unwrap());
-            let mut length = 0;
-            loop {
-                let mut line = String::new();
-                if reader.read_line(&mut line).unwrap_or(0) == 0 {
-                    break;
-                }
-                if let Some(v) = line.to_lowercase().strip_prefix("content-length:") {
-                    length = v.trim().parse().unwrap();
-                }
-                if line == "\r\n" {
-                    break;
-                }
-            }
-            let mut body = vec![0; length];
-            if reader.read_exact(&mut body).is_err() {
+            let Some(body) = http::read_request_body(&stream) else {
                 continue;
-            }
+            };
             seen.lock()
                 .unwrap()
                 .push(serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null));
