@@ -40,6 +40,18 @@ fn method_color(label: &str) -> RGBColor {
     }
 }
 
+/// A white figure with `title` on top: returns the legend row and the body below it.
+type Areas<DB> = (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>);
+fn frame<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str) -> Result<Areas<DB>>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (top, rest) = root.split_vertically(45);
+    top.titled(title, ("sans-serif", 26))?;
+    Ok(rest.split_vertically(35))
+}
+
 /// One legend row: a line in each entry's colour and its label, left to right.
 fn draw_legend<DB: DrawingBackend>(
     legend: &DrawingArea<DB, Shift>,
@@ -69,10 +81,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let (top, rest) = root.split_vertically(45);
-    let (legend, body) = rest.split_vertically(35);
-    top.titled(title, ("sans-serif", 26))?;
+    let (legend, body) = frame(root, title)?;
     let panels = body.split_evenly((1, PANELS.len()));
     let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
     let max_demos = phase_rows.iter().map(|r| r.demos).max().unwrap_or(1).max(2) as f64;
@@ -289,12 +298,9 @@ fn draw_mask_noise<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let (top, rest) = root.split_vertically(45);
-    let (legend, body) = rest.split_vertically(35);
-    top.titled(
+    let (legend, body) = frame(
+        root,
         &format!("Win rate under corrupted oracle masks ({demos} demonstrations per preference)"),
-        ("sans-serif", 26),
     )?;
     let rows: Vec<&SummaryRow> = rows
         .iter()
