@@ -13,6 +13,7 @@ pub mod features;
 pub mod ik;
 pub mod npy;
 pub mod preferences;
+pub mod real;
 pub mod robot;
 pub mod scene;
 pub mod state;
