@@ -41,8 +41,9 @@ fn real_robot_features_match_the_release() {
     let mut worst = 0f64;
     for (i, f) in data.test_pairs.features().iter().enumerate() {
         let n = scaling.normalize(f);
-        for k in 0..NUM_FEATURES {
-            worst = worst.max((n[k] - want.data[i * NUM_FEATURES + k]).abs());
+        let row = &want.data[i * NUM_FEATURES..(i + 1) * NUM_FEATURES];
+        for (a, b) in n.iter().zip(row) {
+            worst = worst.max((a - b).abs());
         }
     }
     println!("largest difference of the normalised test-pair features: {worst:.2e}");
