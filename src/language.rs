@@ -4,9 +4,9 @@
 
 use crate::scenario::{LlmSection, Scenario};
 use crate::sweep::write_json;
-use crate::training::{load_dataset, reference_data};
+use crate::training::{load_dataset, progress_bar, reference_data};
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use mirl_learn::disambiguate::{
     AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric, is_correct,
     rq2_preferences, template_mask,
@@ -148,11 +148,7 @@ impl LlmSetup {
 }
 
 fn bar(len: usize, what: &str) -> ProgressBar {
-    let b = ProgressBar::new(len as u64).with_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len}, {elapsed} elapsed, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let b = progress_bar(len as u64, "questions");
     b.set_message(what.to_string());
     b
 }

@@ -4,10 +4,10 @@
 
 use crate::scenario::{EncoderChoice, MaskNoise, Scenario, TrainingSection};
 use crate::training::{
-    llm_mask_file, load_dataset, make_encoder, make_method, preference_split, table_path,
+    llm_mask_file, load_dataset, make_encoder, make_method, preference_split, progress_bar,
+    table_path,
 };
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::MaskUse;
 use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport};
@@ -363,13 +363,7 @@ pub fn generate_with_progress(model: &PandaModel, scenario: &Scenario) -> Result
     let spec = &scenario.dataset;
     let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
         + spec.test_configs * spec.test_pairs_per_config * 2;
-    let bar = ProgressBar::new(total as u64).with_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} trajectories, {elapsed} elapsed, eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = progress_bar(total as u64, "trajectories");
     bar.set_message(format!("generating {}", scenario.name));
     let dataset = Dataset::generate(model, spec, scenario.seed, &|n| bar.inc(n))
         .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
@@ -453,13 +447,7 @@ pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcom
             todo.push(run);
         }
     }
-    let bar = ProgressBar::new(todo.len() as u64).with_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let bar = progress_bar(todo.len() as u64, "runs");
     bar.set_message(format!("sweep {}", scenario.name));
     let failures = Mutex::new(Vec::new());
     todo.par_iter().for_each(|run| {

@@ -145,7 +145,8 @@ impl Observer for RunObserver {
     }
 }
 
-fn progress_bar(len: u64, unit: &str) -> ProgressBar {
+/// A progress bar over `len` `unit`s with elapsed time and ETA (shared by every long command).
+pub fn progress_bar(len: u64, unit: &str) -> ProgressBar {
     ProgressBar::new(len).with_style(
         ProgressStyle::with_template(&format!(
             "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{elapsed}} elapsed, eta {{eta}}"
