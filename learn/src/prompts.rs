@@ -1,5 +1,5 @@
 //! Prompt templates: versioned text files (`scenarios/prompts/*.txt`) with a system and a user
-//! message and `{{name}}` placeholders; and the compact table a trajectory is rendered as.
+//! message and `{{name}}` template variables; and the compact table a trajectory is rendered as.
 
 use crate::error::{LearnError, Result};
 use crate::llm::Message;
@@ -19,7 +19,7 @@ pub struct PromptTemplate {
 const SYSTEM: &str = "=== system ===";
 const USER: &str = "=== user ===";
 
-fn placeholders(text: &str) -> Vec<String> {
+fn variables_in(text: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut rest = text;
     while let Some(i) = rest.find("{{") {
@@ -76,26 +76,26 @@ impl PromptTemplate {
         })
     }
 
-    /// The placeholders the template uses, in order of appearance.
-    pub fn placeholders(&self) -> Vec<String> {
-        let mut all = placeholders(&self.system);
-        all.extend(placeholders(&self.user));
+    /// The variables the template uses, in order of appearance.
+    pub fn variables(&self) -> Vec<String> {
+        let mut all = variables_in(&self.system);
+        all.extend(variables_in(&self.user));
         all
     }
 
-    /// The two messages with every placeholder filled from `values`; a placeholder without a
+    /// The two messages with every variable filled from `values`; a variable without a
     /// value, or a value the template does not use, is an error naming it.
     pub fn render(&self, values: &[(&str, &str)]) -> Result<Vec<Message>> {
-        let used = self.placeholders();
+        let used = self.variables();
         let bad = |message: String| LearnError::File {
             path: self.path.clone(),
             message,
         };
         if let Some(p) = used.iter().find(|p| !values.iter().any(|(k, _)| k == p)) {
-            return Err(bad(format!("placeholder {{{{{p}}}}} has no value")));
+            return Err(bad(format!("template variable {{{{{p}}}}} has no value")));
         }
         if let Some((k, _)) = values.iter().find(|(k, _)| !used.iter().any(|p| p == k)) {
-            return Err(bad(format!("the template has no placeholder {{{{{k}}}}}")));
+            return Err(bad(format!("the template has no variable {{{{{k}}}}}")));
         }
         let fill = |text: &str| {
             values.iter().fold(text.to_string(), |t, (k, v)| {
@@ -135,7 +135,7 @@ mod tests {
     fn committed_templates_render_and_bad_ones_are_named() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/prompts");
         let mask = PromptTemplate::load(&dir.join("mask-v1.txt")).unwrap();
-        assert_eq!(mask.placeholders(), ["instruction"]);
+        assert_eq!(mask.variables(), ["instruction"]);
         let m = mask
             .render(&[("instruction", "Keep the cup upright.")])
             .unwrap();
@@ -154,7 +154,7 @@ mod tests {
         assert!(e.contains("{{demo}}"), "{e}");
 
         let dis = PromptTemplate::load(&dir.join("disambiguate-v1.txt")).unwrap();
-        let mut p = dis.placeholders();
+        let mut p = dis.variables();
         p.sort();
         assert_eq!(p, ["demo", "instruction", "reference"]);
 
