@@ -45,7 +45,6 @@ fn learner_benches(c: &mut Criterion) {
                     &mut model,
                     "pretrain",
                     &demos,
-                    &split.train,
                     1,
                     1e-3,
                     1,
@@ -58,13 +57,13 @@ fn learner_benches(c: &mut Criterion) {
     });
     let all: Vec<_> = split.train.iter().chain(&split.test).copied().collect();
     group.bench_function("evaluate_70_preferences", |b| {
-        b.iter(|| learner.evaluate(&model, "eval", &all))
+        b.iter(|| learner.evaluate(&model, "eval", &all).unwrap())
     });
     let mut with_variance = settings;
     with_variance.variance_repeats = 5;
     let learner = Learner::new(&dataset, &method, &HashEncoder, &split, with_variance).unwrap();
     group.bench_function("evaluate_70_preferences_with_variance", |b| {
-        b.iter(|| learner.evaluate(&model, "eval", &all))
+        b.iter(|| learner.evaluate(&model, "eval", &all).unwrap())
     });
     group.finish();
 }

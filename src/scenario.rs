@@ -1,6 +1,7 @@
 //! Scenario files: one TOML document describes a whole experiment. Unknown keys are errors, and
 //! every value is range-checked before anything runs.
 
+use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::{IrlEstimator, MaskLossForm};
 use mirl_learn::train::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
@@ -117,6 +118,9 @@ pub struct SweepSection {
     /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
     /// `masked-oracle`) vary with it. Empty: the plain oracle. A level of 0 and 0 is the oracle.
     pub mask_noise: Vec<MaskNoise>,
+    /// Instructions the demonstrations carry (`clear`, `ambiguous`, `disambiguated`); empty:
+    /// `training.instructions`.
+    pub instructions: Vec<InstructionKind>,
 }
 
 /// A corruption of the oracle masks: each irrelevant dimension is marked relevant with
@@ -149,6 +153,7 @@ impl Default for SweepSection {
             demos: Vec::new(),
             lambdas: Vec::new(),
             mask_noise: Vec::new(),
+            instructions: Vec::new(),
         }
     }
 }
@@ -172,6 +177,20 @@ pub enum SplitChoice {
     Release,
     /// A seeded draw of `train_preferences` + `test_preferences`.
     Seeded,
+    /// The preferences listed in `train_preference_keys` and `test_preference_keys`.
+    Listed,
+}
+
+/// Which disambiguator clarifies ambiguous instructions (`instructions = "disambiguated"`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DisambiguatorChoice {
+    /// The release's recorded per-preference GPT-5 disambiguations
+    /// (`llm/llm_disambiguation_per_pref.json`, or `training.disambiguations`).
+    #[default]
+    Recorded,
+    /// The geometric disambiguator, on each demonstration against its reference path.
+    Geometric,
 }
 
 /// The `[training]` table of a scenario.
@@ -199,8 +218,33 @@ pub struct TrainingSection {
     /// Recorded LLM masks for the `-llm` presets, relative to the scenario file's directory
     /// (default: `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`).
     pub llm_masks: Option<String>,
+    /// Instructions the demonstrations carry (default `clear`; RQ2: `ambiguous` or
+    /// `disambiguated`, usually set per run by `sweep.instructions`).
+    #[serde(skip_serializing_if = "is_clear")]
+    pub instructions: InstructionKind,
+    /// Disambiguator of `disambiguated` instructions (default `recorded`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disambiguator: Option<DisambiguatorChoice>,
+    /// Recorded per-preference disambiguations, relative to the scenario file's directory
+    /// (default: `$MIRL_REFERENCE_DATA/llm/llm_disambiguation_per_pref.json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disambiguations: Option<String>,
+    /// LLM masks of ambiguous instructions for the `-llm` presets, relative to the scenario
+    /// file's directory (default: `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_ambiguous.json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ambiguous_llm_masks: Option<String>,
+    /// Train preference keys (`t1_t2_t3_t4_t5`) of `preference_split = "listed"`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub train_preference_keys: Vec<String>,
+    /// Test preference keys of `preference_split = "listed"`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub test_preference_keys: Vec<String>,
     /// Optimisation and protocol settings.
     pub settings: TrainSettings,
+}
+
+fn is_clear(kind: &InstructionKind) -> bool {
+    *kind == InstructionKind::Clear
 }
 
 impl Default for TrainingSection {
@@ -216,6 +260,12 @@ impl Default for TrainingSection {
             train_preferences: 40,
             test_preferences: 30,
             llm_masks: None,
+            instructions: InstructionKind::Clear,
+            disambiguator: None,
+            disambiguations: None,
+            ambiguous_llm_masks: None,
+            train_preference_keys: Vec::new(),
+            test_preference_keys: Vec::new(),
             settings: TrainSettings::default(),
         }
     }
@@ -268,6 +318,47 @@ impl Scenario {
                     "{} train + {} test preferences: need at least 1 to train on and at most 242 in total",
                     t.train_preferences, t.test_preferences
                 ),
+            ));
+        }
+        for (key, keys) in [
+            ("training.train_preference_keys", &t.train_preference_keys),
+            ("training.test_preference_keys", &t.test_preference_keys),
+        ] {
+            for (i, k) in keys.iter().enumerate() {
+                if mirl_sim::preferences::Preference::from_key(k).is_none() {
+                    return Err(bad(
+                        &format!("{key}[{i}]"),
+                        format!(
+                            "{k:?} is not a preference key (t1_t2_t3_t4_t5 in {{-1,0,1}}, not all 0)"
+                        ),
+                    ));
+                }
+                if keys[..i].contains(k) {
+                    return Err(bad(&format!("{key}[{i}]"), format!("{k} is listed twice")));
+                }
+            }
+        }
+        let listed = t.preference_split == SplitChoice::Listed;
+        if listed && t.train_preference_keys.is_empty() {
+            return Err(bad(
+                "training.train_preference_keys",
+                "preference_split = \"listed\" needs at least one train preference key".into(),
+            ));
+        }
+        if !listed && !(t.train_preference_keys.is_empty() && t.test_preference_keys.is_empty()) {
+            return Err(bad(
+                "training.train_preference_keys",
+                "preference keys are read only with preference_split = \"listed\"".into(),
+            ));
+        }
+        if let Some(k) = t
+            .test_preference_keys
+            .iter()
+            .find(|k| t.train_preference_keys.contains(k))
+        {
+            return Err(bad(
+                "training.test_preference_keys",
+                format!("{k} is also a train preference"),
             ));
         }
         t.settings

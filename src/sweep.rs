@@ -2,14 +2,19 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
-use crate::scenario::{EncoderChoice, MaskNoise, Scenario, TrainingSection};
+use crate::scenario::{DisambiguatorChoice, EncoderChoice, MaskNoise, Scenario, TrainingSection};
 use crate::training::{
     llm_mask_file, load_dataset, make_encoder, make_method, preference_split, progress_bar,
-    table_path,
+    table_path, training_file,
 };
 use anyhow::{Context, Result, bail};
+use mirl_learn::disambiguate::GeometricSettings;
+use mirl_learn::instructions::{
+    GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
+};
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::MaskUse;
+use mirl_learn::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport};
 use mirl_sim::dataset::{Dataset, DatasetSpec, Manifest};
 use mirl_sim::robot::PandaModel;
@@ -50,9 +55,18 @@ pub struct RunSpec {
     /// the JSON when there is none, so that plain runs keep their ids.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mask_noise: Option<MaskNoise>,
+    /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
+    /// disambiguations); absent for clear instructions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instructions_sha256: Option<String>,
 }
 
 impl RunSpec {
+    /// The instructions the run's demonstrations carry.
+    pub fn instructions(&self) -> InstructionKind {
+        self.training.instructions
+    }
+
     /// Stable id: the first 16 hex digits of the SHA-256 of the spec's JSON.
     pub fn id(&self) -> String {
         let json = serde_json::to_vec(self).expect("run specs serialise");
@@ -145,6 +159,11 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         }
         levels
     };
+    let kinds = if w.instructions.is_empty() {
+        vec![t.instructions]
+    } else {
+        w.instructions.clone()
+    };
     let masks = llm_mask_file(scenario, scenario_file, None);
     let (masks_sha, masks_missing) = match &masks {
         Some(p) if p.is_file() => (Some(file_sha256(p)?), None),
@@ -174,11 +193,18 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         for &seed in &seeds {
             let split = preference_split(scenario, seed)?;
             for &d in &demos {
-                for (&lambda, &mask_noise) in method_lambdas
-                    .iter()
-                    .flat_map(|l| method_noise.iter().map(move |n| (l, n)))
-                {
+                let kinds = &kinds;
+                for (&lambda, &mask_noise, &kind) in method_lambdas.iter().flat_map(|l| {
+                    method_noise
+                        .iter()
+                        .flat_map(move |n| kinds.iter().map(move |k| (l, n, k)))
+                }) {
+                    let (instructions_sha256, instructions_missing) =
+                        instruction_files(scenario, scenario_file, kind, llm)?;
                     let mut training = t.clone();
+                    training.instructions = kind;
+                    training.disambiguator = (kind == InstructionKind::Disambiguated)
+                        .then(|| t.disambiguator.unwrap_or_default());
                     training.settings.seed = seed;
                     training.settings.demos_per_preference = d;
                     training.lambda = lambda.unwrap_or(t.lambda);
@@ -196,10 +222,12 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                         test_preferences: split.test.iter().map(|p| p.key()).collect(),
                         llm_masks_sha256: if llm { masks_sha.clone() } else { None },
                         mask_noise,
+                        instructions_sha256,
                     };
+                    let skipped = if llm { masks_missing.clone() } else { None };
                     runs.push(PlannedRun {
                         id: spec.id(),
-                        skipped: if llm { masks_missing.clone() } else { None },
+                        skipped: skipped.or(instructions_missing),
                         spec,
                     });
                 }
@@ -207,6 +235,111 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         }
     }
     Ok(runs)
+}
+
+/// The recorded files a run with `kind` instructions reads (for a method reading LLM masks if
+/// `llm`): their combined SHA-256, or why they are missing.
+fn instruction_files(
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    kind: InstructionKind,
+    llm: bool,
+) -> Result<(Option<String>, Option<String>)> {
+    let t = &scenario.training;
+    let files: Vec<(&str, Option<PathBuf>)> = match kind {
+        InstructionKind::Clear => vec![],
+        InstructionKind::Ambiguous if llm => vec![(
+            "LLM masks of ambiguous instructions",
+            training_file(
+                t.ambiguous_llm_masks.as_deref(),
+                scenario_file,
+                GPT4O_AMBIGUOUS_MASKS,
+            ),
+        )],
+        InstructionKind::Ambiguous => vec![],
+        InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
+            DisambiguatorChoice::Recorded => vec![(
+                "recorded disambiguations",
+                training_file(
+                    t.disambiguations.as_deref(),
+                    scenario_file,
+                    LLM_PER_PREFERENCE,
+                ),
+            )],
+            DisambiguatorChoice::Geometric => vec![],
+        },
+    };
+    let mut hasher = Sha256::new();
+    for (what, path) in &files {
+        match path {
+            Some(p) if p.is_file() => hasher.update(file_sha256(p)?.as_bytes()),
+            Some(p) => return Ok((None, Some(format!("{what} {} not found", p.display())))),
+            None => {
+                return Ok((
+                    None,
+                    Some(format!(
+                        "no {what}: set MIRL_REFERENCE_DATA or the training key"
+                    )),
+                ));
+            }
+        }
+    }
+    Ok((
+        (!files.is_empty()).then(|| {
+            hasher
+                .finalize()
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect()
+        }),
+        None,
+    ))
+}
+
+/// How a run's demonstrations are paired with instructions.
+fn labelling<'a>(
+    spec: &RunSpec,
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    dataset: &'a Dataset,
+) -> Result<Labelling<'a>> {
+    let t = &spec.training;
+    let (sha, missing) = instruction_files(
+        scenario,
+        scenario_file,
+        t.instructions,
+        spec.method.ends_with("-llm"),
+    )?;
+    if let Some(why) = missing {
+        bail!("{why}");
+    }
+    if sha != spec.instructions_sha256 {
+        bail!("the recorded instruction files changed since the run was planned");
+    }
+    Ok(match t.instructions {
+        InstructionKind::Clear => Labelling::Clear,
+        InstructionKind::Ambiguous => Labelling::Ambiguous {
+            llm_masks: training_file(
+                t.ambiguous_llm_masks.as_deref(),
+                scenario_file,
+                GPT4O_AMBIGUOUS_MASKS,
+            ),
+        },
+        InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
+            DisambiguatorChoice::Recorded => {
+                let path = training_file(
+                    t.disambiguations.as_deref(),
+                    scenario_file,
+                    LLM_PER_PREFERENCE,
+                )
+                .context("no recorded disambiguations")?;
+                Labelling::Disambiguated(Box::new(RecordedDisambiguations::load(&path)?))
+            }
+            DisambiguatorChoice::Geometric => Labelling::Disambiguated(Box::new(
+                GeometricDisambiguator::new(dataset, GeometricSettings::default())?,
+            )),
+        },
+    })
 }
 
 /// Reads a result file; errors name the file.
@@ -310,12 +443,14 @@ pub fn execute(
     if keys != spec.train_preferences {
         bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
     }
-    let learner = Learner::new(
+    let labelling = labelling(spec, scenario, scenario_file, dataset)?;
+    let learner = Learner::with_labelling(
         dataset,
         &method,
         encoder.as_ref(),
         &split,
         spec.training.settings,
+        &labelling,
     )?;
     let outcome = learner.run(&split, &mut Quiet).with_context(|| {
         format!(

@@ -77,7 +77,18 @@ pub fn table_path(scenario: &Scenario, file: Option<&Path>) -> PathBuf {
 pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSplit> {
     let t = &scenario.training;
     let seeded = || PreferenceSplit::seeded(t.train_preferences, t.test_preferences, seed);
+    let keys = |keys: &[String]| -> Result<Vec<Preference>> {
+        keys.iter()
+            .map(|k| {
+                Preference::from_key(k).with_context(|| format!("{k:?} is not a preference key"))
+            })
+            .collect()
+    };
     Ok(match (t.preference_split, reference_data()) {
+        (SplitChoice::Listed, _) => PreferenceSplit {
+            train: keys(&t.train_preference_keys)?,
+            test: keys(&t.test_preference_keys)?,
+        },
         (SplitChoice::Release, Some(dir)) => {
             let mut split =
                 PreferenceSplit::from_release_file(&dir.join(SIM_SPLIT), t.train_preferences)?;
@@ -107,6 +118,25 @@ pub fn llm_mask_file(
         return Some(base.join(rel));
     }
     reference_data().map(|d| d.join(GPT4O_CLEAR_MASKS))
+}
+
+/// A file of the scenario's `[training]` table: `configured` relative to the scenario file's
+/// directory, else `default` under `$MIRL_REFERENCE_DATA`; `None` when neither is available.
+pub fn training_file(
+    configured: Option<&str>,
+    scenario_file: Option<&Path>,
+    default: &str,
+) -> Option<PathBuf> {
+    match configured {
+        Some(rel) => Some(
+            scenario_file
+                .and_then(|f| f.parent())
+                .map(Path::to_path_buf)
+                .unwrap_or_default()
+                .join(rel),
+        ),
+        None => reference_data().map(|d| d.join(default)),
+    }
 }
 
 /// A method by preset name, with the scenario's masking-loss settings; `llm_masks` is the file
@@ -338,10 +368,10 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
     )?;
     let bar = progress_bar(2, "preference sets");
     bar.set_message(format!("evaluating {}", record.method.name));
-    let mut reports = vec![learner.evaluate(&model, "train_prefs", &split.train)];
+    let mut reports = vec![learner.evaluate(&model, "train_prefs", &split.train)?];
     bar.inc(1);
     if !split.test.is_empty() {
-        reports.push(learner.evaluate(&model, "test_prefs", &split.test));
+        reports.push(learner.evaluate(&model, "test_prefs", &split.test)?);
     }
     bar.finish_and_clear();
     print_reports(&reports);

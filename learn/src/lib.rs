@@ -9,6 +9,7 @@ pub mod encoder;
 pub mod error;
 pub mod frozen;
 pub mod fused;
+pub mod instructions;
 pub mod llm;
 pub mod loss;
 pub mod masks;

@@ -5,8 +5,8 @@
 use crate::encoder::{EMBED_DIM, LanguageEncoder};
 use crate::error::{LearnError, Result};
 use crate::frozen::FrozenModel;
+use crate::instructions::{InstructionKind, LabelMasks, Labelling};
 use crate::loss::{irl_per_instruction, irl_pooled, mask_loss_paper, mask_loss_release};
-use crate::masks::MaskTable;
 use crate::method::{IrlEstimator, MaskLossForm, MaskUse, Method};
 use crate::metrics::{
     MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
@@ -17,7 +17,7 @@ use dfdx::prelude::*;
 use mirl_sim::dataset::Dataset;
 use mirl_sim::demos::sample_demonstrations;
 use mirl_sim::features::{FeatureVector, cost};
-use mirl_sim::preferences::{Density, InstructionStyle, Preference, StateMask};
+use mirl_sim::preferences::{Density, Preference, StateMask};
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -236,15 +236,31 @@ pub trait Observer {
     fn progress(&mut self, _done: usize, _total: usize) {}
 }
 
+/// One instruction demonstrations are paired with: its text, embedding and the mask the method
+/// reads from it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Instruction {
+    /// The sentence.
+    pub text: String,
+    /// Its frozen embedding.
+    pub embedding: Vec<f32>,
+    /// The method's mask of it (all ones for methods without masks).
+    pub mask: StateMask,
+}
+
 /// Everything a training or evaluation pass reads, prepared once.
 pub struct Learner<'a> {
     dataset: &'a Dataset,
     method: &'a Method,
-    masks: MaskTable,
-    embeddings: HashMap<Preference, Vec<f32>>,
+    kind: InstructionKind,
+    instructions: Vec<Instruction>,
+    /// Labelled demonstrations of every preference of the split.
+    demos: HashMap<Preference, Vec<Demo>>,
+    /// Per preference, the instructions it is evaluated with and their weights (how many of its
+    /// demonstrations carry each).
+    evaluation: HashMap<Preference, Vec<(usize, f64)>>,
     settings: TrainSettings,
     pool: Vec<usize>,
-    pool_features: Vec<FeatureVector>,
     test_features: Vec<FeatureVector>,
 }
 
@@ -254,6 +270,28 @@ pub fn apply_mask(states: &mut [f32], mask: &StateMask) {
         for (v, m) in s.iter_mut().zip(mask) {
             *v *= *m as f32;
         }
+    }
+}
+
+/// The weighted mean of one preference's metrics under several instructions (the single entry
+/// itself when there is one).
+fn weighted_metrics(mut parts: Vec<(PreferenceMetrics, f64)>) -> PreferenceMetrics {
+    if parts.len() == 1 {
+        return parts.remove(0).0;
+    }
+    let total: f64 = parts.iter().map(|(_, w)| w).sum();
+    let mean = |f: &dyn Fn(&PreferenceMetrics) -> f64| {
+        parts.iter().map(|(m, w)| f(m) * w).sum::<f64>() / total
+    };
+    let variance = parts
+        .iter()
+        .all(|(m, _)| m.reward_variance.is_some())
+        .then(|| mean(&|m| m.reward_variance.unwrap_or(0.0)));
+    PreferenceMetrics {
+        win_rate: mean(&|m| m.win_rate),
+        regret: mean(&|m| m.regret),
+        reward_variance: variance,
+        ..parts[0].0.clone()
     }
 }
 
@@ -267,24 +305,40 @@ const STREAM_BATCHES: u64 = 1 << 20;
 const STREAM_FINETUNE: u64 = 2 << 20;
 const STREAM_VARIANCE: u64 = 3 << 20;
 
-/// A demonstration: a training-set trajectory labelled with a preference.
+/// A demonstration-instruction pair: a training-set trajectory demonstrating a preference, and
+/// the instruction it is paired with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Demo {
     /// Index into the dataset's training set.
     pub trajectory: usize,
     /// The demonstrated preference.
     pub preference: Preference,
+    /// Index of the instruction (see [`Learner::instruction`]).
+    pub instruction: usize,
 }
 
 impl<'a> Learner<'a> {
-    /// Prepares a learner: embeds the clear instruction of every preference of `split` and
-    /// resolves the method's masks for them.
+    /// Prepares a learner with clear instructions: embeds the clear instruction of every
+    /// preference of `split`, resolves the method's masks for them and draws the demonstrations.
     pub fn new(
         dataset: &'a Dataset,
         method: &'a Method,
         encoder: &dyn LanguageEncoder,
         split: &PreferenceSplit,
         settings: TrainSettings,
+    ) -> Result<Self> {
+        Self::with_labelling(dataset, method, encoder, split, settings, &Labelling::Clear)
+    }
+
+    /// Prepares a learner whose demonstrations are paired with instructions by `labelling`
+    /// (clear, ambiguous or disambiguated); each instruction's mask is the method's reading of it.
+    pub fn with_labelling(
+        dataset: &'a Dataset,
+        method: &'a Method,
+        encoder: &dyn LanguageEncoder,
+        split: &PreferenceSplit,
+        settings: TrainSettings,
+        labelling: &Labelling<'_>,
     ) -> Result<Self> {
         settings.validate("training")?;
         if split.train.is_empty() {
@@ -306,67 +360,125 @@ impl<'a> Learner<'a> {
             ));
         }
         let prefs: Vec<Preference> = split.train.iter().chain(&split.test).copied().collect();
-        let masks = match method.mask_source() {
-            Some(source) => source.resolve(&prefs)?,
-            None => crate::masks::MaskSource::Oracle.resolve(&[])?,
+        let kind = labelling.kind();
+        // Clear instructions read the method's masks of the split's preferences at once (a
+        // missing one is an error before anything trains).
+        let clear_masks = match (kind, method.mask_source()) {
+            (InstructionKind::Clear, Some(source)) => Some(source.resolve(&prefs)?),
+            _ => None,
         };
-        let mut embeddings = HashMap::new();
-        for p in &prefs {
-            let e = encoder.encode(&p.instruction(InstructionStyle::Clear))?;
-            if e.len() != EMBED_DIM {
-                return Err(LearnError::invalid(
-                    "encoder",
-                    format!(
-                        "{} gave {} values, expected {EMBED_DIM}",
-                        encoder.name(),
-                        e.len()
-                    ),
-                ));
-            }
-            embeddings.insert(*p, e);
-        }
+        let mut label_masks = LabelMasks::new(method.mask_source(), labelling);
         let pool = dataset.split.train.clone();
-        let pool_features = pool
+        let pool_features: Vec<FeatureVector> = pool
             .iter()
             .map(|i| dataset.scaling.normalize(&dataset.train.features[*i]))
             .collect();
+        let mut instructions: Vec<Instruction> = Vec::new();
+        let mut embeddings: HashMap<String, Vec<f32>> = HashMap::new();
+        let mut demos = HashMap::new();
+        let mut evaluation = HashMap::new();
+        for p in &prefs {
+            let mut rng = stream(settings.seed, p.code() as u64);
+            let picks = sample_demonstrations(
+                p,
+                &pool_features,
+                dataset.demos.beta,
+                settings.demos_per_preference,
+                &mut rng,
+            );
+            let mut labelled = Vec::new();
+            let mut weights: Vec<(usize, f64)> = Vec::new();
+            for k in picks {
+                let trajectory = pool[k];
+                for label in labelling.labels(p, trajectory)? {
+                    let mask = match (&clear_masks, label.meaning) {
+                        (Some(table), Some(meaning)) => table.get(&meaning),
+                        _ => label_masks.mask(p, &label)?,
+                    };
+                    let embedding = match embeddings.get(&label.text) {
+                        Some(e) => e.clone(),
+                        None => {
+                            let e = encoder.encode(&label.text)?;
+                            if e.len() != EMBED_DIM {
+                                return Err(LearnError::invalid(
+                                    "encoder",
+                                    format!(
+                                        "{} gave {} values, expected {EMBED_DIM}",
+                                        encoder.name(),
+                                        e.len()
+                                    ),
+                                ));
+                            }
+                            embeddings.insert(label.text.clone(), e.clone());
+                            e
+                        }
+                    };
+                    let id = match instructions
+                        .iter()
+                        .position(|i| i.text == label.text && i.mask == mask)
+                    {
+                        Some(id) => id,
+                        None => {
+                            instructions.push(Instruction {
+                                text: label.text,
+                                embedding,
+                                mask,
+                            });
+                            instructions.len() - 1
+                        }
+                    };
+                    match weights.iter_mut().find(|(i, _)| *i == id) {
+                        Some((_, w)) => *w += 1.0,
+                        None => weights.push((id, 1.0)),
+                    }
+                    labelled.push(Demo {
+                        trajectory,
+                        preference: *p,
+                        instruction: id,
+                    });
+                }
+            }
+            demos.insert(*p, labelled);
+            evaluation.insert(*p, weights);
+        }
         Ok(Learner {
             dataset,
             method,
-            masks,
-            embeddings,
+            kind,
+            instructions,
+            demos,
+            evaluation,
             settings,
             pool,
-            pool_features,
             test_features: dataset.normalized_test_features(),
         })
     }
 
-    /// `demos_per_preference` Boltzmann demonstrations of each of `prefs`. Each preference draws
-    /// from its own stream, so a smaller count is a prefix of a larger one.
-    pub fn demonstrations(&self, prefs: &[Preference]) -> Vec<Demo> {
-        let mut out = Vec::new();
-        for p in prefs {
-            let mut rng = stream(self.settings.seed, p.code() as u64);
-            let picks = sample_demonstrations(
-                p,
-                &self.pool_features,
-                self.dataset.demos.beta,
-                self.settings.demos_per_preference,
-                &mut rng,
-            );
-            out.extend(picks.into_iter().map(|k| Demo {
-                trajectory: self.pool[k],
-                preference: *p,
-            }));
-        }
-        out
+    /// Instruction `id` of [`Demo::instruction`].
+    pub fn instruction(&self, id: usize) -> &Instruction {
+        &self.instructions[id]
     }
 
-    fn input_states(&self, trajectory: usize, preference: &Preference) -> Vec<f32> {
+    /// The kind of instructions demonstrations are paired with.
+    pub fn instruction_kind(&self) -> InstructionKind {
+        self.kind
+    }
+
+    /// The demonstration-instruction pairs of `prefs`: `demos_per_preference` Boltzmann
+    /// demonstrations of each, paired with its instructions. Each preference draws from its own
+    /// stream, so a smaller count is a prefix of a larger one. Preferences outside the split have
+    /// none.
+    pub fn demonstrations(&self, prefs: &[Preference]) -> Vec<Demo> {
+        prefs
+            .iter()
+            .flat_map(|p| self.demos.get(p).into_iter().flatten().copied())
+            .collect()
+    }
+
+    fn input_states(&self, trajectory: usize, instruction: usize) -> Vec<f32> {
         let mut s = self.dataset.train.trajectory_states(trajectory).to_vec();
         if self.method.is_explicit() {
-            apply_mask(&mut s, &self.masks.get(preference));
+            apply_mask(&mut s, &self.instructions[instruction].mask);
         }
         s
     }
@@ -378,7 +490,7 @@ impl<'a> Learner<'a> {
         opt: &mut Adam<crate::model::Network, f32, Cpu>,
         grads: &mut Option<Gradients<f32, Cpu>>,
         demos: &[Demo],
-        instructions: &[Preference],
+        instructions: &[(Preference, usize)],
         rng: &mut R,
     ) -> Result<(f32, f32, f32)> {
         let mut order: Vec<usize> = (0..demos.len()).collect();
@@ -387,9 +499,15 @@ impl<'a> Learner<'a> {
         for chunk in order.chunks(self.settings.batch_size) {
             let batch: Vec<Demo> = chunk.iter().map(|i| demos[*i]).collect();
             let samples: Vec<Demo> = (0..batch.len())
-                .map(|_| Demo {
-                    trajectory: self.pool[rng.random_range(0..self.pool.len())],
-                    preference: instructions[rng.random_range(0..instructions.len())],
+                .map(|_| {
+                    let trajectory = self.pool[rng.random_range(0..self.pool.len())];
+                    let (preference, instruction) =
+                        instructions[rng.random_range(0..instructions.len())];
+                    Demo {
+                        trajectory,
+                        preference,
+                        instruction,
+                    }
                 })
                 .collect();
             let (l, i, m) = self.step(model, opt, grads, &batch, &samples, rng)?;
@@ -415,8 +533,8 @@ impl<'a> Learner<'a> {
         let mut states = Vec::with_capacity((nd + ns) * TRAJ);
         let mut emb = Vec::with_capacity((nd + ns) * EMBED_DIM);
         for d in batch.iter().chain(samples) {
-            states.extend(self.input_states(d.trajectory, &d.preference));
-            emb.extend_from_slice(&self.embeddings[&d.preference]);
+            states.extend(self.input_states(d.trajectory, d.instruction));
+            emb.extend_from_slice(&self.instructions[d.instruction].embedding);
         }
         // Perturbed copies of the demos for the implicit masking loss.
         let mut weights = Vec::new();
@@ -431,7 +549,7 @@ impl<'a> Learner<'a> {
         };
         if let Some((_, form, repeats)) = implicit {
             for d in batch {
-                let mask = self.masks.get(&d.preference);
+                let mask = self.instructions[d.instruction].mask;
                 let irrelevant: Vec<usize> =
                     (0..StateLayout::DIM).filter(|j| mask[*j] == 0).collect();
                 let base = self.dataset.train.trajectory_states(d.trajectory);
@@ -455,7 +573,7 @@ impl<'a> Learner<'a> {
                         }
                     }
                     states.extend(s);
-                    emb.extend_from_slice(&self.embeddings[&d.preference]);
+                    emb.extend_from_slice(&self.instructions[d.instruction].embedding);
                     weights.extend(std::iter::repeat_n(irrelevant.len() as f32, WAYPOINTS));
                 }
             }
@@ -488,11 +606,8 @@ impl<'a> Learner<'a> {
         let irl = match self.method.irl {
             IrlEstimator::Pooled => irl_pooled(c_demo, c_sample, &model.dev),
             IrlEstimator::PerInstruction => {
-                let dg: Vec<usize> = batch.iter().map(|d| d.preference.code() as usize).collect();
-                let sg: Vec<usize> = samples
-                    .iter()
-                    .map(|d| d.preference.code() as usize)
-                    .collect();
+                let dg: Vec<usize> = batch.iter().map(|d| d.instruction).collect();
+                let sg: Vec<usize> = samples.iter().map(|d| d.instruction).collect();
                 irl_per_instruction(c_demo, c_sample, &dg, &sg, &model.dev)
             }
         };
@@ -526,15 +641,14 @@ impl<'a> Learner<'a> {
         Ok((value, irl_value, mask_value))
     }
 
-    /// Trains `model` for `epochs` on `demos`, sampling instructions for the partition estimate
-    /// from `instructions`.
+    /// Trains `model` for `epochs` on `demos`, sampling the partition estimate's instructions
+    /// from those the demonstrations carry.
     #[allow(clippy::too_many_arguments)]
     pub fn train(
         &self,
         model: &mut RewardModel,
         phase: &str,
         demos: &[Demo],
-        instructions: &[Preference],
         epochs: usize,
         lr: f64,
         stream_id: u64,
@@ -549,11 +663,20 @@ impl<'a> Learner<'a> {
                 ..Default::default()
             },
         );
+        let mut instructions: Vec<(Preference, usize)> = Vec::new();
+        for d in demos {
+            if !instructions.iter().any(|(_, i)| *i == d.instruction) {
+                instructions.push((d.preference, d.instruction));
+            }
+        }
+        if instructions.is_empty() {
+            return Err(LearnError::invalid(phase, "no demonstration to train on"));
+        }
         let mut rng = stream(self.settings.seed, stream_id);
         let mut grads = None;
         for epoch in 1..=epochs {
             let (loss, irl, mask) = self
-                .epoch(model, &mut opt, &mut grads, demos, instructions, &mut rng)
+                .epoch(model, &mut opt, &mut grads, demos, &instructions, &mut rng)
                 .map_err(|e| match e {
                     LearnError::NonFinite { value, .. } => LearnError::NonFinite {
                         phase: phase.to_string(),
@@ -574,35 +697,52 @@ impl<'a> Learner<'a> {
         Ok(())
     }
 
-    /// Learned costs of trajectories (`states`: n x 21 x 19) under `pref`'s instruction, with the
-    /// method's input masking applied (explicit masks hide the masked dimensions).
+    /// Learned costs of trajectories (`states`: n x 21 x 19) under `pref`'s (first evaluation)
+    /// instruction, with the method's input masking applied (explicit masks hide the masked
+    /// dimensions).
     pub fn learned_costs(
         &self,
         model: &RewardModel,
         pref: &Preference,
         states: Vec<f32>,
-    ) -> Vec<f32> {
-        self.frozen_costs(&FrozenModel::new(model), pref, states)
+    ) -> Result<Vec<f32>> {
+        let (id, _) = self.evaluation_instructions(pref)?[0];
+        Ok(self.frozen_costs(&FrozenModel::new(model), id, states))
+    }
+
+    /// The instructions `pref` is evaluated with, and their weights.
+    fn evaluation_instructions(&self, pref: &Preference) -> Result<&[(usize, f64)]> {
+        self.evaluation
+            .get(pref)
+            .map(Vec::as_slice)
+            .filter(|w| !w.is_empty())
+            .ok_or_else(|| {
+                LearnError::invalid(
+                    "preferences",
+                    format!("preference {} is not in the learner's split", pref.key()),
+                )
+            })
     }
 
     fn frozen_costs(
         &self,
         model: &FrozenModel,
-        pref: &Preference,
+        instruction: usize,
         mut states: Vec<f32>,
     ) -> Vec<f32> {
+        let i = &self.instructions[instruction];
         if self.method.is_explicit() {
-            apply_mask(&mut states, &self.masks.get(pref));
+            apply_mask(&mut states, &i.mask);
         }
-        model.trajectory_costs(&states, &self.embeddings[pref])
+        model.trajectory_costs(&states, &i.embedding)
     }
 
-    /// Learned test-trajectory costs of `pref`, with optional noise (21 x 19) on the dims where
-    /// `noise_mask` is 0.
+    /// Learned test-trajectory costs under `instruction`, with optional noise (21 x 19) on the
+    /// dims where `noise_mask` is 0.
     fn test_costs(
         &self,
         model: &FrozenModel,
-        pref: &Preference,
+        instruction: usize,
         noise: Option<(&[f32], &StateMask)>,
     ) -> Vec<f32> {
         let test = &self.dataset.test;
@@ -616,51 +756,69 @@ impl<'a> Learner<'a> {
                 }
             }
         }
-        self.frozen_costs(model, pref, states)
+        self.frozen_costs(model, instruction, states)
     }
 
-    /// Evaluates `model` on the test set for `prefs`.
-    pub fn evaluate(&self, model: &RewardModel, phase: &str, prefs: &[Preference]) -> PhaseReport {
+    /// Evaluates `model` on the test set for `prefs`. A preference whose demonstrations carry
+    /// several instructions is evaluated under each, and its metrics are the means weighted by
+    /// how many demonstrations carry each instruction.
+    pub fn evaluate(
+        &self,
+        model: &RewardModel,
+        phase: &str,
+        prefs: &[Preference],
+    ) -> Result<PhaseReport> {
         let model = &FrozenModel::new(model);
         let mut rng = stream(self.settings.seed, STREAM_VARIANCE);
         let noises: Vec<Vec<f32>> = (0..self.settings.variance_repeats)
             .map(|_| (0..TRAJ).map(|_| StandardNormal.sample(&mut rng)).collect())
             .collect();
-        let mut noisy = Vec::with_capacity(prefs.len());
-        let mut learned = Vec::with_capacity(prefs.len());
-        for p in prefs {
-            learned.push(self.test_costs(model, p, None));
+        // One entry per (preference, instruction).
+        let mut entries: Vec<(usize, f64)> = Vec::new();
+        let mut noisy = Vec::new();
+        let mut learned = Vec::new();
+        for (k, p) in prefs.iter().enumerate() {
             let oracle = p.oracle_mask();
-            noisy.push(
-                noises
-                    .iter()
-                    .map(|z| {
-                        self.test_costs(model, p, Some((z, &oracle)))
-                            .iter()
-                            .map(|c| -c)
-                            .collect()
-                    })
-                    .collect::<Vec<Vec<f32>>>(),
-            );
+            for (id, w) in self.evaluation_instructions(p)? {
+                entries.push((k, *w));
+                learned.push(self.test_costs(model, *id, None));
+                noisy.push(
+                    noises
+                        .iter()
+                        .map(|z| {
+                            self.test_costs(model, *id, Some((z, &oracle)))
+                                .iter()
+                                .map(|c| -c)
+                                .collect()
+                        })
+                        .collect::<Vec<Vec<f32>>>(),
+                );
+            }
         }
         let variances = if noises.is_empty() {
             vec![]
         } else {
             reward_variance(&noisy)
         };
-        let metrics = prefs
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let gt: Vec<f64> = self
-                    .test_features
-                    .iter()
-                    .map(|f| cost(&p.theta, f))
-                    .collect();
-                preference_metrics(p, &gt, &learned[i], variances.get(i).copied())
-            })
-            .collect();
-        PhaseReport::new(phase, metrics)
+        let mut metrics = Vec::with_capacity(prefs.len());
+        for (k, p) in prefs.iter().enumerate() {
+            let gt: Vec<f64> = self
+                .test_features
+                .iter()
+                .map(|f| cost(&p.theta, f))
+                .collect();
+            let mut parts = Vec::new();
+            for (e, (owner, w)) in entries.iter().enumerate() {
+                if *owner == k {
+                    parts.push((
+                        preference_metrics(p, &gt, &learned[e], variances.get(e).copied()),
+                        *w,
+                    ));
+                }
+            }
+            metrics.push(weighted_metrics(parts));
+        }
+        Ok(PhaseReport::new(phase, metrics))
     }
 
     /// The paper's protocol: pretrain, evaluate, fine-tune, evaluate.
@@ -678,7 +836,6 @@ impl<'a> Learner<'a> {
             &mut model,
             "pretrain",
             &demos,
-            &split.train,
             s.epochs,
             s.lr,
             STREAM_BATCHES,
@@ -686,16 +843,15 @@ impl<'a> Learner<'a> {
             0,
             total,
         )?;
-        let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)];
+        let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)?];
         let pretrained = model.clone();
         if !split.test.is_empty() {
-            reports.push(self.evaluate(&model, "zero_shot", &split.test));
+            reports.push(self.evaluate(&model, "zero_shot", &split.test)?);
             let demos = self.demonstrations(&split.test);
             self.train(
                 &mut model,
                 "finetune",
                 &demos,
-                &split.test,
                 s.finetune_epochs,
                 s.lr * s.finetune_lr_factor,
                 STREAM_FINETUNE,
@@ -703,7 +859,7 @@ impl<'a> Learner<'a> {
                 s.epochs,
                 total,
             )?;
-            reports.push(self.evaluate(&model, "finetuned", &split.test));
+            reports.push(self.evaluate(&model, "finetuned", &split.test)?);
         }
         for r in &reports {
             observer.log(&LogEvent::Evaluation(r.clone()))?;

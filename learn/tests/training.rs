@@ -177,14 +177,18 @@ fn explicit_masks_hide_masked_dimensions_in_evaluation() {
     let explicit = Method::preset("explicit-oracle", None, 1.0).unwrap();
     let learner = Learner::new(data, &explicit, &HashEncoder, &split, settings(6)).unwrap();
     assert_eq!(
-        learner.learned_costs(&model, &pref, states.clone()),
-        learner.learned_costs(&model, &pref, shifted.clone())
+        learner
+            .learned_costs(&model, &pref, states.clone())
+            .unwrap(),
+        learner
+            .learned_costs(&model, &pref, shifted.clone())
+            .unwrap()
     );
     let lcrl = Method::preset("lcrl", None, 1.0).unwrap();
     let learner = Learner::new(data, &lcrl, &HashEncoder, &split, settings(6)).unwrap();
     assert_ne!(
-        learner.learned_costs(&model, &pref, states),
-        learner.learned_costs(&model, &pref, shifted)
+        learner.learned_costs(&model, &pref, states).unwrap(),
+        learner.learned_costs(&model, &pref, shifted).unwrap()
     );
 }
 
