@@ -176,6 +176,8 @@ enum Figure<'a> {
     Fig3 { phase: &'a str, title: &'a str },
     /// The mask-noise figure at one demonstration count.
     MaskNoise { demos: u64 },
+    /// Fig. 4: ambiguous against disambiguated instructions at one demonstration count.
+    Fig4 { demos: u64 },
 }
 
 fn draw_figure<DB: DrawingBackend>(
@@ -189,7 +191,175 @@ where
     match figure {
         Figure::Fig3 { phase, title } => draw(root, rows, phase, title),
         Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
+        Figure::Fig4 { demos } => draw_fig4(root, rows, *demos),
     }
+}
+
+/// Panels of Fig. 4: (phase, caption).
+const FIG4_PANELS: [(&str, &str); 2] = [
+    ("pretrain", "Train preferences (after pretraining)"),
+    ("finetuned", "Test preferences (after fine-tuning)"),
+];
+
+/// Bars of Fig. 4 within one method's slot: (instructions, label, offset of the bar's left edge).
+const FIG4_BARS: [(&str, &str, f64); 2] =
+    [("ambiguous", "AI", 0.12), ("disambiguated", "DI", 0.52)];
+
+/// A lighter shade of `c` (the AI bars).
+fn lighter(c: RGBColor) -> RGBColor {
+    let mix = |v: u8| (v as u16 + (255 - v as u16) * 11 / 20) as u8;
+    RGBColor(mix(c.0), mix(c.1), mix(c.2))
+}
+
+fn draw_fig4<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[SummaryRow],
+    demos: u64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let title = format!(
+        "Fig. 4: ambiguous (AI) vs disambiguated (DI) instructions, {demos} demonstrations per preference"
+    );
+    let (legend, body) = frame(root, &title)?;
+    let rows: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.demos == demos && r.density == "all" && r.instructions != "clear")
+        .collect();
+    let mut methods: Vec<String> = rows.iter().map(|r| r.method_label()).collect();
+    methods.sort_by_key(|m| {
+        let base = m.split(' ').next().unwrap_or(m);
+        (
+            mirl_learn::method::PRESETS
+                .iter()
+                .position(|p| *p == base)
+                .unwrap_or(usize::MAX),
+            m.clone(),
+        )
+    });
+    methods.dedup();
+    let grey = RGBColor(110, 110, 110);
+    draw_legend(
+        &legend,
+        &[
+            (
+                "AI: ambiguous instructions (lighter)".to_string(),
+                lighter(grey),
+            ),
+            ("DI: disambiguated instructions".to_string(), grey),
+            (
+                "bars: mean over seeds, whiskers: standard error".to_string(),
+                BLACK,
+            ),
+        ],
+    )?;
+    let lowest = rows
+        .iter()
+        .map(|r| r.win_rate - r.win_rate_se)
+        .filter(|v| v.is_finite())
+        .fold(0.4f64, f64::min);
+    let y_min = ((lowest - 0.05) * 10.0).floor().max(0.0) / 10.0;
+    let n = methods.len().max(1) as f64;
+    for (panel, (phase, caption)) in body.split_evenly((1, 2)).iter().zip(FIG4_PANELS) {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(caption, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(70)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..n, y_min..1.0f64)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .disable_x_axis()
+            .y_desc("win rate (all preferences)")
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        for (i, m) in methods.iter().enumerate() {
+            let color = method_color(m);
+            for (kind, tag, offset) in FIG4_BARS {
+                let Some(r) = rows
+                    .iter()
+                    .find(|r| r.phase == phase && r.method_label() == *m && r.instructions == kind)
+                else {
+                    continue;
+                };
+                let x0 = i as f64 + offset;
+                let x1 = x0 + 0.36;
+                let fill = if kind == "ambiguous" {
+                    lighter(color)
+                } else {
+                    color
+                };
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y_min), (x1, r.win_rate)],
+                    fill.filled(),
+                )))?;
+                let xm = (x0 + x1) / 2.0;
+                let (lo, hi) = (r.win_rate - r.win_rate_se, r.win_rate + r.win_rate_se);
+                chart.draw_series(std::iter::once(PathElement::new(
+                    [(xm, lo), (xm, hi)],
+                    BLACK.stroke_width(2),
+                )))?;
+                for y in [lo, hi] {
+                    chart.draw_series(std::iter::once(PathElement::new(
+                        [(xm - 0.06, y), (xm + 0.06, y)],
+                        BLACK.stroke_width(2),
+                    )))?;
+                }
+                chart.draw_series(std::iter::once(Text::new(
+                    format!("{tag} {:.3}", r.win_rate),
+                    (x0, hi + 0.045),
+                    ("sans-serif", 13),
+                )))?;
+            }
+            // The method's name under its pair of bars, in pixels below the plotting area.
+            let (px, py) = chart.backend_coord(&(i as f64 + 0.5, y_min));
+            let (ox, oy) = root.get_base_pixel();
+            let name = m.clone();
+            root.draw(&Text::new(
+                name.clone(),
+                (px - ox - 4 * name.len() as i32, py - oy + 12),
+                ("sans-serif", 15),
+            ))?;
+        }
+        if methods.is_empty() {
+            chart.draw_series(std::iter::once(Text::new(
+                "no finished runs with ambiguous or disambiguated instructions".to_string(),
+                (0.05, (y_min + 1.0) / 2.0),
+                ("sans-serif", 16),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Fig. 4: win rate with ambiguous (AI) and disambiguated (DI) instructions per method, on the
+/// train preferences after pretraining and the test preferences after fine-tuning, one figure
+/// per demonstration count: `dir/fig4-ambiguity-demos<D>.{png,svg}`. Nothing when no run has
+/// ambiguous or disambiguated instructions.
+pub fn fig4(rows: &[SummaryRow], dir: &Path) -> Result<()> {
+    let mut demos: Vec<u64> = rows
+        .iter()
+        .filter(|r| r.instructions != "clear")
+        .map(|r| r.demos)
+        .collect();
+    demos.sort_unstable();
+    demos.dedup();
+    if demos.is_empty() {
+        return Ok(());
+    }
+    register_fonts()?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for d in demos {
+        render(
+            rows,
+            &Figure::Fig4 { demos: d },
+            &dir.join(format!("fig4-ambiguity-demos{d}")),
+        )?;
+    }
+    Ok(())
 }
 
 /// Writes `stem.png` and `stem.svg`, each through a temporary file and a rename.
@@ -223,15 +393,20 @@ fn render(rows: &[SummaryRow], figure: &Figure, stem: &Path) -> Result<()> {
 
 /// The paper's Fig. 3: (a) train preferences after pretraining, (b) test preferences after
 /// fine-tuning, into `dir/fig3a-train-pretrain.{png,svg}` and `dir/fig3b-test-finetuned.{png,svg}`.
-/// Runs with corrupted oracle masks are left out (they have their own figure).
-pub fn fig3(rows: &[SummaryRow], dir: &Path) -> Result<()> {
+/// Runs with corrupted oracle masks or ambiguous instructions are left out (they have their own
+/// figures).
+pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
     register_fonts()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let rows: Vec<SummaryRow> = rows
+    let rows: Vec<SummaryRow> = all
         .iter()
-        .filter(|r| r.mask_noise.is_none())
+        .filter(|r| r.mask_noise.is_none() && r.instructions == "clear")
         .cloned()
         .collect();
+    if rows.is_empty() && !all.is_empty() {
+        // Every run has its own figure (ambiguity, mask noise): no empty Fig. 3.
+        return Ok(());
+    }
     render(
         &rows,
         &Figure::Fig3 {

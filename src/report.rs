@@ -28,6 +28,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
     let mut run_id = Vec::new();
     let mut method = Vec::new();
     let mut mask_source = Vec::new();
+    let mut instructions = Vec::new();
     let mut lambda: Vec<Option<f64>> = Vec::new();
     let mut false_positive: Vec<Option<f64>> = Vec::new();
     let mut false_negative: Vec<Option<f64>> = Vec::new();
@@ -45,6 +46,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                 run_id.push(r.id.clone());
                 method.push(r.spec.method.clone());
                 mask_source.push(r.spec.mask_source().to_string());
+                instructions.push(r.spec.instructions().name().to_string());
                 // Through the decimal form, so that 0.01 (f32) is 0.01 in the tables, not 0.0099999998.
                 lambda.push(
                     r.spec
@@ -68,6 +70,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
         "run_id" => run_id,
         "method" => method,
         "mask_source" => mask_source,
+        "instructions" => instructions,
         "lambda" => lambda,
         "false_positive" => false_positive,
         "false_negative" => false_negative,
@@ -90,6 +93,7 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
         "run_id",
         "method",
         "mask_source",
+        "instructions",
         "lambda",
         "false_positive",
         "false_negative",
@@ -130,6 +134,7 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     let group = [
         "method",
         "mask_source",
+        "instructions",
         "lambda",
         "false_positive",
         "false_negative",
@@ -185,6 +190,8 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
 pub struct SummaryRow {
     /// Method preset.
     pub method: String,
+    /// Instructions of the demonstrations: clear, ambiguous or disambiguated.
+    pub instructions: String,
     /// Lambda (implicit-mask methods).
     pub lambda: Option<f64>,
     /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
@@ -213,6 +220,11 @@ impl SummaryRow {
         let mut label = self.method_label();
         if let Some((fp, fn_)) = self.mask_noise {
             let _ = write!(label, " (FP {fp}, FN {fn_})");
+        }
+        match self.instructions.as_str() {
+            "ambiguous" => label.push_str(" AI"),
+            "disambiguated" => label.push_str(" DI"),
+            _ => {}
         }
         label
     }
@@ -245,6 +257,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
             .collect())
     };
     let (method, phase, density) = (s("method")?, s("phase")?, s("density")?);
+    let instructions = s("instructions")?;
     let (fp, fn_) = (f("false_positive")?, f("false_negative")?);
     let (lambda, demos, win, se, seeds, regret, variance) = (
         f("lambda")?,
@@ -258,6 +271,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
     Ok((0..summary.height())
         .map(|i| SummaryRow {
             method: method[i].clone(),
+            instructions: instructions[i].clone(),
             lambda: lambda[i],
             mask_noise: fp[i].zip(fn_[i]),
             demos: demos[i].unwrap_or(0.0) as u64,
@@ -498,6 +512,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
     figures::fig3(&rows, &results.join("figures"))?;
     figures::mask_noise(&rows, &results.join("figures"))?;
+    figures::fig4(&rows, &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned
         .iter()

@@ -345,7 +345,8 @@ impl Scenario {
                 "preference_split = \"listed\" needs at least one train preference key".into(),
             ));
         }
-        if !listed && !(t.train_preference_keys.is_empty() && t.test_preference_keys.is_empty()) {
+        let any_keys = !t.train_preference_keys.is_empty() || !t.test_preference_keys.is_empty();
+        if !listed && any_keys {
             return Err(bad(
                 "training.train_preference_keys",
                 "preference keys are read only with preference_split = \"listed\"".into(),
@@ -453,7 +454,14 @@ mod tests {
             s.dataset.configs * s.dataset.pairs_per_config * s.dataset.trajectories_per_pair,
             1000
         );
-        for name in ["paper", "paper-rq1", "smoke", "ci", "mask-noise"] {
+        for name in [
+            "paper",
+            "paper-rq1",
+            "paper-rq2",
+            "smoke",
+            "ci",
+            "mask-noise",
+        ] {
             let path =
                 PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
             Scenario::from_file(&path).unwrap();
@@ -546,5 +554,43 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("fn"), "{e}");
+    }
+
+    #[test]
+    fn listed_splits_and_instruction_kinds_are_checked_and_named() {
+        let p = Path::new("s.toml");
+        let head = "name = 'x'\nseed = 1\n[training]\n";
+        let good = Scenario::parse(
+            &format!(
+                "{head}preference_split = 'listed'\ntrain_preference_keys = ['-1_0_0_0_0']\n\
+                 test_preference_keys = ['1_0_0_0_0']\ndisambiguator = 'geometric'\n\
+                 [sweep]\ninstructions = ['ambiguous', 'disambiguated']\n"
+            ),
+            p,
+        )
+        .unwrap();
+        assert_eq!(good.sweep.instructions.len(), 2);
+        let err = |body: &str| {
+            Scenario::parse(&format!("{head}{body}"), p)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err("preference_split = 'listed'\ntrain_preference_keys = ['1_2_0_0_0']\n");
+        assert!(
+            e.contains("training.train_preference_keys[0]") && e.contains("1_2_0_0_0"),
+            "{e}"
+        );
+        let e = err("preference_split = 'listed'\n");
+        assert!(e.contains("at least one train preference"), "{e}");
+        let e = err("train_preference_keys = ['1_0_0_0_0']\n");
+        assert!(e.contains("listed"), "{e}");
+        let e = err(
+            "preference_split = 'listed'\ntrain_preference_keys = ['1_0_0_0_0']\ntest_preference_keys = ['1_0_0_0_0']\n",
+        );
+        assert!(e.contains("also a train preference"), "{e}");
+        let e = err("instructions = 'vague'\n");
+        assert!(e.contains("vague"), "{e}");
+        let e = err("disambiguator = 'oracle'\n");
+        assert!(e.contains("oracle"), "{e}");
     }
 }

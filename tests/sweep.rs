@@ -404,3 +404,126 @@ fn bad_sweeps_are_named() {
     let err = fails(&mirl(&["sweep", "--scenario", s(&other), "--out", s(&out)]));
     assert!(err.contains("different dataset"), "{err}");
 }
+
+/// The RQ2 sweep: ambiguous and disambiguated instructions on listed single-feature preferences.
+fn rq2_scenario(dir: &Path, disambiguator: &str, methods: &str) -> std::path::PathBuf {
+    let base = read(&tiny_scenario(dir, 4));
+    let (head, _) = base.split_once("[training]").unwrap();
+    let path = dir.join(format!("rq2-{disambiguator}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            r#"{head}[training]
+encoder = "hash"
+preference_split = "listed"
+train_preference_keys = ["-1_0_0_0_0", "0_0_1_0_0"]
+test_preference_keys = ["0_-1_0_0_0"]
+mask_repeats = 2
+lambda = 0.01
+disambiguator = "{disambiguator}"
+
+[training.settings]
+epochs = 4
+finetune_epochs = 2
+variance_repeats = 2
+
+[sweep]
+methods = [{methods}]
+seeds = [1, 2]
+demos = [2]
+instructions = ["ambiguous", "disambiguated"]
+"#
+        ),
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig4() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = rq2_scenario(
+        tmp.path(),
+        "geometric",
+        r#""lcrl", "masked-oracle", "explicit-llm""#,
+    );
+    let out = tmp.path().join("out");
+    let stdout = ok(&Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(["sweep", "--scenario", s(&scenario), "--out", s(&out)])
+        .env_remove("MIRL_REFERENCE_DATA")
+        .output()
+        .unwrap());
+    // 2 methods x 2 kinds x 2 seeds run; explicit-llm has no masks without the reference data.
+    assert!(
+        stdout.contains("8 runs run, 0 reused, 4 skipped"),
+        "{stdout}"
+    );
+    let long = read(&out.join("tables/runs_long.csv"));
+    for row in [
+        ",lcrl,none,ambiguous,",
+        ",lcrl,none,disambiguated,",
+        ",masked-oracle,oracle,ambiguous,",
+        ",masked-oracle,oracle,disambiguated,",
+    ] {
+        assert!(long.contains(row), "{row} missing:\n{long}");
+    }
+    assert!(!long.contains(",clear,"), "{long}");
+    let md = read(&out.join("summary.md"));
+    assert!(
+        md.contains("| lcrl AI | 2 |") && md.contains("| lcrl DI | 2 |"),
+        "{md}"
+    );
+    let figures = out.join("figures");
+    assert!(figures.join("fig4-ambiguity-demos2.png").is_file());
+    assert!(figures.join("fig4-ambiguity-demos2.svg").is_file());
+    assert!(
+        !figures.join("fig3a-train-pretrain.png").exists(),
+        "an empty Fig. 3 was drawn"
+    );
+    // The disambiguated runs record their disambiguator; a rerun reuses every run.
+    let runs: Vec<String> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| read(&e.unwrap().path()))
+        .collect();
+    assert_eq!(
+        runs.iter()
+            .filter(|r| r.contains("\"disambiguator\": \"geometric\""))
+            .count(),
+        4
+    );
+    let again = ok(&Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(["sweep", "--scenario", s(&scenario), "--out", s(&out)])
+        .env_remove("MIRL_REFERENCE_DATA")
+        .output()
+        .unwrap());
+    assert!(again.contains("0 runs run, 8 reused"), "{again}");
+
+    // The recorded GPT-4o masks and GPT-5 disambiguations of the release.
+    let Ok(reference) = std::env::var("MIRL_REFERENCE_DATA") else {
+        eprintln!("skipped the RQ2 sweep from recorded outputs: MIRL_REFERENCE_DATA is not set");
+        return;
+    };
+    for f in [
+        "llm/gpt4o_masks_ambiguous.json",
+        "llm/llm_disambiguation_per_pref.json",
+        "llm/gpt4o_masks_clear.json",
+    ] {
+        assert!(Path::new(&reference).join(f).is_file(), "{f} missing");
+    }
+    let scenario = rq2_scenario(tmp.path(), "recorded", r#""explicit-llm", "masked-llm""#);
+    let out = tmp.path().join("recorded");
+    let stdout = ok(&Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .args(["sweep", "--scenario", s(&scenario), "--out", s(&out)])
+        .env("MIRL_REFERENCE_DATA", &reference)
+        .output()
+        .unwrap());
+    assert!(
+        stdout.contains("8 runs run, 0 reused, 0 skipped"),
+        "{stdout}"
+    );
+    let long = read(&out.join("tables/runs_long.csv"));
+    assert!(long.contains(",masked-llm,llm,disambiguated,"), "{long}");
+    assert!(long.contains(",explicit-llm,llm,ambiguous,"), "{long}");
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("masked-llm (lambda 0.01) DI"), "{md}");
+}

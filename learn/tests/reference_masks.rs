@@ -153,3 +153,54 @@ fn malformed_recorded_files_are_named() {
             .contains("j.json")
     );
 }
+
+/// The recorded per-preference GPT-5 disambiguations as a disambiguator of RQ2: every one of the
+/// six preferences and both forms has candidates, and "Stay away." of "stay away from the table"
+/// is answered with all three objects; a candidate naming no object is refused, naming the file.
+#[test]
+fn recorded_disambiguations_answer_every_rq2_query() {
+    use mirl_learn::disambiguate::{AMBIGUOUS_STYLES, rq2_preferences};
+    use mirl_learn::instructions::{Disambiguator, RecordedDisambiguations};
+    use mirl_sim::preferences::InstructionStyle;
+    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
+        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
+        return;
+    };
+    let recorded =
+        RecordedDisambiguations::load(&dir.join("llm/llm_disambiguation_per_pref.json")).unwrap();
+    for p in rq2_preferences() {
+        for style in AMBIGUOUS_STYLES {
+            let c = recorded.candidates(&p, style, 0).unwrap();
+            assert!(
+                !c.is_empty() && c.len() <= 3,
+                "{} {style:?}: {c:?}",
+                p.key()
+            );
+        }
+    }
+    let table_away = Preference::from_key("-1_0_0_0_0").unwrap();
+    let c = recorded
+        .candidates(&table_away, InstructionStyle::OmitReferent, 7)
+        .unwrap();
+    assert_eq!(c.len(), 3);
+    assert!(c.contains(&table_away));
+    let c = recorded
+        .candidates(&table_away, InstructionStyle::OmitExpression, 7)
+        .unwrap();
+    assert_eq!(c, [table_away]);
+
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"-1_0_0_0_0": {
+            "omit_referent": {"pred_state_masks": [[1,1,1,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,1]], "disambiguated_instruction": ["Stay away from table"]},
+            "omit_expression": {"pred_state_masks": [[1,1,1,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,1]], "disambiguated_instruction": ["Be nice"]}}}"#,
+    )
+    .unwrap();
+    let e = RecordedDisambiguations::load(&bad)
+        .err()
+        .expect("a candidate naming no object is refused")
+        .to_string();
+    assert!(e.contains("bad.json") && e.contains("Be nice"), "{e}");
+}

@@ -354,3 +354,101 @@ fn a_non_finite_loss_stops_the_run_naming_the_epoch() {
         "{err}"
     );
 }
+
+/// A disambiguator that always answers with the same candidates.
+struct Always(Vec<Preference>);
+impl mirl_learn::instructions::Disambiguator for Always {
+    fn name(&self) -> &str {
+        "always"
+    }
+    fn candidates(
+        &self,
+        _: &Preference,
+        _: mirl_sim::preferences::InstructionStyle,
+        _: usize,
+    ) -> mirl_learn::Result<Vec<Preference>> {
+        Ok(self.0.clone())
+    }
+}
+
+#[test]
+fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks() {
+    use mirl_learn::instructions::Labelling;
+    let data = smoke_dataset();
+    let key = |k: &str| Preference::from_key(k).unwrap();
+    let (table_away, laptop_away) = (key("-1_0_0_0_0"), key("0_0_1_0_0"));
+    let split = PreferenceSplit {
+        train: vec![table_away],
+        test: vec![laptop_away],
+    };
+    let method = Method::preset("explicit-oracle", None, 1.0).unwrap();
+    let s = settings(6);
+    let clear = Learner::new(data, &method, &HashEncoder, &split, s).unwrap();
+    let amb = Labelling::Ambiguous { llm_masks: None };
+    let ambiguous = Learner::with_labelling(data, &method, &HashEncoder, &split, s, &amb).unwrap();
+    let dis = Labelling::Disambiguated(Box::new(Always(vec![table_away, laptop_away])));
+    let disambiguated =
+        Learner::with_labelling(data, &method, &HashEncoder, &split, s, &dis).unwrap();
+
+    let c = clear.demonstrations(&split.train);
+    let a = ambiguous.demonstrations(&split.train);
+    let d = disambiguated.demonstrations(&split.train);
+    assert_eq!(c.len(), 10);
+    assert_eq!(a.len(), 20, "both ambiguous forms of each demonstration");
+    assert_eq!(d.len(), 40, "two candidates for each of two forms");
+    // The same trajectories, in the same order, under every labelling.
+    let trajs = |v: &[mirl_learn::train::Demo], k: usize| -> Vec<usize> {
+        v.iter().step_by(k).map(|d| d.trajectory).collect()
+    };
+    assert_eq!(trajs(&c, 1), trajs(&a, 2));
+    assert_eq!(trajs(&c, 1), trajs(&d, 4));
+    let texts = |l: &Learner, v: &[mirl_learn::train::Demo]| -> Vec<String> {
+        v.iter()
+            .take(4)
+            .map(|d| l.instruction(d.instruction).text.clone())
+            .collect()
+    };
+    assert_eq!(texts(&ambiguous, &a)[..2], ["Stay away.", "table."]);
+    assert_eq!(
+        texts(&disambiguated, &d),
+        [
+            "Stay away from the table surface.",
+            "Stay away from the laptop.",
+            "Stay away from the table surface.",
+            "Stay away from the laptop."
+        ]
+    );
+    // Oracle masks read from the instruction: the union of every meaning of "Stay away.", the
+    // candidate's own mask for a disambiguated one.
+    let stay_away = ambiguous.instruction(a[0].instruction).mask;
+    assert_eq!(
+        stay_away,
+        mirl_learn::disambiguate::ambiguous_template_mask("Stay away.").unwrap()
+    );
+    assert_eq!(
+        disambiguated.instruction(d[1].instruction).mask,
+        laptop_away.oracle_mask()
+    );
+    assert_eq!(
+        clear.instruction(c[0].instruction).mask,
+        table_away.oracle_mask()
+    );
+    // Training and evaluation run under each labelling; the metrics of a preference evaluated
+    // under several instructions stay in range.
+    for learner in [&clear, &ambiguous, &disambiguated] {
+        let outcome = learner.run(&split, &mut Recorder(Vec::new())).unwrap();
+        for r in &outcome.reports {
+            for p in &r.preferences {
+                assert!((0.0..=1.0).contains(&p.win_rate), "{p:?}");
+                assert!(p.regret >= 0.0 && p.reward_variance.is_some(), "{p:?}");
+            }
+        }
+    }
+    // A preference outside the split is an error, not a panic.
+    let model = RewardModel::new(1);
+    let e = clear
+        .evaluate(&model, "x", &[key("0_1_0_0_0")])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("0_1_0_0_0"), "{e}");
+}
