@@ -178,6 +178,10 @@ enum Figure<'a> {
     MaskNoise { demos: u64 },
     /// Fig. 4: ambiguous against disambiguated instructions at one demonstration count.
     Fig4 { demos: u64 },
+    /// Fig. 5: zero-shot win rate, reward variance and regret per method.
+    Fig5 {
+        rows: &'a [(SummaryRow, Option<f64>)],
+    },
 }
 
 fn draw_figure<DB: DrawingBackend>(
@@ -192,6 +196,7 @@ where
         Figure::Fig3 { phase, title } => draw(root, rows, phase, title),
         Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
         Figure::Fig4 { demos } => draw_fig4(root, rows, *demos),
+        Figure::Fig5 { rows } => draw_fig5(root, rows),
     }
 }
 
@@ -357,6 +362,134 @@ pub fn fig4(rows: &[SummaryRow], dir: &Path) -> Result<()> {
             rows,
             &Figure::Fig4 { demos: d },
             &dir.join(format!("fig4-ambiguity-demos{d}")),
+        )?;
+    }
+    Ok(())
+}
+
+/// Panels of Fig. 5: (caption, axis label, higher is better).
+const FIG5_PANELS: [(&str, &str, bool); 3] = [
+    ("Win rate", "win rate", true),
+    ("Reward variance", "variance of normalised reward", false),
+    ("Regret", "regret", false),
+];
+
+fn draw_fig5<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[(SummaryRow, Option<f64>)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let demos = rows.first().map_or(0, |(r, _)| r.demos);
+    let title = format!(
+        "Fig. 5: zero-shot on the test preferences ({demos} demonstrations per preference, no fine-tuning)"
+    );
+    let (legend, body) = frame(root, &title)?;
+    let entries: Vec<(String, RGBColor)> = rows
+        .iter()
+        .map(|(r, _)| (r.label(), method_color(&r.label())))
+        .collect();
+    draw_legend(&legend, &entries)?;
+    let n = rows.len().max(1) as f64;
+    for (k, (panel, (caption, axis, _))) in body
+        .split_evenly((1, 3))
+        .iter()
+        .zip(FIG5_PANELS)
+        .enumerate()
+    {
+        let value = |r: &SummaryRow| -> (f64, f64) {
+            match k {
+                0 => (r.win_rate, r.win_rate_se),
+                1 => (r.reward_variance.unwrap_or(0.0), r.reward_variance_se),
+                _ => (r.regret, r.regret_se),
+            }
+        };
+        let top = rows
+            .iter()
+            .map(|(r, _)| {
+                let (v, se) = value(r);
+                v + se
+            })
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max);
+        let (y_min, y_max) = if k == 0 {
+            let low = rows
+                .iter()
+                .map(|(r, _)| r.win_rate - r.win_rate_se)
+                .fold(0.4f64, f64::min);
+            (((low - 0.05) * 10.0).floor().max(0.0) / 10.0, 1.0)
+        } else {
+            (0.0, (top * 1.25).max(1e-9))
+        };
+        let mut chart = ChartBuilder::on(panel)
+            .caption(caption, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(20)
+            .y_label_area_size(75)
+            .build_cartesian_2d(0.0..n, y_min..y_max)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .disable_x_axis()
+            .y_desc(axis)
+            .y_label_formatter(&|v| {
+                if k == 1 {
+                    format!("{v:.1e}")
+                } else {
+                    format!("{v:.2}")
+                }
+            })
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (i, (r, reduction)) in rows.iter().enumerate() {
+            let (v, se) = value(r);
+            let (x0, x1) = (i as f64 + 0.15, i as f64 + 0.85);
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, y_min), (x1, v)],
+                method_color(&r.label()).filled(),
+            )))?;
+            let xm = (x0 + x1) / 2.0;
+            chart.draw_series(std::iter::once(PathElement::new(
+                [(xm, v - se), (xm, v + se)],
+                BLACK.stroke_width(2),
+            )))?;
+            let text = match (k, reduction) {
+                (2, Some(x)) => format!("{v:.3} ({:+.0}%)", -100.0 * x),
+                (1, _) => format!("{v:.1e}"),
+                _ => format!("{v:.3}"),
+            };
+            chart.draw_series(std::iter::once(Text::new(
+                text,
+                (x0, v + se + (y_max - y_min) * 0.06),
+                ("sans-serif", 13),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Fig. 5: zero-shot win rate, reward variance and regret (bars: mean over seeds, whiskers:
+/// standard error; regret bars labelled with the change against LC-RL) of runs evaluated
+/// without fine-tuning, one figure per demonstration count: `dir/fig5-zero-shot-demos<D>`.
+/// Nothing when no run is zero-shot only.
+pub fn fig5(rows: &[(SummaryRow, Option<f64>)], dir: &Path) -> Result<()> {
+    let mut demos: Vec<u64> = rows.iter().map(|(r, _)| r.demos).collect();
+    demos.sort_unstable();
+    demos.dedup();
+    if demos.is_empty() {
+        return Ok(());
+    }
+    register_fonts()?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for d in demos {
+        let these: Vec<(SummaryRow, Option<f64>)> =
+            rows.iter().filter(|(r, _)| r.demos == d).cloned().collect();
+        render(
+            &[],
+            &Figure::Fig5 { rows: &these },
+            &dir.join(format!("fig5-zero-shot-demos{d}")),
         )?;
     }
     Ok(())

@@ -49,70 +49,96 @@ pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> St
         manifest.seed,
         manifest.crate_version
     );
-    let _ = writeln!(
-        s,
-        "training set: {} trajectories = {} configurations x {} pairs x {}; split {} train / {} validation",
-        dataset.train.len(),
-        spec.configs,
-        spec.pairs_per_config,
-        spec.trajectories_per_pair,
-        dataset.split.train.len(),
-        dataset.split.validation.len()
-    );
-    let _ = writeln!(
-        s,
-        "test set: {} trajectories = {} pairs from {} novel configurations",
-        dataset.test.len(),
-        dataset.test.pairs.len(),
-        spec.test_configs
-    );
-    let g = &spec.generator;
-    let _ = writeln!(
-        s,
-        "switches: joint_limits = {}, collision_check = {}, human_feature = {:?}",
-        g.joint_limits, g.collision_check, spec.human_feature
-    );
-    for (name, set) in [("training", &dataset.train), ("test", &dataset.test)] {
-        let st = &set.stats;
-        let _ = writeln!(s, "{name} generation:");
+    if let Some(origin) = &dataset.origin {
         let _ = writeln!(
             s,
-            "  IK: {} solves, {:.1}% converged within {} m / {} rad (worst accepted {:.2e} m, {:.2e} rad)",
-            st.ik_solves,
-            100.0 * st.ik_success_rate(),
-            g.ik.position_tolerance,
-            g.ik.orientation_tolerance,
-            st.ik_max_position_error,
-            st.ik_max_orientation_error
+            "imported ({}) from {}; feature parameters: table height {}, human {:?}",
+            origin.layout,
+            origin.source,
+            dataset.feature_params.table_height,
+            dataset.feature_params.human
         );
         let _ = writeln!(
             s,
-            "  start-goal pairs: {} proposed, {} accepted; rejected {} too close, {} uninteresting, {} unsolvable",
-            st.pairs_proposed,
-            st.pairs_accepted,
-            st.pairs_rejected_close,
-            st.pairs_rejected_uninteresting,
-            st.pairs_rejected_unsolvable
+            "training set: {} trajectories ({} object configurations); split {} train / {} held out",
+            dataset.train.len(),
+            dataset.train.configs.len(),
+            dataset.split.train.len(),
+            dataset.split.validation.len()
         );
         let _ = writeln!(
             s,
-            "  deformations: {} tried; rejected {} outside joint limits, {} too close, {} colliding",
-            st.deformations_tried,
-            st.rejected_joint_limits,
-            st.rejected_deviation,
-            st.rejected_collision
+            "test set: {} trajectories = {} pairs from {} object configurations",
+            dataset.test.len(),
+            dataset.test.pairs.len(),
+            dataset.test.configs.len()
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "training set: {} trajectories = {} configurations x {} pairs x {}; split {} train / {} validation",
+            dataset.train.len(),
+            spec.configs,
+            spec.pairs_per_config,
+            spec.trajectories_per_pair,
+            dataset.split.train.len(),
+            dataset.split.validation.len()
         );
         let _ = writeln!(
             s,
-            "  arm penetrates: table in {} ({:.1}%), laptop in {} ({:.1}%), human in {} ({:.1}%) of {} trajectories",
-            st.penetrating_table,
-            percent(st.penetrating_table, st.trajectories),
-            st.penetrating_laptop,
-            percent(st.penetrating_laptop, st.trajectories),
-            st.penetrating_human,
-            percent(st.penetrating_human, st.trajectories),
-            st.trajectories
+            "test set: {} trajectories = {} pairs from {} novel configurations",
+            dataset.test.len(),
+            dataset.test.pairs.len(),
+            spec.test_configs
         );
+        let g = &spec.generator;
+        let _ = writeln!(
+            s,
+            "switches: joint_limits = {}, collision_check = {}, human_feature = {:?}",
+            g.joint_limits, g.collision_check, spec.human_feature
+        );
+        for (name, set) in [("training", &dataset.train), ("test", &dataset.test)] {
+            let st = &set.stats;
+            let _ = writeln!(s, "{name} generation:");
+            let _ = writeln!(
+                s,
+                "  IK: {} solves, {:.1}% converged within {} m / {} rad (worst accepted {:.2e} m, {:.2e} rad)",
+                st.ik_solves,
+                100.0 * st.ik_success_rate(),
+                g.ik.position_tolerance,
+                g.ik.orientation_tolerance,
+                st.ik_max_position_error,
+                st.ik_max_orientation_error
+            );
+            let _ = writeln!(
+                s,
+                "  start-goal pairs: {} proposed, {} accepted; rejected {} too close, {} uninteresting, {} unsolvable",
+                st.pairs_proposed,
+                st.pairs_accepted,
+                st.pairs_rejected_close,
+                st.pairs_rejected_uninteresting,
+                st.pairs_rejected_unsolvable
+            );
+            let _ = writeln!(
+                s,
+                "  deformations: {} tried; rejected {} outside joint limits, {} too close, {} colliding",
+                st.deformations_tried,
+                st.rejected_joint_limits,
+                st.rejected_deviation,
+                st.rejected_collision
+            );
+            let _ = writeln!(
+                s,
+                "  arm penetrates: table in {} ({:.1}%), laptop in {} ({:.1}%), human in {} ({:.1}%) of {} trajectories",
+                st.penetrating_table,
+                percent(st.penetrating_table, st.trajectories),
+                st.penetrating_laptop,
+                percent(st.penetrating_laptop, st.trajectories),
+                st.penetrating_human,
+                percent(st.penetrating_human, st.trajectories),
+                st.trajectories
+            );
+        }
     }
     let _ = writeln!(s, "feature scaling (fitted on the training split):");
     let test = dataset.normalized_test_features();
@@ -127,13 +153,30 @@ pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> St
             dataset.scaling.max[k]
         );
     }
-    let _ = writeln!(
-        s,
-        "demonstrations: {} per preference for {} preferences (beta = {})",
-        dataset.demos.indices.shape[1],
-        dataset.demos.preferences.len(),
-        dataset.demos.beta
-    );
+    if dataset.demos.recorded {
+        let counts: Vec<usize> = dataset
+            .demos
+            .preferences
+            .iter()
+            .map(|p| dataset.demos.of(p).len())
+            .collect();
+        let _ = writeln!(
+            s,
+            "demonstrations: {} recorded, of {} preferences ({} to {} per preference)",
+            counts.iter().sum::<usize>(),
+            counts.len(),
+            counts.iter().min().unwrap_or(&0),
+            counts.iter().max().unwrap_or(&0)
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "demonstrations: {} per preference for {} preferences (beta = {})",
+            dataset.demos.indices.shape[1],
+            dataset.demos.preferences.len(),
+            dataset.demos.beta
+        );
+    }
     let _ = writeln!(
         s,
         "arrays: {} files, SHA-256 verified",

@@ -762,7 +762,7 @@ pub fn table1(data: &Path, llm: &LlmOptions, demos: usize, out: &Path) -> Result
             .skipped
             .push("recorded GPT-4o/GPT-5 outputs: MIRL_REFERENCE_DATA is not set".into()),
     }
-    geometric_rows(&qs, dataset.spec.feature_params().table_height, &mut t);
+    geometric_rows(&qs, dataset.feature_params.table_height, &mut t);
     match llm {
         Some(o) => {
             let setup = LlmSetup::new(o)?;

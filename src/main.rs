@@ -35,6 +35,19 @@ enum Command {
     },
     /// Train one method with the scenario's protocol (pretrain, evaluate, fine-tune, evaluate).
     Train(training::TrainOptions),
+    /// Import trajectories recorded elsewhere into a dataset directory (`real-robot`: the
+    /// release's real-robot files; `states19`: states.npy (N,21,19), optional joints.npy,
+    /// description.json with train, test_pairs, demos, table_height).
+    Import {
+        /// `real-robot` or `states19`.
+        #[arg(long)]
+        layout: mirl_sim::import::Layout,
+        /// Directory holding the layout's files.
+        dir: PathBuf,
+        /// Output dataset directory (must not exist or be empty).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluate a trained run's model on a dataset's test set.
     Eval {
         /// Run directory written by `mirl train`.
@@ -210,6 +223,31 @@ fn generate(
     Ok(())
 }
 
+fn import(layout: mirl_sim::import::Layout, dir: &Path, out: &Path) -> Result<()> {
+    check_output_dir(out)?;
+    let dataset = mirl_sim::import::import(layout, dir)
+        .with_context(|| format!("importing {} as {}", dir.display(), layout.name()))?;
+    let record = serde_json::json!({ "import": { "layout": layout.name(), "dir": dir } });
+    dataset.write(out, &record)?;
+    let demos: usize = dataset
+        .demos
+        .preferences
+        .iter()
+        .map(|p| dataset.demos.of(p).len())
+        .sum();
+    println!(
+        "wrote {}: {} trajectories ({} train, {} held out), {} test pairs, {} recorded demonstrations of {} preferences",
+        out.display(),
+        dataset.train.len(),
+        dataset.split.train.len(),
+        dataset.split.validation.len(),
+        dataset.test.len() / 2,
+        demos,
+        dataset.demos.preferences.len()
+    );
+    Ok(())
+}
+
 fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Result<()> {
     let (dataset, manifest) = Dataset::load(&dir)?;
     print!("{}", inspect::statistics_text(&dir, &dataset, &manifest));
@@ -266,6 +304,7 @@ fn main() -> Result<()> {
         } => generate(scenario, out, seed, urdf),
         Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
         Command::Train(options) => training::train(options),
+        Command::Import { layout, dir, out } => import(layout, &dir, &out),
         Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
         Command::Sweep {
             scenario,

@@ -152,6 +152,7 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
             col("regret").mean().alias("regret_mean"),
             col("regret").std(1).alias("regret_std"),
             col("reward_variance").mean().alias("reward_variance_mean"),
+            col("reward_variance").std(1).alias("reward_variance_std"),
         ])
         .sort(
             group.to_vec(),
@@ -166,7 +167,11 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
         .iter()
         .map(|v| v.unwrap_or(0.0))
         .collect();
-    for (std_col, se_col) in [("win_rate_std", "win_rate_se"), ("regret_std", "regret_se")] {
+    for (std_col, se_col) in [
+        ("win_rate_std", "win_rate_se"),
+        ("regret_std", "regret_se"),
+        ("reward_variance_std", "reward_variance_se"),
+    ] {
         let se: Vec<f64> = summary
             .column(std_col)?
             .f64()?
@@ -210,8 +215,12 @@ pub struct SummaryRow {
     pub seeds: u64,
     /// Mean regret.
     pub regret: f64,
+    /// Its standard error.
+    pub regret_se: f64,
     /// Mean reward variance (when computed).
     pub reward_variance: Option<f64>,
+    /// Its standard error.
+    pub reward_variance_se: f64,
 }
 
 impl SummaryRow {
@@ -268,6 +277,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         f("regret_mean")?,
         f("reward_variance_mean")?,
     );
+    let (regret_se, variance_se) = (f("regret_se")?, f("reward_variance_se")?);
     Ok((0..summary.height())
         .map(|i| SummaryRow {
             method: method[i].clone(),
@@ -281,7 +291,9 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
             win_rate_se: se[i].unwrap_or(0.0),
             seeds: seeds[i].unwrap_or(0.0) as u64,
             regret: regret[i].unwrap_or(f64::NAN),
+            regret_se: regret_se[i].unwrap_or(0.0),
             reward_variance: variance[i],
+            reward_variance_se: variance_se[i].unwrap_or(0.0),
         })
         .collect())
 }
@@ -406,6 +418,38 @@ fn markdown(
         }
         let _ = writeln!(md);
     }
+    let reductions = regret_reductions(rows);
+    if !reductions.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Zero-shot on the test preferences
+
+Regret (mean ± standard error over seeds), reward variance, and the regret reduction against LC-RL (paper, real robot: 59.4% Masked IRL oracle, 44.8% Masked IRL LLM).
+"
+        );
+        let _ = writeln!(
+            md,
+            "| method | demos | win rate | reward variance | regret | regret vs LC-RL |\n|---|---|---|---|---|---|"
+        );
+        for (r, reduction) in reductions {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.3} ± {:.3} | {} | {:.3} ± {:.3} | {} |",
+                r.label(),
+                r.demos,
+                r.win_rate,
+                r.win_rate_se,
+                r.reward_variance.map_or("-".into(), |v| format!(
+                    "{v:.2e} ± {:.1e}",
+                    r.reward_variance_se
+                )),
+                r.regret,
+                r.regret_se,
+                reduction.map_or("-".into(), |x| format!("{:+.1}%", -100.0 * x))
+            );
+        }
+        let _ = writeln!(md);
+    }
     let efficiency = sample_efficiency(rows);
     if !efficiency.is_empty() {
         let _ = writeln!(md, "## Sample efficiency\n");
@@ -483,6 +527,42 @@ pub struct ReportOutcome {
     pub rows: Vec<SummaryRow>,
 }
 
+/// The zero-shot rows (all preferences) of runs without fine-tuning, each with its regret
+/// reduction against LC-RL at the same demonstration count ((LC-RL - method) / LC-RL; `None` for
+/// LC-RL itself or without an LC-RL row).
+pub fn regret_reductions(rows: &[SummaryRow]) -> Vec<(SummaryRow, Option<f64>)> {
+    let zero_shot_only = |r: &SummaryRow| {
+        !rows
+            .iter()
+            .any(|o| o.phase == "finetuned" && o.method == r.method && o.demos == r.demos)
+    };
+    let mut out: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.phase == "zero_shot" && r.density == "all" && zero_shot_only(r))
+        .collect();
+    out.sort_by_key(|r| {
+        (
+            r.demos,
+            mirl_learn::method::PRESETS
+                .iter()
+                .position(|p| *p == r.method)
+                .unwrap_or(usize::MAX),
+            r.label(),
+        )
+    });
+    out.iter()
+        .map(|r| {
+            let lcrl = out.iter().find(|o| {
+                o.method == "lcrl" && o.demos == r.demos && o.instructions == r.instructions
+            });
+            let reduction = lcrl
+                .filter(|l| r.method != "lcrl" && l.regret > 0.0)
+                .map(|l| (l.regret - r.regret) / l.regret);
+            ((*r).clone(), reduction)
+        })
+        .collect()
+}
+
 /// Rebuilds `tables/`, `figures/` and `summary.md` of `results` from its result files (and
 /// `plan.json`, when present, for the skipped and missing runs).
 pub fn report(results: &Path) -> Result<ReportOutcome> {
@@ -513,6 +593,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     figures::fig3(&rows, &results.join("figures"))?;
     figures::mask_noise(&rows, &results.join("figures"))?;
     figures::fig4(&rows, &results.join("figures"))?;
+    figures::fig5(&regret_reductions(&rows), &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned
         .iter()

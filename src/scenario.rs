@@ -54,6 +54,9 @@ pub struct Scenario {
     /// The dataset to generate.
     #[serde(default)]
     pub dataset: DatasetSpec,
+    /// A dataset to import instead of generating one (`[import]`: layout, dir).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub import: Option<ImportSection>,
     /// How reward models are trained and evaluated.
     #[serde(default)]
     pub training: TrainingSection,
@@ -63,6 +66,43 @@ pub struct Scenario {
     /// The LLM endpoint and prompts of `mirl llm` and `mirl table1` (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub llm: Option<LlmSection>,
+}
+
+/// The `[import]` table: trajectories recorded elsewhere, imported into the results directory's
+/// `data/` instead of a generated dataset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportSection {
+    /// `real-robot` or `states19` (see `mirl import`).
+    pub layout: mirl_sim::import::Layout,
+    /// The directory: relative to the scenario file's directory, or under the reference data
+    /// when it starts with `$MIRL_REFERENCE_DATA/`.
+    pub dir: String,
+}
+
+/// The prefix of `[import] dir` that stands for the reference data.
+pub const REFERENCE_PREFIX: &str = "$MIRL_REFERENCE_DATA/";
+
+impl ImportSection {
+    /// The directory to read, resolved against `scenario_file` or the reference data; an
+    /// error when it names the reference data and `MIRL_REFERENCE_DATA` is unset.
+    pub fn resolve(&self, scenario_file: Option<&Path>) -> Result<PathBuf, String> {
+        match self.dir.strip_prefix(REFERENCE_PREFIX) {
+            Some(rest) => std::env::var_os("MIRL_REFERENCE_DATA")
+                .map(|d| PathBuf::from(d).join(rest))
+                .ok_or_else(|| {
+                    format!(
+                        "import.dir {:?} needs MIRL_REFERENCE_DATA, which is not set",
+                        self.dir
+                    )
+                }),
+            None => Ok(scenario_file
+                .and_then(|f| f.parent())
+                .map(Path::to_path_buf)
+                .unwrap_or_default()
+                .join(&self.dir)),
+        }
+    }
 }
 
 /// The `[llm]` table: where masks and disambiguations are asked, with which prompts, how often.

@@ -55,6 +55,9 @@ pub struct RunSpec {
     /// the JSON when there is none, so that plain runs keep their ids.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mask_noise: Option<MaskNoise>,
+    /// SHA-256 of the imported dataset's source files (scenarios with `[import]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imported: Option<String>,
     /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
     /// disambiguations); absent for clear instructions.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -159,6 +162,13 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         }
         levels
     };
+    let imported = match &scenario.import {
+        Some(i) => {
+            let dir = i.resolve(scenario_file).map_err(anyhow::Error::msg)?;
+            Some(mirl_sim::import::source_sha256(i.layout, &dir)?)
+        }
+        None => None,
+    };
     let kinds = if w.instructions.is_empty() {
         vec![t.instructions]
     } else {
@@ -222,6 +232,7 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                         test_preferences: split.test.iter().map(|p| p.key()).collect(),
                         llm_masks_sha256: if llm { masks_sha.clone() } else { None },
                         mask_noise,
+                        imported: imported.clone(),
                         instructions_sha256,
                     };
                     let skipped = if llm { masks_missing.clone() } else { None };
@@ -472,7 +483,33 @@ pub fn execute(
 
 /// Generates the scenario's dataset into `dir`, or loads it if it is already there (and was
 /// made from the same specification and seed).
-pub fn dataset_for(scenario: &Scenario, dir: &Path) -> Result<Dataset> {
+pub fn dataset_for(
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    dir: &Path,
+) -> Result<Dataset> {
+    if let Some(import) = &scenario.import {
+        let source = import.resolve(scenario_file).map_err(anyhow::Error::msg)?;
+        let sha = mirl_sim::import::source_sha256(import.layout, &source)?;
+        if dir.join("manifest.json").exists() {
+            let (dataset, _) = Dataset::load(dir)
+                .with_context(|| format!("loading the sweep's dataset {}", dir.display()))?;
+            if dataset.origin.as_ref().map(|o| &o.sha256) != Some(&sha) {
+                bail!(
+                    "{} was not imported from {} as it is now; remove it or use another results directory",
+                    dir.display(),
+                    source.display()
+                );
+            }
+            return Ok(dataset);
+        }
+        let dataset = mirl_sim::import::import(import.layout, &source).with_context(|| {
+            format!("importing {} ({})", source.display(), import.layout.name())
+        })?;
+        let scenario_json = serde_json::to_value(scenario).context("recording the scenario")?;
+        dataset.write(dir, &scenario_json)?;
+        return load_dataset(dir);
+    }
     if dir.join("manifest.json").exists() {
         let (dataset, manifest): (Dataset, Manifest) = Dataset::load(dir)
             .with_context(|| format!("loading the sweep's dataset {}", dir.display()))?;
@@ -530,7 +567,7 @@ fn prepare(scenario_file: Option<&Path>, results: &Path) -> Result<Prepared> {
         .with_context(|| format!("creating the results directory {}", results.display()))?;
     let planned = plan(&scenario, scenario_file)?;
     write_json(&results.join("plan.json"), &planned)?;
-    let dataset = dataset_for(&scenario, &results.join("data"))?;
+    let dataset = dataset_for(&scenario, scenario_file, &results.join("data"))?;
     let (existing, unreadable) = load_results(results)?;
     Ok(Prepared {
         scenario,

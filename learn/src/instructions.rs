@@ -175,7 +175,7 @@ impl Disambiguator for GeometricDisambiguator<'_> {
             })?;
         let reference = reference_states(&self.model, joints, states)
             .map_err(|e| LearnError::invalid("reference path", e.to_string()))?;
-        let table_height = self.dataset.spec.feature_params().table_height;
+        let table_height = self.dataset.feature_params.table_height;
         let e = evidence(states, &reference, table_height);
         let text = preference.instruction(style);
         let commands = geometric(&text, &e, self.settings).ok_or_else(|| {

@@ -378,18 +378,35 @@ impl<'a> Learner<'a> {
         let mut demos = HashMap::new();
         let mut evaluation = HashMap::new();
         for p in &prefs {
-            let mut rng = stream(settings.seed, p.code() as u64);
-            let picks = sample_demonstrations(
-                p,
-                &pool_features,
-                dataset.demos.beta,
-                settings.demos_per_preference,
-                &mut rng,
-            );
+            // Recorded demonstrations (imported data) are used as they are, the first
+            // `demos_per_preference`; otherwise each preference draws its own.
+            let trajectories: Vec<usize> = if dataset.demos.recorded {
+                let mut v = dataset.demos.of(p);
+                v.truncate(settings.demos_per_preference);
+                v
+            } else {
+                let mut rng = stream(settings.seed, p.code() as u64);
+                sample_demonstrations(
+                    p,
+                    &pool_features,
+                    dataset.demos.beta,
+                    settings.demos_per_preference,
+                    &mut rng,
+                )
+                .into_iter()
+                .map(|k| pool[k])
+                .collect()
+            };
             let mut labelled = Vec::new();
             let mut weights: Vec<(usize, f64)> = Vec::new();
-            for k in picks {
-                let trajectory = pool[k];
+            // A preference without demonstrations (zero-shot on recorded data) is evaluated under
+            // the instructions of its sentence alone.
+            let unlabelled = trajectories.is_empty() && kind != InstructionKind::Disambiguated;
+            for (trajectory, demo) in trajectories
+                .iter()
+                .map(|t| (*t, true))
+                .chain(unlabelled.then_some((0, false)))
+            {
                 for label in labelling.labels(p, trajectory)? {
                     let mask = match (&clear_masks, label.meaning) {
                         (Some(table), Some(meaning)) => table.get(&meaning),
@@ -431,11 +448,13 @@ impl<'a> Learner<'a> {
                         Some((_, w)) => *w += 1.0,
                         None => weights.push((id, 1.0)),
                     }
-                    labelled.push(Demo {
-                        trajectory,
-                        preference: *p,
-                        instruction: id,
-                    });
+                    if demo {
+                        labelled.push(Demo {
+                            trajectory,
+                            preference: *p,
+                            instruction: id,
+                        });
+                    }
                 }
             }
             demos.insert(*p, labelled);
@@ -847,6 +866,9 @@ impl<'a> Learner<'a> {
         let pretrained = model.clone();
         if !split.test.is_empty() {
             reports.push(self.evaluate(&model, "zero_shot", &split.test)?);
+        }
+        // No fine-tuning epochs: the zero-shot protocol (RQ3).
+        if !split.test.is_empty() && s.finetune_epochs > 0 {
             let demos = self.demonstrations(&split.test);
             self.train(
                 &mut model,

@@ -238,12 +238,46 @@ pub struct Split {
 /// Demonstrations: for every preference, indices into the training set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Demonstrations {
-    /// Rationality coefficient used.
+    /// Rationality coefficient used (Boltzmann demonstrations).
     pub beta: f64,
-    /// Preferences, in [`Preference::all`] order.
+    /// Preferences, in [`Preference::all`] order for generated datasets.
     pub preferences: Vec<Preference>,
-    /// (preferences, per_preference) training-set trajectory indices.
+    /// (preferences, per_preference) training-set trajectory indices; rows of recorded
+    /// demonstrations are padded with -1 when preferences have different counts.
     pub indices: NdArray<i64>,
+    /// True when the demonstrations were recorded (imported), not drawn from the Boltzmann
+    /// model: learners then train on these instead of drawing their own.
+    pub recorded: bool,
+}
+
+impl Demonstrations {
+    /// The demonstrations of `preference` (training-set indices), none when it has no row.
+    pub fn of(&self, preference: &Preference) -> Vec<usize> {
+        let per = self.indices.shape.get(1).copied().unwrap_or(0);
+        self.preferences
+            .iter()
+            .position(|p| p == preference)
+            .map(|row| {
+                self.indices.data[row * per..(row + 1) * per]
+                    .iter()
+                    .filter(|v| **v >= 0)
+                    .map(|v| *v as usize)
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// Where an imported dataset came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Origin {
+    /// Importer layout (`real-robot`, `states19`).
+    pub layout: String,
+    /// The directory it was read from.
+    pub source: String,
+    /// SHA-256 over the SHA-256 of every file read, in reading order.
+    pub sha256: String,
 }
 
 /// A whole dataset in memory.
@@ -263,6 +297,10 @@ pub struct Dataset {
     pub scaling: FeatureScaling,
     /// Demonstrations per preference.
     pub demos: Demonstrations,
+    /// Feature parameters the features were computed with (table height, human position).
+    pub feature_params: FeatureParams,
+    /// Where an imported dataset came from (`None` for generated ones).
+    pub origin: Option<Origin>,
 }
 
 /// What one trajectory set consists of.
@@ -429,6 +467,8 @@ impl Dataset {
             split,
             scaling,
             demos,
+            feature_params: spec.feature_params(),
+            origin: None,
         })
     }
 
@@ -458,6 +498,7 @@ impl Dataset {
                 data,
             },
             preferences,
+            recorded: false,
         }
     }
 
@@ -539,6 +580,12 @@ pub struct Manifest {
     pub demo_preferences: Vec<String>,
     /// Beta used for the demonstrations.
     pub demo_beta: f64,
+    /// True when the demonstrations were recorded (imported datasets), padded with -1.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub demos_recorded: bool,
+    /// Where an imported dataset came from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<Origin>,
     /// The array files.
     pub arrays: Vec<ArrayRecord>,
 }
@@ -691,13 +738,15 @@ impl Dataset {
             spec: self.spec,
             state_layout: StateLayout::NAMES.iter().map(|s| s.to_string()).collect(),
             features: Feature::ALL.iter().map(|f| f.name().to_string()).collect(),
-            feature_params: self.spec.feature_params(),
+            feature_params: self.feature_params,
             train: set_record(&self.train),
             test: set_record(&self.test),
             split: self.split.clone(),
             scaling: self.scaling,
             demo_preferences: self.demos.preferences.iter().map(|p| p.key()).collect(),
             demo_beta: self.demos.beta,
+            demos_recorded: self.demos.recorded,
+            origin: self.origin.clone(),
             arrays,
         };
         let text = serde_json::to_string_pretty(&manifest).map_err(|e| SimError::Json {
@@ -777,12 +826,10 @@ impl Dataset {
             })
             .collect::<Result<Vec<_>>>()?;
         let indices = npy::read_shaped::<i64>(&dir.join(DEMOS), &[Some(preferences.len()), None])?;
-        if let Some((i, v)) = indices
-            .data
-            .iter()
-            .enumerate()
-            .find(|(_, v)| **v < 0 || **v as usize >= n_train)
-        {
+        if let Some((i, v)) = indices.data.iter().enumerate().find(|(_, v)| {
+            let padding = manifest.demos_recorded && **v == -1;
+            !padding && (**v < 0 || **v as usize >= n_train)
+        }) {
             return Err(bad(format!(
                 "{DEMOS} element {i} = {v} is not a training trajectory index"
             )));
@@ -808,7 +855,10 @@ impl Dataset {
                 beta: manifest.demo_beta,
                 preferences,
                 indices,
+                recorded: manifest.demos_recorded,
             },
+            feature_params: manifest.feature_params,
+            origin: manifest.origin.clone(),
         };
         Ok((dataset, manifest))
     }

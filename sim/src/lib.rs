@@ -11,6 +11,7 @@ pub mod demos;
 pub mod error;
 pub mod features;
 pub mod ik;
+pub mod import;
 pub mod npy;
 pub mod preferences;
 pub mod real;

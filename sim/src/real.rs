@@ -41,6 +41,8 @@ pub struct RealTrajectories {
     pub states: NdArray<f32>,
     /// (N, 21, 7) joint angles.
     pub joints: NdArray<f32>,
+    /// Hand orientation (x, y, z, w) at the first and the last waypoint, per trajectory.
+    pub orientations: Vec<[[f64; 4]; 2]>,
 }
 
 impl RealTrajectories {
@@ -110,6 +112,7 @@ pub fn from_raw(raw: &NdArray<f32>, path: &Path) -> Result<RealTrajectories> {
     };
     let mut states = Vec::with_capacity(n * WAYPOINTS * StateLayout::DIM);
     let mut joints = Vec::with_capacity(n * WAYPOINTS * NUM_JOINTS);
+    let mut orientations = vec![[[0.0; 4]; 2]; n];
     for (k, row) in raw.data.chunks_exact(RAW_DIM).enumerate() {
         let (i, w) = (k / WAYPOINTS, k % WAYPOINTS);
         if let Some(f) = row.iter().position(|v| !v.is_finite()) {
@@ -123,6 +126,11 @@ pub fn from_raw(raw: &NdArray<f32>, path: &Path) -> Result<RealTrajectories> {
                 w,
                 format!("quaternion norm {norm:.6}, not 1 within {QUATERNION_TOLERANCE}"),
             ));
+        }
+        if w == 0 {
+            orientations[i][0] = q;
+        } else if w == WAYPOINTS - 1 {
+            orientations[i][1] = q;
         }
         let r = quaternion_rotation(q);
         let mut s = [0f32; StateLayout::DIM];
@@ -147,6 +155,7 @@ pub fn from_raw(raw: &NdArray<f32>, path: &Path) -> Result<RealTrajectories> {
             shape: vec![n, WAYPOINTS, NUM_JOINTS],
             data: joints,
         },
+        orientations,
     })
 }
 
