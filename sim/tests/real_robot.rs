@@ -152,3 +152,149 @@ fn inconsistent_json_is_named() {
         "{e}"
     );
 }
+
+/// `import` of the real-robot layout, written and read back as a dataset: the normalised test
+/// features are still the release's (1e-6), the scaling is the release's, the demonstrations are
+/// the 802 recorded ones, and the origin names the layout.
+#[test]
+fn the_imported_real_robot_dataset_keeps_the_release_features() {
+    use mirl_sim::dataset::Dataset;
+    use mirl_sim::import::{Layout, import};
+    let Some(root) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
+        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
+        return;
+    };
+    let dir = root.join("real-robot");
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("real");
+    import(Layout::RealRobot, &dir)
+        .unwrap()
+        .write(&out, &serde_json::json!({}))
+        .unwrap();
+    let (dataset, manifest) = Dataset::load(&out).unwrap();
+    assert_eq!(dataset.train.len(), 1186);
+    assert_eq!(
+        (dataset.split.train.len(), dataset.split.validation.len()),
+        (802, 384)
+    );
+    assert_eq!(dataset.test.len(), 330);
+    assert_eq!(dataset.test.pairs.len(), 165);
+    assert!(dataset.demos.recorded && manifest.demos_recorded);
+    let total: usize = dataset
+        .demos
+        .preferences
+        .iter()
+        .map(|p| dataset.demos.of(p).len())
+        .sum();
+    assert_eq!((dataset.demos.preferences.len(), total), (50, 802));
+    for p in &dataset.demos.preferences {
+        for i in dataset.demos.of(p) {
+            assert!(dataset.split.train.contains(&i));
+        }
+    }
+    assert_eq!(dataset.feature_params.table_height, 0.0);
+    assert_eq!(manifest.origin.as_ref().unwrap().layout, "real-robot");
+    let want =
+        npy::read_shaped::<f64>(&dir.join("test_paired_features.npy"), &[Some(330), Some(5)])
+            .unwrap();
+    let worst = dataset
+        .normalized_test_features()
+        .iter()
+        .flatten()
+        .zip(&want.data)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-6, "{worst}");
+    let path = dir.join("scaling_seed12345.json");
+    let release =
+        FeatureScaling::from_release_json(&std::fs::read_to_string(&path).unwrap(), &path).unwrap();
+    for k in 0..NUM_FEATURES {
+        assert!(
+            (dataset.scaling.max[k] - release.max[k]).abs() <= 1e-6 * release.max[k].abs().max(1.0)
+        );
+    }
+}
+
+/// A `states19` directory from a few hand-made trajectories, and the ways it can be wrong.
+#[test]
+fn states19_directories_import_and_bad_ones_are_named() {
+    use mirl_sim::dataset::Dataset;
+    use mirl_sim::import::{Layout, import};
+    use mirl_sim::preferences::Preference;
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("mine");
+    std::fs::create_dir_all(&dir).unwrap();
+    let n = 8;
+    let states = from_raw(&raw(n), Path::new("raw.npy")).unwrap().states;
+    // Vary the end effector so the features differ.
+    let mut states = states;
+    for (k, v) in states.data.chunks_exact_mut(19).enumerate() {
+        v[0] += 0.01 * (k % 21) as f32 * (k / 21) as f32;
+        v[2] += 0.02 * (k / 21) as f32;
+    }
+    let write = |a: &NdArray<f32>| std::fs::write(dir.join("states.npy"), npy::encode(a)).unwrap();
+    write(&states);
+    let desc = |body: &str| std::fs::write(dir.join("description.json"), body).unwrap();
+    desc(
+        r#"{"train": [0, 1, 2, 3, 4], "test_pairs": [[5, 6], [7, 0]], "demos": {"-1_0_0_0_0": [1, 2]}, "table_height": 0.65}"#,
+    );
+    let dataset = import(Layout::States19, &dir).unwrap();
+    assert_eq!((dataset.train.len(), dataset.test.len()), (8, 4));
+    assert_eq!(dataset.split.validation, [5, 6, 7]);
+    assert_eq!(
+        dataset.test.trajectory_states(2),
+        dataset.train.trajectory_states(7)
+    );
+    let p = Preference::from_key("-1_0_0_0_0").unwrap();
+    assert_eq!(dataset.demos.of(&p), [1, 2]);
+    assert_eq!(dataset.feature_params.table_height, 0.65);
+    let out = tmp.path().join("out");
+    dataset.write(&out, &serde_json::json!({})).unwrap();
+    assert_eq!(Dataset::load(&out).unwrap().0.demos.of(&p), [1, 2]);
+
+    let err = |case: &str| {
+        import(Layout::States19, &dir)
+            .err()
+            .unwrap_or_else(|| panic!("{case}: imported"))
+            .to_string()
+    };
+    desc(r#"{"train": [0, 9], "test_pairs": [[5, 6]]}"#);
+    let e = err("index");
+    assert!(
+        e.contains("description.json") && e.contains("train[1] = 9"),
+        "{e}"
+    );
+    desc(r#"{"train": [0], "test_pairs": [[5, 6]], "demos": {"-1_0_0_0_0": [3]}}"#);
+    let e = err("demo");
+    assert!(
+        e.contains("demos.-1_0_0_0_0[0] = 3 is not a training trajectory"),
+        "{e}"
+    );
+    desc(r#"{"train": [0], "test_pairs": [[5, 6]], "demos": {"2_0_0_0_0": [0]}}"#);
+    assert!(err("key").contains("\"2_0_0_0_0\" is not a preference key"));
+    desc(r#"{"train": [0], "test_pairs": [[5, 6]], "colour": 1}"#);
+    assert!(err("unknown").contains("colour"));
+    desc(r#"{"train": [0], "test_pairs": [[5, 6]]}"#);
+    let mut bad = states.clone();
+    bad.data[3 * 21 * 19 + 4 * 19 + 13] = f32::NAN;
+    write(&bad);
+    let e = err("nan");
+    assert!(
+        e.contains("states.npy") && e.contains("trajectory 3, waypoint 4") && e.contains("human_y"),
+        "{e}"
+    );
+    let mut bad = states.clone();
+    bad.data[2 * 21 * 19 + 3] = 2.0;
+    write(&bad);
+    let e = err("rotation");
+    assert!(
+        e.contains("trajectory 2, waypoint 0") && e.contains("orthonormal"),
+        "{e}"
+    );
+    write(&NdArray {
+        shape: vec![2, 21, 18],
+        data: vec![0.0; 2 * 21 * 18],
+    });
+    let e = err("shape");
+    assert!(e.contains("states.npy"), "{e}");
+}
