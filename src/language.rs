@@ -147,6 +147,68 @@ impl LlmSetup {
     }
 }
 
+/// The LLM as a disambiguator of sweeps (`disambiguator = "llm"`): each demonstration and its
+/// reference path go to the scenario's endpoint with the disambiguation prompt, in one round.
+pub struct LlmDisambiguator<'a> {
+    setup: LlmSetup,
+    dataset: &'a Dataset,
+    model: PandaModel,
+    round: u32,
+}
+
+impl<'a> LlmDisambiguator<'a> {
+    /// The scenario's `[llm]` table (defaults when absent) on `dataset`'s demonstrations.
+    pub fn new(scenario_file: Option<&Path>, dataset: &'a Dataset) -> Result<Self> {
+        let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+        let section = scenario.llm.clone().unwrap_or_default();
+        let options = LlmOptions {
+            scenario: scenario_file.map(Path::to_path_buf),
+            llm: Some(section.mode.clone()),
+            cache: PathBuf::from(&section.cache),
+            base_url: None,
+            model: None,
+            rounds: None,
+        };
+        Ok(LlmDisambiguator {
+            setup: LlmSetup::new(&options)?,
+            dataset,
+            model: PandaModel::new()?,
+            round: section.disambiguation_round,
+        })
+    }
+}
+
+impl mirl_learn::instructions::Disambiguator for LlmDisambiguator<'_> {
+    fn name(&self) -> &str {
+        "llm"
+    }
+
+    fn candidates(
+        &self,
+        preference: &Preference,
+        style: InstructionStyle,
+        trajectory: usize,
+    ) -> mirl_learn::Result<Vec<Preference>> {
+        let (demo, reference) =
+            mirl_learn::instructions::demo_and_reference(self.dataset, &self.model, trajectory)?;
+        let instruction = preference.instruction(style);
+        let what = format!(
+            "disambiguation of {instruction:?} ({}, trajectory {trajectory}), round {}",
+            preference.key(),
+            self.round
+        );
+        let failed = |message: String| mirl_learn::LearnError::invalid("llm", message);
+        match self
+            .setup
+            .disambiguate(&instruction, &demo, &reference, self.round, &what)
+        {
+            Ok(Ok(commands)) => Ok(commands.iter().map(Command::preference).collect()),
+            Ok(Err(reason)) => Err(failed(format!("{what}: no valid reply ({reason})"))),
+            Err(e) => Err(failed(format!("{what}: {e:#}"))),
+        }
+    }
+}
+
 fn bar(len: usize, what: &str) -> ProgressBar {
     let b = progress_bar(len as u64, "questions");
     b.set_message(what.to_string());

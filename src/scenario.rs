@@ -123,6 +123,14 @@ pub struct LlmSection {
     pub mask_prompt: String,
     /// Disambiguation prompt template, relative to the scenario file's directory.
     pub disambiguation_prompt: String,
+    /// How sweeps ask (`disambiguator = "llm"`): `live` (cache first, then the endpoint) or
+    /// `offline` (cache only).
+    pub mode: String,
+    /// Cache directory of sweeps' requests and replies (relative to the working directory).
+    pub cache: String,
+    /// The round whose answers a sweep's disambiguated instructions take (the paper: the most
+    /// accurate of its five).
+    pub disambiguation_round: u32,
 }
 
 impl Default for LlmSection {
@@ -137,6 +145,9 @@ impl Default for LlmSection {
             demos: 10,
             mask_prompt: "prompts/mask-v1.txt".into(),
             disambiguation_prompt: "prompts/disambiguate-v1.txt".into(),
+            mode: "live".into(),
+            cache: ".mirl-cache/llm".into(),
+            disambiguation_round: 0,
         }
     }
 }
@@ -231,6 +242,9 @@ pub enum DisambiguatorChoice {
     Recorded,
     /// The geometric disambiguator, on each demonstration against its reference path.
     Geometric,
+    /// The scenario's `[llm]` endpoint, asked per demonstration with the disambiguation prompt
+    /// (round `llm.disambiguation_round`; cached, `llm.mode = "offline"` replays the cache).
+    Llm,
 }
 
 /// The `[training]` table of a scenario.
@@ -441,6 +455,12 @@ impl Scenario {
             }
             if l.demos == 0 {
                 return Err(bad("llm.demos", "must be at least 1".into()));
+            }
+            if !matches!(l.mode.as_str(), "live" | "offline") {
+                return Err(bad(
+                    "llm.mode",
+                    format!("must be \"live\" or \"offline\", not {:?}", l.mode),
+                ));
             }
         }
         for (i, n) in w.mask_noise.iter().enumerate() {

@@ -278,9 +278,28 @@ fn instruction_files(
                 ),
             )],
             DisambiguatorChoice::Geometric => vec![],
+            DisambiguatorChoice::Llm => {
+                let section = scenario.llm.clone().unwrap_or_default();
+                let base = scenario_file
+                    .and_then(Path::parent)
+                    .map(Path::to_path_buf)
+                    .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
+                vec![(
+                    "disambiguation prompt",
+                    Some(base.join(&section.disambiguation_prompt)),
+                )]
+            }
         },
     };
     let mut hasher = Sha256::new();
+    // The LLM's answers depend on the model and the round too.
+    let llm_disambiguation =
+        kind == InstructionKind::Disambiguated && t.disambiguator == Some(DisambiguatorChoice::Llm);
+    if llm_disambiguation {
+        let l = scenario.llm.clone().unwrap_or_default();
+        let model = l.disambiguation_model.unwrap_or(l.endpoint.model);
+        hasher.update(format!("model {model} round {}\n", l.disambiguation_round).as_bytes());
+    }
     for (what, path) in &files {
         match path {
             Some(p) if p.is_file() => hasher.update(file_sha256(p)?.as_bytes()),
@@ -348,6 +367,9 @@ fn labelling<'a>(
             }
             DisambiguatorChoice::Geometric => Labelling::Disambiguated(Box::new(
                 GeometricDisambiguator::new(dataset, GeometricSettings::default())?,
+            )),
+            DisambiguatorChoice::Llm => Labelling::Disambiguated(Box::new(
+                crate::language::LlmDisambiguator::new(scenario_file, dataset)?,
             )),
         },
     })

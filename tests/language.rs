@@ -327,3 +327,104 @@ fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
         }
     }
 }
+
+/// An RQ2 sweep whose disambiguated instructions come from the LLM: asked per demonstration,
+/// cached, replayed offline; an LLM that gives no valid answer fails those runs, with the reason,
+/// and the others are saved.
+#[test]
+fn an_rq2_sweep_disambiguates_with_the_llm_and_replays_offline() {
+    let (url, count) = llm_server();
+    let tmp = tempfile::tempdir().unwrap();
+    let prompts = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/prompts");
+    let cache = tmp.path().join("cache");
+    let write = |name: &str, test: &str, mode: &str| -> PathBuf {
+        let path = tmp.path().join(name);
+        std::fs::write(
+            &path,
+            format!(
+                r#"name = "rq2-llm"
+seed = 5
+
+[dataset]
+configs = 4
+pairs_per_config = 5
+test_configs = 2
+test_pairs_per_config = 5
+
+[dataset.demonstrations]
+per_preference = 2
+
+[training]
+encoder = "hash"
+preference_split = "listed"
+train_preference_keys = ["-1_0_0_0_0"]
+test_preference_keys = [{test}]
+mask_repeats = 2
+lambda = 0.01
+disambiguator = "llm"
+
+[training.settings]
+epochs = 3
+finetune_epochs = 2
+variance_repeats = 2
+
+[sweep]
+methods = ["lcrl", "masked-oracle"]
+seeds = [1]
+demos = [2]
+instructions = ["disambiguated"]
+
+[llm]
+mask_prompt = "{}"
+disambiguation_prompt = "{}"
+mode = "{mode}"
+cache = "{}"
+
+[llm.endpoint]
+base_url = "{url}"
+model = "fake"
+api_key_env = ""
+timeout_seconds = 5.0
+backoff_seconds = 0.0
+"#,
+                s(&prompts.join("mask-v1.txt")),
+                s(&prompts.join("disambiguate-v1.txt")),
+                s(&cache),
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let good = write("good.toml", "\"0_0_1_0_0\"", "live");
+    let out = tmp.path().join("live");
+    let stdout = ok(&mirl(&["sweep", "--scenario", s(&good), "--out", s(&out)]));
+    assert!(stdout.contains("2 runs run"), "{stdout}");
+    let asked = count.load(Ordering::SeqCst);
+    // 2 preferences x 2 demonstrations x 2 forms, once per method at most (the two runs ask
+    // in parallel, so the second may ask before the first has cached).
+    assert!((1..=16).contains(&asked), "{asked} requests");
+    assert!(read(&out.join("tables/runs_long.csv")).contains(",lcrl,none,disambiguated,"));
+    let offline = write("offline.toml", "\"0_0_1_0_0\"", "offline");
+    let out = tmp.path().join("offline");
+    ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&offline),
+        "--out",
+        s(&out),
+    ]));
+    assert_eq!(
+        count.load(Ordering::SeqCst),
+        asked,
+        "offline asked the server"
+    );
+    // "human." gets no valid answer: those runs fail with the reason, the sweep says so.
+    let bad = write("bad.toml", "\"0_-1_0_0_0\"", "live");
+    let out = tmp.path().join("bad");
+    let e = fails(&mirl(&["sweep", "--scenario", s(&bad), "--out", s(&out)]));
+    assert!(
+        e.contains("2 of 2 runs failed") && e.contains("no valid reply"),
+        "{e}"
+    );
+    assert!(e.contains("human."), "{e}");
+}

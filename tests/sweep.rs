@@ -93,7 +93,7 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     let header = long.lines().next().unwrap();
     assert_eq!(
         header,
-        "run_id,method,mask_source,lambda,false_positive,false_negative,seed,demos,phase,preference,density,win_rate,regret,reward_variance"
+        "run_id,method,mask_source,instructions,lambda,false_positive,false_negative,seed,demos,phase,preference,density,win_rate,regret,reward_variance"
     );
     // 8 runs x (4 train prefs pretrain + 2 zero-shot + 2 fine-tuned) rows.
     assert_eq!(long.lines().count() - 1, 8 * (4 + 2 + 2));
@@ -206,9 +206,9 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
         long.lines()
             .filter(|l| {
                 let c: Vec<&str> = l.split(',').collect();
-                c[1] == "explicit-oracle" && c[2] == source && c[4] == fp && c[6] == "1"
+                c[1] == "explicit-oracle" && c[2] == source && c[5] == fp && c[7] == "1"
             })
-            .map(|l| l.split(',').skip(7).collect::<Vec<_>>().join(","))
+            .map(|l| l.split(',').skip(8).collect::<Vec<_>>().join(","))
             .collect()
     };
     let (clean, corrupted) = (rows("oracle", ""), rows("noisy_oracle", "0.6"));

@@ -129,6 +129,31 @@ impl Disambiguator for RecordedDisambiguations {
     }
 }
 
+/// The states of training trajectory `trajectory` of `dataset` and of its shortest-path reference
+/// (the straight joint-space line between its end points, through `model`'s kinematics).
+pub fn demo_and_reference(
+    dataset: &Dataset,
+    model: &PandaModel,
+    trajectory: usize,
+) -> Result<(Vec<f32>, Vec<f32>)> {
+    let train = &dataset.train;
+    let n = WAYPOINTS * NUM_JOINTS;
+    let joints = train
+        .joints
+        .data
+        .get(trajectory * n..(trajectory + 1) * n)
+        .ok_or_else(|| {
+            LearnError::invalid(
+                "dataset",
+                format!("trajectory {trajectory} has no joint angles"),
+            )
+        })?;
+    let states = train.trajectory_states(trajectory).to_vec();
+    let reference = reference_states(model, joints, &states)
+        .map_err(|e| LearnError::invalid("reference path", e.to_string()))?;
+    Ok((states, reference))
+}
+
 /// The geometric disambiguator run on each demonstration against its shortest-path reference.
 pub struct GeometricDisambiguator<'a> {
     dataset: &'a Dataset,
@@ -160,23 +185,9 @@ impl Disambiguator for GeometricDisambiguator<'_> {
         style: InstructionStyle,
         trajectory: usize,
     ) -> Result<Vec<Preference>> {
-        let train = &self.dataset.train;
-        let states = train.trajectory_states(trajectory);
-        let n = WAYPOINTS * NUM_JOINTS;
-        let joints = train
-            .joints
-            .data
-            .get(trajectory * n..(trajectory + 1) * n)
-            .ok_or_else(|| {
-                LearnError::invalid(
-                    "dataset",
-                    format!("trajectory {trajectory} has no joint angles"),
-                )
-            })?;
-        let reference = reference_states(&self.model, joints, states)
-            .map_err(|e| LearnError::invalid("reference path", e.to_string()))?;
+        let (states, reference) = demo_and_reference(self.dataset, &self.model, trajectory)?;
         let table_height = self.dataset.feature_params.table_height;
-        let e = evidence(states, &reference, table_height);
+        let e = evidence(&states, &reference, table_height);
         let text = preference.instruction(style);
         let commands = geometric(&text, &e, self.settings).ok_or_else(|| {
             LearnError::invalid(

@@ -36,7 +36,11 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    // A name of its own per writer, so concurrent writers of one path (two runs caching the same
+    // LLM answer) never rename each other's half-written file.
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
 }
