@@ -200,6 +200,25 @@ where
     }
 }
 
+/// A grey line at win rate 0.5 (chance).
+fn chance_line<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    width: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart.draw_series(std::iter::once(PathElement::new(
+        [(0.0, 0.5), (width, 0.5)],
+        RGBColor(150, 150, 150).stroke_width(2),
+    )))?;
+    Ok(())
+}
+
 /// Panels of Fig. 4: (phase, caption).
 const FIG4_PANELS: [(&str, &str); 2] = [
     ("pretrain", "Train preferences (after pretraining)"),
@@ -280,6 +299,7 @@ where
             .y_desc("win rate (all preferences)")
             .label_style(("sans-serif", 15))
             .draw()?;
+        chance_line(&mut chart, n)?;
         for (i, m) in methods.iter().enumerate() {
             let color = method_color(m);
             for (kind, tag, offset) in FIG4_BARS {
@@ -442,6 +462,9 @@ where
             })
             .label_style(("sans-serif", 14))
             .draw()?;
+        if k == 0 {
+            chance_line(&mut chart, n)?;
+        }
         for (i, (r, reduction)) in rows.iter().enumerate() {
             let (v, se) = value(r);
             let (x0, x1) = (i as f64 + 0.15, i as f64 + 0.85);
