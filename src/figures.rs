@@ -571,6 +571,10 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
         },
         &dir.join("fig3a-train-pretrain"),
     )?;
+    if !rows.is_empty() && !rows.iter().any(|r| r.phase == "finetuned") {
+        // Zero-shot runs (no fine-tuning): panel (b) would be empty.
+        return Ok(());
+    }
     render(
         &rows,
         &Figure::Fig3 {
