@@ -178,9 +178,10 @@ enum Figure<'a> {
     MaskNoise { demos: u64 },
     /// Fig. 4: ambiguous against disambiguated instructions at one demonstration count.
     Fig4 { demos: u64 },
-    /// Fig. 5: zero-shot win rate, reward variance and regret per method.
+    /// Fig. 5: zero-shot win rate, reward variance and regret per method, at one count.
     Fig5 {
         rows: &'a [(SummaryRow, Option<f64>)],
+        demos: u64,
     },
 }
 
@@ -196,7 +197,14 @@ where
         Figure::Fig3 { phase, title } => draw(root, rows, phase, title),
         Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
         Figure::Fig4 { demos } => draw_fig4(root, rows, *demos),
-        Figure::Fig5 { rows } => draw_fig5(root, rows),
+        Figure::Fig5 { rows, demos } => {
+            let these: Vec<(SummaryRow, Option<f64>)> = rows
+                .iter()
+                .filter(|(r, _)| r.demos == *demos)
+                .cloned()
+                .collect();
+            draw_fig5(root, &these)
+        }
     }
 }
 
@@ -365,26 +373,13 @@ where
 /// per demonstration count: `dir/fig4-ambiguity-demos<D>.{png,svg}`. Nothing when no run has
 /// ambiguous or disambiguated instructions.
 pub fn fig4(rows: &[SummaryRow], dir: &Path) -> Result<()> {
-    let mut demos: Vec<u64> = rows
+    let demos = rows
         .iter()
         .filter(|r| r.instructions != "clear")
-        .map(|r| r.demos)
-        .collect();
-    demos.sort_unstable();
-    demos.dedup();
-    if demos.is_empty() {
-        return Ok(());
-    }
-    register_fonts()?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for d in demos {
-        render(
-            rows,
-            &Figure::Fig4 { demos: d },
-            &dir.join(format!("fig4-ambiguity-demos{d}")),
-        )?;
-    }
-    Ok(())
+        .map(|r| r.demos);
+    per_demo_count(rows, demos, dir, "fig4-ambiguity-demos", |demos| {
+        Figure::Fig4 { demos }
+    })
 }
 
 /// Panels of Fig. 5: (caption, axis label, higher is better).
@@ -498,7 +493,22 @@ where
 /// without fine-tuning, one figure per demonstration count: `dir/fig5-zero-shot-demos<D>`.
 /// Nothing when no run is zero-shot only.
 pub fn fig5(rows: &[(SummaryRow, Option<f64>)], dir: &Path) -> Result<()> {
-    let mut demos: Vec<u64> = rows.iter().map(|(r, _)| r.demos).collect();
+    let demos = rows.iter().map(|(r, _)| r.demos);
+    per_demo_count(&[], demos, dir, "fig5-zero-shot-demos", |demos| {
+        Figure::Fig5 { rows, demos }
+    })
+}
+
+/// Renders `figure(d)` into `dir/<stem><d>.{png,svg}` for each distinct count of `demos`;
+/// nothing (not even `dir`) when there is none.
+fn per_demo_count<'a>(
+    rows: &[SummaryRow],
+    demos: impl IntoIterator<Item = u64>,
+    dir: &Path,
+    stem: &str,
+    figure: impl Fn(u64) -> Figure<'a>,
+) -> Result<()> {
+    let mut demos: Vec<u64> = demos.into_iter().collect();
     demos.sort_unstable();
     demos.dedup();
     if demos.is_empty() {
@@ -507,13 +517,7 @@ pub fn fig5(rows: &[(SummaryRow, Option<f64>)], dir: &Path) -> Result<()> {
     register_fonts()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for d in demos {
-        let these: Vec<(SummaryRow, Option<f64>)> =
-            rows.iter().filter(|(r, _)| r.demos == d).cloned().collect();
-        render(
-            &[],
-            &Figure::Fig5 { rows: &these },
-            &dir.join(format!("fig5-zero-shot-demos{d}")),
-        )?;
+        render(rows, &figure(d), &dir.join(format!("{stem}{d}")))?;
     }
     Ok(())
 }
@@ -752,24 +756,11 @@ where
 /// preferences against each rate (the other held at 0), train preferences after pretraining and
 /// test preferences after fine-tuning, one line per oracle-mask method, LC-RL as a reference.
 pub fn mask_noise(rows: &[SummaryRow], dir: &Path) -> Result<()> {
-    let mut demos: Vec<u64> = rows
+    let demos = rows
         .iter()
         .filter(|r| r.mask_noise.is_some())
-        .map(|r| r.demos)
-        .collect();
-    demos.sort_unstable();
-    demos.dedup();
-    if demos.is_empty() {
-        return Ok(());
-    }
-    register_fonts()?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    for d in demos {
-        render(
-            rows,
-            &Figure::MaskNoise { demos: d },
-            &dir.join(format!("fig-mask-noise-demos{d}")),
-        )?;
-    }
-    Ok(())
+        .map(|r| r.demos);
+    per_demo_count(rows, demos, dir, "fig-mask-noise-demos", |demos| {
+        Figure::MaskNoise { demos }
+    })
 }
