@@ -179,10 +179,6 @@ impl<'a> LlmDisambiguator<'a> {
 }
 
 impl mirl_learn::instructions::Disambiguator for LlmDisambiguator<'_> {
-    fn name(&self) -> &str {
-        "llm"
-    }
-
     fn candidates(
         &self,
         preference: &Preference,

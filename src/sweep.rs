@@ -200,17 +200,22 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         } else {
             &[None]
         };
+        // The recorded files of each instruction kind, hashed once per method.
+        let kind_files = kinds
+            .iter()
+            .map(|k| instruction_files(scenario, scenario_file, *k, llm))
+            .collect::<Result<Vec<_>>>()?;
         for &seed in &seeds {
             let split = preference_split(scenario, seed)?;
             for &d in &demos {
                 let kinds = &kinds;
-                for (&lambda, &mask_noise, &kind) in method_lambdas.iter().flat_map(|l| {
+                let kind_files = &kind_files;
+                for (&lambda, &mask_noise, (&kind, files)) in method_lambdas.iter().flat_map(|l| {
                     method_noise
                         .iter()
-                        .flat_map(move |n| kinds.iter().map(move |k| (l, n, k)))
+                        .flat_map(move |n| kinds.iter().zip(kind_files).map(move |k| (l, n, k)))
                 }) {
-                    let (instructions_sha256, instructions_missing) =
-                        instruction_files(scenario, scenario_file, kind, llm)?;
+                    let (instructions_sha256, instructions_missing) = files.clone();
                     let mut training = t.clone();
                     training.instructions = kind;
                     training.disambiguator = (kind == InstructionKind::Disambiguated)

@@ -56,8 +56,6 @@ pub struct Label {
 
 /// Clarifies ambiguous instructions in the context of a demonstration.
 pub trait Disambiguator {
-    /// Short name recorded with results (`recorded`, `geometric`).
-    fn name(&self) -> &str;
     /// The candidate preferences meant by `preference`'s `style` instruction, given the
     /// demonstration `trajectory` (an index into the dataset's training set).
     fn candidates(
@@ -105,10 +103,6 @@ impl RecordedDisambiguations {
 }
 
 impl Disambiguator for RecordedDisambiguations {
-    fn name(&self) -> &str {
-        "recorded"
-    }
-
     fn candidates(
         &self,
         preference: &Preference,
@@ -175,10 +169,6 @@ impl<'a> GeometricDisambiguator<'a> {
 }
 
 impl Disambiguator for GeometricDisambiguator<'_> {
-    fn name(&self) -> &str {
-        "geometric"
-    }
-
     fn candidates(
         &self,
         preference: &Preference,
@@ -263,7 +253,8 @@ impl Labelling<'_> {
 pub struct LabelMasks {
     source: Option<MaskSource>,
     ambiguous: Option<PathBuf>,
-    cache: HashMap<(Preference, InstructionStyle, Option<Preference>), StateMask>,
+    /// Masks of stated meanings, and of ambiguous sentences by (preference, style).
+    cache: HashMap<std::result::Result<Preference, (Preference, InstructionStyle)>, StateMask>,
 }
 
 impl LabelMasks {
@@ -285,7 +276,7 @@ impl LabelMasks {
         let Some(source) = &self.source else {
             return Ok([1; StateLayout::DIM]);
         };
-        let key = (*preference, label.style, label.meaning);
+        let key = label.meaning.ok_or((*preference, label.style));
         if let Some(m) = self.cache.get(&key) {
             return Ok(*m);
         }
@@ -331,9 +322,6 @@ mod tests {
 
     struct Fixed(Vec<Preference>);
     impl Disambiguator for Fixed {
-        fn name(&self) -> &str {
-            "fixed"
-        }
         fn candidates(
             &self,
             _: &Preference,

@@ -252,7 +252,6 @@ pub struct Instruction {
 pub struct Learner<'a> {
     dataset: &'a Dataset,
     method: &'a Method,
-    kind: InstructionKind,
     instructions: Vec<Instruction>,
     /// Labelled demonstrations of every preference of the split.
     demos: HashMap<Preference, Vec<Demo>>,
@@ -463,7 +462,6 @@ impl<'a> Learner<'a> {
         Ok(Learner {
             dataset,
             method,
-            kind,
             instructions,
             demos,
             evaluation,
@@ -476,11 +474,6 @@ impl<'a> Learner<'a> {
     /// Instruction `id` of [`Demo::instruction`].
     pub fn instruction(&self, id: usize) -> &Instruction {
         &self.instructions[id]
-    }
-
-    /// The kind of instructions demonstrations are paired with.
-    pub fn instruction_kind(&self) -> InstructionKind {
-        self.kind
     }
 
     /// The demonstration-instruction pairs of `prefs`: `demos_per_preference` Boltzmann

@@ -358,9 +358,6 @@ fn a_non_finite_loss_stops_the_run_naming_the_epoch() {
 /// A disambiguator that always answers with the same candidates.
 struct Always(Vec<Preference>);
 impl mirl_learn::instructions::Disambiguator for Always {
-    fn name(&self) -> &str {
-        "always"
-    }
     fn candidates(
         &self,
         _: &Preference,
