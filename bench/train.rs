@@ -9,7 +9,7 @@ use masked_irl::scenario::Scenario;
 use mirl_learn::encoder::HashEncoder;
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
-use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit};
+use mirl_learn::train::{Learner, LogEvent, Observer, Phase, PreferenceSplit};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::robot::PandaModel;
 
@@ -34,24 +34,13 @@ fn learner_benches(c: &mut Criterion) {
     let mut settings = scenario.training.settings;
     settings.variance_repeats = 0;
     let learner = Learner::new(&dataset, &method, &HashEncoder, &split, settings).unwrap();
-    let demos = learner.demonstrations(&split.train);
     let mut group = c.benchmark_group("learner");
     group.sample_size(10);
     let mut model = RewardModel::new(1);
     group.bench_function("paper_epoch_masked_oracle", |b| {
         b.iter(|| {
             learner
-                .train(
-                    &mut model,
-                    "pretrain",
-                    &demos,
-                    1,
-                    1e-3,
-                    1,
-                    &mut Silent,
-                    0,
-                    1,
-                )
+                .train(&mut model, Phase::Pretrain, 1, &mut Silent, 0, 1)
                 .unwrap()
         })
     });

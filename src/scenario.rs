@@ -2,7 +2,7 @@
 //! every value is range-checked before anything runs.
 
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::{IrlEstimator, MaskLossForm};
+use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm};
 use mirl_learn::train::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
@@ -263,6 +263,14 @@ pub struct TrainingSection {
     pub mask_repeats: usize,
     /// Estimator of L_IRL.
     pub irl: IrlEstimator,
+    /// Reading of L_IRL: `executed` (what the reference trainer computes, default) or
+    /// `elementwise` (labelled alternative).
+    #[serde(skip_serializing_if = "is_executed")]
+    pub irl_form: IrlForm,
+    /// Learning-curve points (win rate, regret, cost spread) every this many epochs into each
+    /// run's `log.jsonl` (0: none); copied into `settings.eval_every`.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub eval_every: usize,
     /// Source of the preference split.
     pub preference_split: SplitChoice,
     /// Train preferences (paper: 40).
@@ -297,6 +305,14 @@ pub struct TrainingSection {
     pub settings: TrainSettings,
 }
 
+fn is_executed(form: &IrlForm) -> bool {
+    *form == IrlForm::Executed
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
 fn is_clear(kind: &InstructionKind) -> bool {
     *kind == InstructionKind::Clear
 }
@@ -310,6 +326,8 @@ impl Default for TrainingSection {
             mask_loss: MaskLossForm::default(),
             mask_repeats: 10,
             irl: IrlEstimator::default(),
+            irl_form: IrlForm::default(),
+            eval_every: 0,
             preference_split: SplitChoice::Release,
             train_preferences: 40,
             test_preferences: 30,
@@ -328,10 +346,26 @@ impl Default for TrainingSection {
 impl Scenario {
     /// Parses scenario text; `path` names it in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+        let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
+        let t = &mut scenario.training;
+        if t.eval_every != 0 {
+            if t.settings.eval_every != 0 && t.settings.eval_every != t.eval_every {
+                return Err(ScenarioError::Invalid {
+                    path: path.to_path_buf(),
+                    source: mirl_sim::SimError::InvalidConfig {
+                        key: "training.eval_every".into(),
+                        message: format!(
+                            "{} disagrees with training.settings.eval_every = {}",
+                            t.eval_every, t.settings.eval_every
+                        ),
+                    },
+                });
+            }
+            t.settings.eval_every = t.eval_every;
+        }
         if scenario.name.trim().is_empty() {
             return Err(ScenarioError::Invalid {
                 path: path.to_path_buf(),

@@ -490,7 +490,7 @@ pub fn execute(
         spec.training.settings,
         &labelling,
     )?;
-    let outcome = learner.run(&split, &mut Quiet).with_context(|| {
+    let outcome = learner.run(&mut Quiet).with_context(|| {
         format!(
             "run {} ({} seed {} demos {})",
             spec.id(),

@@ -146,6 +146,7 @@ pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) ->
     let t = &scenario.training;
     let mut method = Method::preset(name, masks.as_deref(), t.lambda)?;
     method.irl = t.irl;
+    method.irl_form = t.irl_form;
     if let MaskUse::Implicit { form, repeats, .. } = &mut method.masks {
         *form = t.mask_loss;
         *repeats = t.mask_repeats;
@@ -298,7 +299,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
             ),
         };
         let outcome = learner
-            .run(&split, &mut observer)
+            .run(&mut observer)
             .with_context(|| format!("training {} on {}", method.name, opts.data.display()))?;
         observer.bar.finish_and_clear();
         observer.log.flush().context("writing log.jsonl")?;

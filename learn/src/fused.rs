@@ -163,14 +163,17 @@ struct ChunkGrads {
     params: [Vec<f32>; 8],
 }
 
+/// Column sums of a row-major (rows x n) matrix, accumulated in f64: a bias gradient sums
+/// per-row terms that largely cancel (L_IRL's weights sum to zero), so f32 partial sums would
+/// lose most of its digits.
 fn column_sums(g: &[f32], n: usize) -> Vec<f32> {
-    let mut s = vec![0f32; n];
+    let mut s = vec![0f64; n];
     for row in g.chunks_exact(n) {
         for (a, v) in s.iter_mut().zip(row) {
-            *a += v;
+            *a += *v as f64;
         }
     }
-    s
+    s.into_iter().map(|v| v as f32).collect()
 }
 
 fn backward(w: &Weights, c: &Chunk, gy: &[f32]) -> ChunkGrads {
@@ -181,7 +184,7 @@ fn backward(w: &Weights, c: &Chunk, gy: &[f32]) -> ChunkGrads {
             *a += g * v;
         }
     }
-    let gb4 = vec![gy.iter().sum::<f32>()];
+    let gb4 = vec![gy.iter().map(|v| *v as f64).sum::<f64>() as f32];
     // Layer 3: z3 -> h3 = tanh(z3).
     let mut gz3 = Vec::with_capacity(r * H3);
     for (g, h) in gy.iter().zip(c.h3.chunks_exact(H3)) {

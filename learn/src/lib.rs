@@ -22,6 +22,7 @@ pub mod prompts;
 pub mod recorded;
 pub mod replies;
 pub mod train;
+pub mod trainer;
 
 pub use error::{LearnError, Result};
 

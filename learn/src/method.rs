@@ -17,6 +17,24 @@ pub enum IrlEstimator {
     PerInstruction,
 }
 
+/// Which reading of the reference's L_IRL line is computed (see [`crate::loss::irl_loss`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IrlForm {
+    /// What the reference trainer executes: `exp(-c)/q` broadcasts a (B, 1) column against a
+    /// (B,) vector, so the partition term is `mean_i e^{-c_i} * mean_j 1/q_j` per set and each
+    /// member's gradient is weighted by e^{-c_i}. The default.
+    #[default]
+    Executed,
+    /// The elementwise reading of the reference's code, `mean(e^{-c}/q)`: every member the
+    /// same gradient weight (labelled alternative; its L_IRL value climbs into the hundreds).
+    Elementwise,
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
+}
+
 /// Form of the implicit masking loss.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -65,6 +83,9 @@ pub struct Method {
     /// Estimator of L_IRL.
     #[serde(default)]
     pub irl: IrlEstimator,
+    /// Executed or elementwise L_IRL (omitted from records when the default).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub irl_form: IrlForm,
     /// Mask usage.
     pub masks: MaskUse,
 }
@@ -123,6 +144,7 @@ impl Method {
         Ok(Method {
             name: name.to_string(),
             irl: IrlEstimator::default(),
+            irl_form: IrlForm::default(),
             masks,
         })
     }

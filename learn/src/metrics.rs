@@ -19,6 +19,10 @@ pub struct PreferenceMetrics {
     /// Mean over test trajectories of the variance of the normalised learned reward across noise
     /// repeats on the irrelevant dimensions (None when not computed).
     pub reward_variance: Option<f64>,
+    /// Standard deviation of the learned trajectory costs over the test trajectories: near 0
+    /// means a near-constant reward (files written before this field read as 0).
+    #[serde(default)]
+    pub cost_spread: f64,
 }
 
 /// Means of the metrics over a group of preferences.
@@ -32,6 +36,9 @@ pub struct MetricSummary {
     pub regret: f64,
     /// Mean reward variance, where computed.
     pub reward_variance: Option<f64>,
+    /// Mean cost spread (see [`PreferenceMetrics::cost_spread`]).
+    #[serde(default)]
+    pub cost_spread: f64,
 }
 
 /// Win rate of one preference: `gt` and `learned` are costs of the test trajectories, pairs
@@ -62,6 +69,21 @@ pub fn regret(gt: &[f64], learned: &[f32]) -> f64 {
         )
         .0;
     gt[chosen] - best
+}
+
+/// Standard deviation of `learned` costs (0 for fewer than two).
+pub fn cost_spread(learned: &[f32]) -> f64 {
+    let n = learned.len() as f64;
+    if learned.len() < 2 {
+        return 0.0;
+    }
+    let mean = learned.iter().map(|c| *c as f64).sum::<f64>() / n;
+    (learned
+        .iter()
+        .map(|c| (*c as f64 - mean).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
 }
 
 /// Reward variance: `noisy[p][r][t]` are learned rewards of trajectory t under preference p at
@@ -106,6 +128,7 @@ pub fn preference_metrics(
         win_rate: win_rate(gt, learned),
         regret: regret(gt, learned),
         reward_variance: variance,
+        cost_spread: cost_spread(learned),
     }
 }
 
@@ -133,6 +156,7 @@ pub fn summarize(metrics: &[PreferenceMetrics], density: Option<Density>) -> Met
         win_rate: mean(&|m| m.win_rate),
         regret: mean(&|m| m.regret),
         reward_variance: variance,
+        cost_spread: mean(&|m| m.cost_spread),
     }
 }
 
@@ -150,5 +174,7 @@ mod tests {
         // Two repeats, one trajectory: values 0 and 1 after normalisation: variance 0.25.
         let v = reward_variance(&[vec![vec![2.0], vec![4.0]], vec![vec![3.0], vec![3.0]]]);
         assert!((v[0] - 0.25).abs() < 1e-12 && v[1].abs() < 1e-12);
+        assert!((cost_spread(&[1.0, 3.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(cost_spread(&[2.0; 4]), 0.0);
     }
 }

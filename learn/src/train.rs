@@ -6,21 +6,20 @@ use crate::encoder::{EMBED_DIM, LanguageEncoder};
 use crate::error::{LearnError, Result};
 use crate::frozen::FrozenModel;
 use crate::instructions::{InstructionKind, LabelMasks, Labelling};
-use crate::loss::{irl_per_instruction, irl_pooled, mask_loss_paper, mask_loss_release};
-use crate::method::{IrlEstimator, MaskLossForm, MaskUse, Method};
+use crate::method::Method;
 use crate::metrics::{
     MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
 };
 use crate::model::RewardModel;
-use dfdx::optim::{Adam, AdamConfig, Optimizer};
-use dfdx::prelude::*;
+use crate::trainer::{ContrastPlan, SeededDraws, Trainer};
+pub use crate::trainer::{ContrastSet, Demo, Instruction, apply_mask};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::demos::sample_demonstrations;
 use mirl_sim::features::{FeatureVector, cost};
 use mirl_sim::preferences::{Density, Preference, StateMask};
 use mirl_sim::state::{StateLayout, WAYPOINTS};
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -49,6 +48,21 @@ pub struct TrainSettings {
     pub seed: u64,
     /// Noise repeats of the reward-variance metric (5).
     pub variance_repeats: usize,
+    /// How the contrast set of L_IRL is drawn (default: as the reference builds it).
+    #[serde(skip_serializing_if = "is_release_contrast")]
+    pub contrast: ContrastSet,
+    /// Evaluate win rate, regret and cost spread every this many epochs into the log (0: only
+    /// at the end of each phase). Scenario key `[training] eval_every`.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub eval_every: usize,
+}
+
+fn is_release_contrast(c: &ContrastSet) -> bool {
+    *c == ContrastSet::Release
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
 }
 
 impl Default for TrainSettings {
@@ -62,6 +76,8 @@ impl Default for TrainSettings {
             demos_per_preference: 10,
             seed: 12345,
             variance_repeats: 5,
+            contrast: ContrastSet::Release,
+            eval_every: 0,
         }
     }
 }
@@ -177,8 +193,43 @@ pub enum LogEvent {
         /// Masking-loss part (before lambda).
         mask: f32,
     },
+    /// A learning-curve point (`eval_every`): metrics over `preferences` (`train` or `test`)
+    /// after `epoch` epochs of `phase`, without the reward-variance noise.
+    Curve {
+        /// `pretrain` or `finetune`.
+        phase: String,
+        /// 1-based epoch.
+        epoch: usize,
+        /// `train` or `test` preferences.
+        preferences: String,
+        /// Mean win rate.
+        win_rate: f64,
+        /// Mean regret.
+        regret: f64,
+        /// Mean cost spread (near 0: a near-constant reward).
+        cost_spread: f64,
+    },
     /// Evaluation of one phase.
     Evaluation(PhaseReport),
+}
+
+/// The two training phases of the protocol.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Training on the train preferences at `lr`.
+    Pretrain,
+    /// Training on the test preferences at `lr * finetune_lr_factor`.
+    Finetune,
+}
+
+impl Phase {
+    /// The phase's name in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Pretrain => "pretrain",
+            Phase::Finetune => "finetune",
+        }
+    }
 }
 
 /// Metrics of one evaluated phase.
@@ -236,18 +287,6 @@ pub trait Observer {
     fn progress(&mut self, _done: usize, _total: usize) {}
 }
 
-/// One instruction demonstrations are paired with: its text, embedding and the mask the method
-/// reads from it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Instruction {
-    /// The sentence.
-    pub text: String,
-    /// Its frozen embedding.
-    pub embedding: Vec<f32>,
-    /// The method's mask of it (all ones for methods without masks).
-    pub mask: StateMask,
-}
-
 /// Everything a training or evaluation pass reads, prepared once.
 pub struct Learner<'a> {
     dataset: &'a Dataset,
@@ -259,17 +298,9 @@ pub struct Learner<'a> {
     /// demonstrations carry each).
     evaluation: HashMap<Preference, Vec<(usize, f64)>>,
     settings: TrainSettings,
+    split: PreferenceSplit,
     pool: Vec<usize>,
     test_features: Vec<FeatureVector>,
-}
-
-/// Multiplies every 19-d state in `states` by `mask` (explicit masking).
-pub fn apply_mask(states: &mut [f32], mask: &StateMask) {
-    for s in states.chunks_exact_mut(StateLayout::DIM) {
-        for (v, m) in s.iter_mut().zip(mask) {
-            *v *= *m as f32;
-        }
-    }
 }
 
 /// The weighted mean of one preference's metrics under several instructions (the single entry
@@ -290,31 +321,18 @@ fn weighted_metrics(mut parts: Vec<(PreferenceMetrics, f64)>) -> PreferenceMetri
         win_rate: mean(&|m| m.win_rate),
         regret: mean(&|m| m.regret),
         reward_variance: variance,
+        cost_spread: mean(&|m| m.cost_spread),
         ..parts[0].0.clone()
     }
 }
 
 fn stream(seed: u64, id: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(id);
-    rng
+    SeededDraws::stream(seed, id)
 }
 
 const STREAM_BATCHES: u64 = 1 << 20;
 const STREAM_FINETUNE: u64 = 2 << 20;
 const STREAM_VARIANCE: u64 = 3 << 20;
-
-/// A demonstration-instruction pair: a training-set trajectory demonstrating a preference, and
-/// the instruction it is paired with.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Demo {
-    /// Index into the dataset's training set.
-    pub trajectory: usize,
-    /// The demonstrated preference.
-    pub preference: Preference,
-    /// Index of the instruction (see [`Learner::instruction`]).
-    pub instruction: usize,
-}
 
 impl<'a> Learner<'a> {
     /// Prepares a learner with clear instructions: embeds the clear instruction of every
@@ -466,6 +484,7 @@ impl<'a> Learner<'a> {
             demos,
             evaluation,
             settings,
+            split: split.clone(),
             pool,
             test_features: dataset.normalized_test_features(),
         })
@@ -487,226 +506,118 @@ impl<'a> Learner<'a> {
             .collect()
     }
 
-    fn input_states(&self, trajectory: usize, instruction: usize) -> Vec<f32> {
-        let mut s = self.dataset.train.trajectory_states(trajectory).to_vec();
-        if self.method.is_explicit() {
-            apply_mask(&mut s, &self.instructions[instruction].mask);
+    /// The trainer of this learner's dataset, instructions and method.
+    pub fn trainer(&self) -> Trainer<'_> {
+        Trainer {
+            states: &self.dataset.train.states.data,
+            instructions: &self.instructions,
+            method: self.method,
+            batch_size: self.settings.batch_size,
         }
-        s
     }
 
-    /// One epoch over `demos` (shuffled into mini-batches); returns mean (loss, irl, mask).
-    fn epoch<R: Rng>(
-        &self,
-        model: &mut RewardModel,
-        opt: &mut Adam<crate::model::Network, f32, Cpu>,
-        grads: &mut Option<Gradients<f32, Cpu>>,
-        demos: &[Demo],
-        instructions: &[(Preference, usize)],
-        rng: &mut R,
-    ) -> Result<(f32, f32, f32)> {
-        let mut order: Vec<usize> = (0..demos.len()).collect();
-        order.shuffle(rng);
-        let (mut total, mut irl_sum, mut mask_sum, mut batches) = (0f32, 0f32, 0f32, 0usize);
-        for chunk in order.chunks(self.settings.batch_size) {
-            let batch: Vec<Demo> = chunk.iter().map(|i| demos[*i]).collect();
-            let samples: Vec<Demo> = (0..batch.len())
-                .map(|_| {
-                    let trajectory = self.pool[rng.random_range(0..self.pool.len())];
-                    let (preference, instruction) =
-                        instructions[rng.random_range(0..instructions.len())];
-                    Demo {
-                        trajectory,
-                        preference,
-                        instruction,
-                    }
-                })
-                .collect();
-            let (l, i, m) = self.step(model, opt, grads, &batch, &samples, rng)?;
-            total += l;
-            irl_sum += i;
-            mask_sum += m;
-            batches += 1;
+    /// The distinct (preference, instruction) pairs the demonstrations of `prefs` carry.
+    fn carried_instructions(&self, prefs: &[Preference]) -> Vec<(Preference, usize)> {
+        let mut out: Vec<(Preference, usize)> = Vec::new();
+        for d in self.demonstrations(prefs) {
+            if !out.iter().any(|(_, i)| *i == d.instruction) {
+                out.push((d.preference, d.instruction));
+            }
         }
-        let b = batches.max(1) as f32;
-        Ok((total / b, irl_sum / b, mask_sum / b))
+        out
     }
 
-    fn step<R: Rng>(
-        &self,
-        model: &mut RewardModel,
-        opt: &mut Adam<crate::model::Network, f32, Cpu>,
-        grads: &mut Option<Gradients<f32, Cpu>>,
-        batch: &[Demo],
-        samples: &[Demo],
-        rng: &mut R,
-    ) -> Result<(f32, f32, f32)> {
-        let (nd, ns) = (batch.len(), samples.len());
-        let mut states = Vec::with_capacity((nd + ns) * TRAJ);
-        let mut emb = Vec::with_capacity((nd + ns) * EMBED_DIM);
-        for d in batch.iter().chain(samples) {
-            states.extend(self.input_states(d.trajectory, d.instruction));
-            emb.extend_from_slice(&self.instructions[d.instruction].embedding);
-        }
-        // Perturbed copies of the demos for the implicit masking loss.
-        let mut weights = Vec::new();
-        let implicit = match &self.method.masks {
-            MaskUse::Implicit {
-                lambda,
-                form,
-                repeats,
-                ..
-            } => Some((*lambda, *form, *repeats)),
-            _ => None,
-        };
-        if let Some((_, form, repeats)) = implicit {
-            for d in batch {
-                let mask = self.instructions[d.instruction].mask;
-                let irrelevant: Vec<usize> =
-                    (0..StateLayout::DIM).filter(|j| mask[*j] == 0).collect();
-                let base = self.dataset.train.trajectory_states(d.trajectory);
-                for _ in 0..repeats {
-                    let mut s = base.to_vec();
-                    if !irrelevant.is_empty() {
-                        for w in 0..WAYPOINTS {
-                            let row = &mut s[w * StateLayout::DIM..(w + 1) * StateLayout::DIM];
-                            match form {
-                                MaskLossForm::Release => {
-                                    for j in &irrelevant {
-                                        let z: f32 = StandardNormal.sample(rng);
-                                        row[*j] += z;
-                                    }
-                                }
-                                MaskLossForm::Paper => {
-                                    let j = irrelevant[rng.random_range(0..irrelevant.len())];
-                                    row[j] += rng.random::<f32>();
-                                }
-                            }
-                        }
-                    }
-                    states.extend(s);
-                    emb.extend_from_slice(&self.instructions[d.instruction].embedding);
-                    weights.extend(std::iter::repeat_n(irrelevant.len() as f32, WAYPOINTS));
-                }
-            }
-        }
-        let states = model.states(states);
-        let emb = model.embeddings(emb);
-        let g = grads.take().unwrap_or_else(|| model.net.alloc_grads());
-        let state_costs = model.state_costs(&states, emb.traced(g));
-        let n = states.shape().0;
-        // Each slice is taken from a tape-less copy, so the slice's own backward step is recorded
-        // on the tape of the slice, which flows into the loss; the network's tape travels through
-        // `c_sample`, which every loss uses.
-        let (demo_states, perturbed_states) = match implicit {
-            Some((_, MaskLossForm::Paper, _)) => (
-                Some(state_costs.with_empty_tape().slice((0..nd, ..))),
-                Some(state_costs.with_empty_tape().slice((nd + ns..n, ..))),
-            ),
-            _ => (None, None),
-        };
-        let traj = state_costs.sum::<(usize,), Axis<1>>();
-        let c_demo = traj.with_empty_tape().slice((0..nd,));
-        let release_terms = match implicit {
-            Some((_, MaskLossForm::Release, _)) => Some((
-                traj.with_empty_tape().slice((0..nd,)),
-                traj.with_empty_tape().slice((nd + ns..n,)),
-            )),
-            _ => None,
-        };
-        let c_sample = traj.slice((nd..nd + ns,));
-        let irl = match self.method.irl {
-            IrlEstimator::Pooled => irl_pooled(c_demo, c_sample, &model.dev),
-            IrlEstimator::PerInstruction => {
-                let dg: Vec<usize> = batch.iter().map(|d| d.instruction).collect();
-                let sg: Vec<usize> = samples.iter().map(|d| d.instruction).collect();
-                irl_per_instruction(c_demo, c_sample, &dg, &sg, &model.dev)
-            }
-        };
-        let irl_value = irl.array();
-        let (loss, mask_value) = match (implicit, demo_states, perturbed_states, release_terms) {
-            (Some((lambda, _, repeats)), Some(d), Some(p), _) => {
-                let mask = mask_loss_paper(d, p, repeats, weights, &model.dev);
-                let mv = mask.array();
-                (irl + mask * lambda, mv)
-            }
-            (Some((lambda, _, repeats)), _, _, Some((d, p))) => {
-                let mask = mask_loss_release(d, p, repeats);
-                let mv = mask.array();
-                (irl + mask * lambda, mv)
-            }
-            _ => (irl, 0.0),
-        };
-        let value = loss.array();
-        if !value.is_finite() {
-            return Err(LearnError::NonFinite {
-                phase: String::new(),
-                epoch: 0,
-                value,
-            });
-        }
-        let mut g = loss.backward();
-        opt.update(&mut model.net, &g)
-            .map_err(|e| LearnError::invalid("optimizer", format!("{e:?}")))?;
-        model.net.zero_grads(&mut g);
-        *grads = Some(g);
-        Ok((value, irl_value, mask_value))
-    }
-
-    /// Trains `model` for `epochs` on `demos`, sampling the partition estimate's instructions
-    /// from those the demonstrations carry.
-    #[allow(clippy::too_many_arguments)]
+    /// Trains `model` for `epochs` of `phase`: pretraining on the split's train preferences at
+    /// `lr`, fine-tuning on its test preferences at `lr * finetune_lr_factor`, with contrast
+    /// samples drawn as `settings.contrast` says and learning-curve points every
+    /// `settings.eval_every` epochs. `progress_offset` and `progress_total` place the epochs in
+    /// the run's progress.
     pub fn train(
         &self,
         model: &mut RewardModel,
-        phase: &str,
-        demos: &[Demo],
+        phase: Phase,
         epochs: usize,
-        lr: f64,
-        stream_id: u64,
         observer: &mut dyn Observer,
         progress_offset: usize,
         progress_total: usize,
     ) -> Result<()> {
-        let mut opt = Adam::new(
-            &model.net,
-            AdamConfig {
-                lr,
-                ..Default::default()
-            },
-        );
-        let mut instructions: Vec<(Preference, usize)> = Vec::new();
-        for d in demos {
-            if !instructions.iter().any(|(_, i)| *i == d.instruction) {
-                instructions.push((d.preference, d.instruction));
+        let s = self.settings;
+        let (prefs, lr, stream_id) = match phase {
+            Phase::Pretrain => (&self.split.train, s.lr, STREAM_BATCHES),
+            Phase::Finetune => (
+                &self.split.test,
+                s.lr * s.finetune_lr_factor,
+                STREAM_FINETUNE,
+            ),
+        };
+        let demos = self.demonstrations(prefs);
+        if demos.is_empty() {
+            return Err(LearnError::invalid(
+                phase.name(),
+                "no demonstration to train on",
+            ));
+        }
+        let (instructions, plan) = match (s.contrast, phase) {
+            (ContrastSet::Release, Phase::Pretrain) => (
+                self.carried_instructions(&self.split.train),
+                ContrastPlan::Permutation { size: s.batch_size },
+            ),
+            (ContrastSet::Release, Phase::Finetune) => (
+                self.carried_instructions(&self.split.train),
+                ContrastPlan::Uniform,
+            ),
+            (ContrastSet::DemoInstructions, _) => {
+                (self.carried_instructions(prefs), ContrastPlan::Uniform)
             }
-        }
-        if instructions.is_empty() {
-            return Err(LearnError::invalid(phase, "no demonstration to train on"));
-        }
-        let mut rng = stream(self.settings.seed, stream_id);
-        let mut grads = None;
-        for epoch in 1..=epochs {
-            let (loss, irl, mask) = self
-                .epoch(model, &mut opt, &mut grads, demos, &instructions, &mut rng)
-                .map_err(|e| match e {
-                    LearnError::NonFinite { value, .. } => LearnError::NonFinite {
-                        phase: phase.to_string(),
-                        epoch,
-                        value,
-                    },
-                    other => other,
+        };
+        let mut draws = SeededDraws::new(
+            stream(s.seed, stream_id),
+            self.pool.clone(),
+            instructions,
+            plan,
+        )?;
+        let curve_sets: Vec<(&str, &[Preference])> = match phase {
+            Phase::Pretrain => vec![("train", &self.split.train), ("test", &self.split.test)],
+            Phase::Finetune => vec![("test", &self.split.test)],
+        };
+        let mut after_epoch =
+            |epoch: usize, model: &RewardModel, loss: &crate::trainer::EpochLoss| {
+                observer.log(&LogEvent::Epoch {
+                    phase: phase.name().to_string(),
+                    epoch,
+                    loss: loss.loss,
+                    irl: loss.irl,
+                    mask: loss.mask,
                 })?;
-            observer.log(&LogEvent::Epoch {
-                phase: phase.to_string(),
-                epoch,
-                loss,
-                irl,
-                mask,
-            })?;
-            observer.progress(progress_offset + epoch, progress_total);
-        }
-        Ok(())
+                if s.eval_every > 0 && epoch % s.eval_every == 0 {
+                    for (name, set) in &curve_sets {
+                        if set.is_empty() {
+                            continue;
+                        }
+                        let report = self.evaluate_with(model, phase.name(), set, false)?;
+                        observer.log(&LogEvent::Curve {
+                            phase: phase.name().to_string(),
+                            epoch,
+                            preferences: name.to_string(),
+                            win_rate: report.overall.win_rate,
+                            regret: report.overall.regret,
+                            cost_spread: report.overall.cost_spread,
+                        })?;
+                    }
+                }
+                observer.progress(progress_offset + epoch, progress_total);
+                Ok(())
+            };
+        self.trainer()
+            .train(model, &demos, epochs, lr, &mut draws, &mut after_epoch)
+            .map_err(|e| match e {
+                LearnError::NonFinite { epoch, value, .. } => LearnError::NonFinite {
+                    phase: phase.name().to_string(),
+                    epoch,
+                    value,
+                },
+                other => other,
+            })
     }
 
     /// Learned costs of trajectories (`states`: n x 21 x 19) under `pref`'s (first evaluation)
@@ -780,9 +691,25 @@ impl<'a> Learner<'a> {
         phase: &str,
         prefs: &[Preference],
     ) -> Result<PhaseReport> {
+        self.evaluate_with(model, phase, prefs, true)
+    }
+
+    /// [`Learner::evaluate`], with the reward-variance noise only when `variance` is set.
+    fn evaluate_with(
+        &self,
+        model: &RewardModel,
+        phase: &str,
+        prefs: &[Preference],
+        variance: bool,
+    ) -> Result<PhaseReport> {
         let model = &FrozenModel::new(model);
         let mut rng = stream(self.settings.seed, STREAM_VARIANCE);
-        let noises: Vec<Vec<f32>> = (0..self.settings.variance_repeats)
+        let repeats = if variance {
+            self.settings.variance_repeats
+        } else {
+            0
+        };
+        let noises: Vec<Vec<f32>> = (0..repeats)
             .map(|_| (0..TRAJ).map(|_| StandardNormal.sample(&mut rng)).collect())
             .collect();
         // One entry per (preference, instruction).
@@ -833,9 +760,10 @@ impl<'a> Learner<'a> {
         Ok(PhaseReport::new(phase, metrics))
     }
 
-    /// The paper's protocol: pretrain, evaluate, fine-tune, evaluate.
-    pub fn run(&self, split: &PreferenceSplit, observer: &mut dyn Observer) -> Result<RunOutcome> {
+    /// The paper's protocol: pretrain, evaluate, fine-tune, evaluate (on the learner's split).
+    pub fn run(&self, observer: &mut dyn Observer) -> Result<RunOutcome> {
         let s = self.settings;
+        let split = &self.split;
         let total = s.epochs
             + if split.test.is_empty() {
                 0
@@ -843,18 +771,7 @@ impl<'a> Learner<'a> {
                 s.finetune_epochs
             };
         let mut model = RewardModel::new(s.seed);
-        let demos = self.demonstrations(&split.train);
-        self.train(
-            &mut model,
-            "pretrain",
-            &demos,
-            s.epochs,
-            s.lr,
-            STREAM_BATCHES,
-            observer,
-            0,
-            total,
-        )?;
+        self.train(&mut model, Phase::Pretrain, s.epochs, observer, 0, total)?;
         let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)?];
         let pretrained = model.clone();
         if !split.test.is_empty() {
@@ -862,14 +779,10 @@ impl<'a> Learner<'a> {
         }
         // No fine-tuning epochs: the zero-shot protocol (RQ3).
         if !split.test.is_empty() && s.finetune_epochs > 0 {
-            let demos = self.demonstrations(&split.test);
             self.train(
                 &mut model,
-                "finetune",
-                &demos,
+                Phase::Finetune,
                 s.finetune_epochs,
-                s.lr * s.finetune_lr_factor,
-                STREAM_FINETUNE,
                 observer,
                 s.epochs,
                 total,

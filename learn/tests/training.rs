@@ -3,10 +3,10 @@
 
 use dfdx::prelude::*;
 use mirl_learn::encoder::HashEncoder;
-use mirl_learn::loss::{mask_loss_paper, mask_loss_release};
-use mirl_learn::method::Method;
+use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
+use mirl_learn::trainer::{ContrastPlan, Demo, Instruction, SeededDraws, Trainer};
 use mirl_sim::dataset::{Dataset, DatasetSpec};
 use mirl_sim::preferences::Preference;
 use mirl_sim::robot::PandaModel;
@@ -205,50 +205,59 @@ fn implicit_mask_loss_vanishes_for_a_model_that_ignores_masked_dimensions() {
         }
     }
     model.net.3.0.0.weight.copy_from(&w);
-    let (states, emb) = batch(&model, 2);
-    let mut perturbed = Vec::new();
-    for r in 0..2 {
-        for t in 0..2 {
-            let mut s = states[t * 399..(t + 1) * 399].to_vec();
-            for (k, v) in s.iter_mut().enumerate() {
-                if mask[k % 19] == 0 {
-                    *v += 0.3 + 0.1 * (k % 7) as f32 + r as f32;
-                }
-            }
-            perturbed.push(s);
+    let data = smoke_dataset();
+    let (_, emb) = batch(&model, 1);
+    let instructions = [Instruction {
+        text: "Stay close to the table surface.".into(),
+        embedding: emb,
+        mask,
+    }];
+    for form in [MaskLossForm::Release, MaskLossForm::Paper] {
+        let mut method = Method::preset("masked-oracle", None, 10.0).unwrap();
+        if let MaskUse::Implicit { form: f, .. } = &mut method.masks {
+            *f = form;
         }
+        let trainer = Trainer {
+            states: &data.train.states.data,
+            instructions: &instructions,
+            method: &method,
+            batch_size: 512,
+        };
+        let demo = |t| Demo {
+            trajectory: t,
+            preference: pref,
+            instruction: 0,
+        };
+        let mut draws = SeededDraws::new(
+            SeededDraws::stream(1, 2),
+            (0..20).collect(),
+            vec![(pref, 0)],
+            ContrastPlan::Uniform,
+        )
+        .unwrap();
+        let (step, _) = trainer
+            .loss_and_gradients(
+                &model,
+                model.net.alloc_grads(),
+                &[demo(0), demo(1)],
+                &[demo(2), demo(3)],
+                &mut draws,
+            )
+            .unwrap();
+        assert!(step.loss.mask.abs() < 1e-4, "{form:?}: {}", step.loss.mask);
+        // The perturbations did change the inputs: with the columns restored the loss is not 0.
+        let fresh = RewardModel::new(4);
+        let (step, _) = trainer
+            .loss_and_gradients(
+                &fresh,
+                fresh.net.alloc_grads(),
+                &[demo(0), demo(1)],
+                &[demo(2), demo(3)],
+                &mut draws,
+            )
+            .unwrap();
+        assert!(step.loss.mask > 1e-3, "{form:?}: {}", step.loss.mask);
     }
-    // Order perturbations demo-major: (t0 r0, t0 r1, t1 r0, t1 r1).
-    let p: Vec<f32> = [0, 2, 1, 3]
-        .iter()
-        .flat_map(|i| perturbed[*i].clone())
-        .collect();
-    let pe: Vec<f32> = [0, 0, 1, 1]
-        .iter()
-        .flat_map(|t| emb[t * 384..(t + 1) * 384].to_vec())
-        .collect();
-    let d = model.state_costs(
-        &model.states(states),
-        model.embeddings(emb).traced(model.net.alloc_grads()),
-    );
-    let q = model.state_costs(
-        &model.states(p),
-        model.embeddings(pe).traced(model.net.alloc_grads()),
-    );
-    let paper = mask_loss_paper(
-        d.with_empty_tape(),
-        q.with_empty_tape(),
-        2,
-        vec![17.0; 2 * 2 * 21],
-        &model.dev,
-    );
-    assert!(paper.array().abs() < 1e-5, "{}", paper.array());
-    let release = mask_loss_release(
-        d.sum::<(usize,), Axis<1>>(),
-        q.sum::<(usize,), Axis<1>>(),
-        2,
-    );
-    assert!(release.array().abs() < 1e-4, "{}", release.array());
 }
 
 #[test]
@@ -259,7 +268,7 @@ fn same_seed_gives_identical_runs() {
     let run = || {
         let learner = Learner::new(data, &method, &HashEncoder, &split, settings(6)).unwrap();
         let mut rec = Recorder(vec![]);
-        let out = learner.run(&split, &mut rec).unwrap();
+        let out = learner.run(&mut rec).unwrap();
         (rec.0, out.reports)
     };
     let (a, ra) = run();
@@ -345,7 +354,7 @@ fn a_non_finite_loss_stops_the_run_naming_the_epoch() {
     s.lr = 1e300;
     let learner = Learner::new(data, &method, &HashEncoder, &split, s).unwrap();
     let err = learner
-        .run(&split, &mut Recorder(vec![]))
+        .run(&mut Recorder(vec![]))
         .err()
         .expect("training diverges")
         .to_string();
@@ -433,7 +442,7 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
     // Training and evaluation run under each labelling; the metrics of a preference evaluated
     // under several instructions stay in range.
     for learner in [&clear, &ambiguous, &disambiguated] {
-        let outcome = learner.run(&split, &mut Recorder(Vec::new())).unwrap();
+        let outcome = learner.run(&mut Recorder(Vec::new())).unwrap();
         for r in &outcome.reports {
             for p in &r.preferences {
                 assert!((0.0..=1.0).contains(&p.win_rate), "{p:?}");

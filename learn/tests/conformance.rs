@@ -1,0 +1,958 @@
+//! Conformance of the learner with the reference trainer, through the code training runs
+//! ([`Trainer::loss_and_gradients`], [`Trainer::train`], draws injected through [`Draws`]):
+//!
+//! - the golden step (`release-trainer-step/`): costs, loss terms, every parameter's gradient at
+//!   lambda = 10 and 0, and the 20-step Adam curves;
+//! - the golden loop (`release-trainer-loop/`): 50 LC-RL epochs replayed with the reference's
+//!   recorded demonstration orders and contrast samples;
+//! - finite differences of the whole step for every preset, both masking-loss forms, both
+//!   estimators and both L_IRL forms (no reference data needed).
+//!
+//! The reference tests need `MIRL_REFERENCE_DATA`: skipped with a message when it is unset; a
+//! missing file when it is set is a failure.
+
+use dfdx::prelude::*;
+use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MaskUse, Method};
+use mirl_learn::model::{Network, RewardModel};
+use mirl_learn::trainer::{Demo, Draws, EpochLoss, Instruction, Trainer};
+use mirl_sim::npy;
+use mirl_sim::preferences::{Preference, StateMask};
+use std::path::{Path, PathBuf};
+
+const TRAJ: usize = 21 * 19;
+
+/// The reference parameters' names (PyTorch layout, weight (out, in), as dfdx's).
+const PARAMS: [&str; 14] = [
+    "cond.weight",
+    "cond.bias",
+    "film_scale.weight",
+    "film_scale.bias",
+    "film_shift.weight",
+    "film_shift.bias",
+    "fc1.weight",
+    "fc1.bias",
+    "fc2.weight",
+    "fc2.bias",
+    "fc3.weight",
+    "fc3.bias",
+    "out.weight",
+    "out.bias",
+];
+
+/// Applies `$body` to the network tensor that reference parameter `$name` is.
+macro_rules! with_param {
+    ($net:expr, $name:expr, |$t:ident| $body:expr) => {
+        match $name {
+            "cond.weight" => {
+                let $t = &$net.0.weight;
+                $body
+            }
+            "cond.bias" => {
+                let $t = &$net.0.bias;
+                $body
+            }
+            "film_scale.weight" => {
+                let $t = &$net.1.weight;
+                $body
+            }
+            "film_scale.bias" => {
+                let $t = &$net.1.bias;
+                $body
+            }
+            "film_shift.weight" => {
+                let $t = &$net.2.weight;
+                $body
+            }
+            "film_shift.bias" => {
+                let $t = &$net.2.bias;
+                $body
+            }
+            "fc1.weight" => {
+                let $t = &$net.3.0.0.weight;
+                $body
+            }
+            "fc1.bias" => {
+                let $t = &$net.3.0.0.bias;
+                $body
+            }
+            "fc2.weight" => {
+                let $t = &$net.3.1.0.weight;
+                $body
+            }
+            "fc2.bias" => {
+                let $t = &$net.3.1.0.bias;
+                $body
+            }
+            "fc3.weight" => {
+                let $t = &$net.3.2.0.weight;
+                $body
+            }
+            "fc3.bias" => {
+                let $t = &$net.3.2.0.bias;
+                $body
+            }
+            "out.weight" => {
+                let $t = &$net.3.3.weight;
+                $body
+            }
+            "out.bias" => {
+                let $t = &$net.3.3.bias;
+                $body
+            }
+            other => panic!("unknown parameter {other}"),
+        }
+    };
+}
+
+/// The same, mutably.
+macro_rules! with_param_mut {
+    ($net:expr, $name:expr, |$t:ident| $body:expr) => {
+        match $name {
+            "cond.weight" => {
+                let $t = &mut $net.0.weight;
+                $body
+            }
+            "cond.bias" => {
+                let $t = &mut $net.0.bias;
+                $body
+            }
+            "film_scale.weight" => {
+                let $t = &mut $net.1.weight;
+                $body
+            }
+            "film_scale.bias" => {
+                let $t = &mut $net.1.bias;
+                $body
+            }
+            "film_shift.weight" => {
+                let $t = &mut $net.2.weight;
+                $body
+            }
+            "film_shift.bias" => {
+                let $t = &mut $net.2.bias;
+                $body
+            }
+            "fc1.weight" => {
+                let $t = &mut $net.3.0.0.weight;
+                $body
+            }
+            "fc1.bias" => {
+                let $t = &mut $net.3.0.0.bias;
+                $body
+            }
+            "fc2.weight" => {
+                let $t = &mut $net.3.1.0.weight;
+                $body
+            }
+            "fc2.bias" => {
+                let $t = &mut $net.3.1.0.bias;
+                $body
+            }
+            "fc3.weight" => {
+                let $t = &mut $net.3.2.0.weight;
+                $body
+            }
+            "fc3.bias" => {
+                let $t = &mut $net.3.2.0.bias;
+                $body
+            }
+            "out.weight" => {
+                let $t = &mut $net.3.3.weight;
+                $body
+            }
+            "out.bias" => {
+                let $t = &mut $net.3.3.bias;
+                $body
+            }
+            other => panic!("unknown parameter {other}"),
+        }
+    };
+}
+
+fn param(net: &Network, name: &str) -> Vec<f32> {
+    with_param!(net, name, |t| t.as_vec())
+}
+
+fn set_param(net: &mut Network, name: &str, v: &[f32]) {
+    with_param_mut!(net, name, |t| t.copy_from(v))
+}
+
+fn grad(grads: &Gradients<f32, Cpu>, net: &Network, name: &str) -> Vec<f32> {
+    with_param!(net, name, |t| grads.get(t).as_vec())
+}
+
+/// The reference data directory, or None (with a message) when `MIRL_REFERENCE_DATA` is unset.
+fn reference(sub: &str) -> Option<PathBuf> {
+    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
+        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
+        return None;
+    };
+    let dir = dir.join(sub);
+    assert!(
+        dir.is_dir(),
+        "MIRL_REFERENCE_DATA is set but {} is missing",
+        dir.display()
+    );
+    Some(dir)
+}
+
+fn f64s(path: &Path) -> npy::NdArray<f64> {
+    npy::read::<f64>(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn f32s(path: &Path) -> Vec<f32> {
+    f64s(path).data.iter().map(|v| *v as f32).collect()
+}
+
+fn i64s(path: &Path) -> npy::NdArray<i64> {
+    npy::read::<i64>(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
+    v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("expected.json has no array {key}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// A model holding the reference parameters of `dir` (`init/`, `after20/`, ...).
+fn load_model(dir: &Path) -> RewardModel {
+    let mut model = RewardModel::new(0);
+    for name in PARAMS {
+        let v = f32s(&dir.join(format!("{name}.npy")));
+        assert_eq!(v.len(), param(&model.net, name).len(), "{name}: wrong size");
+        set_param(&mut model.net, name, &v);
+    }
+    model
+}
+
+fn relative_l2(got: &[f32], want: &[f32]) -> f64 {
+    let num: f64 = got
+        .iter()
+        .zip(want)
+        .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
+        .sum();
+    let den: f64 = want.iter().map(|b| (*b as f64).powi(2)).sum();
+    (num / den.max(1e-300)).sqrt()
+}
+
+/// The error of a parameter's gradient: relative L2, except for the output bias, whose exact
+/// gradient is zero (the loss is invariant to a constant added to every state cost: L_IRL's
+/// weights sum to zero and the masking term is antisymmetric; the reference gives 0 and
+/// 1.8e-15): there the gradient is compared with the f32 resolution of the sum it is, its size
+/// divided by 1e-2 * sum |d loss / d state cost| (so that <= 1e-4 means <= 1e-6 of that sum).
+fn gradient_error(name: &str, got: &[f32], want: &[f32], state_grad: &[f32]) -> f64 {
+    if name == "out.bias" {
+        assert!(
+            want[0].abs() < 1e-12,
+            "the reference's out.bias gradient is {}",
+            want[0]
+        );
+        let scale: f64 = state_grad.iter().map(|g| g.abs() as f64).sum();
+        return (got[0] as f64).abs() / (1e-2 * scale);
+    }
+    relative_l2(got, want)
+}
+
+fn relative(got: f64, want: f64) -> f64 {
+    (got - want).abs() / want.abs().max(1e-12)
+}
+
+fn mask_of(values: &[f64]) -> StateMask {
+    let mut m = [0u8; 19];
+    for (a, b) in m.iter_mut().zip(values) {
+        *a = if *b > 0.5 { 1 } else { 0 };
+    }
+    m
+}
+
+/// The golden step's draws: the recorded masking noise (repeat r of demonstration d adds
+/// `noise[r, d]` on the irrelevant dimensions), the identity demonstration order and the fixed
+/// contrast samples of the batch.
+struct RecordedStep {
+    noise: Vec<f32>,
+    demos: usize,
+    samples: Vec<Demo>,
+}
+
+impl Draws for RecordedStep {
+    fn begin_epoch(&mut self, demos: usize) -> Vec<usize> {
+        (0..demos).collect()
+    }
+    fn contrast(&mut self, _batch: usize, _demos: usize) -> Vec<Demo> {
+        self.samples.clone()
+    }
+    fn perturb(
+        &mut self,
+        form: MaskLossForm,
+        demo: usize,
+        repeat: usize,
+        irrelevant: &[usize],
+        states: &mut [f32],
+    ) {
+        assert_eq!(form, MaskLossForm::Release);
+        let base = (repeat * self.demos + demo) * TRAJ;
+        for (k, v) in states.iter_mut().enumerate() {
+            if irrelevant.contains(&(k % 19)) {
+                *v += self.noise[base + k];
+            }
+        }
+    }
+}
+
+struct StepFixture {
+    dir: PathBuf,
+    expected: serde_json::Value,
+    states: Vec<f32>,
+    instructions: Vec<Instruction>,
+    demos: Vec<Demo>,
+    samples: Vec<Demo>,
+    noise: Vec<f32>,
+}
+
+fn step_fixture() -> Option<StepFixture> {
+    let dir = reference("release-trainer-step")?;
+    let input = |n: &str| dir.join("inputs").join(n);
+    let demo_states = f32s(&input("demo_states.npy"));
+    let sample_states = f32s(&input("sample_states.npy"));
+    let (nd, ns) = (demo_states.len() / TRAJ, sample_states.len() / TRAJ);
+    let demo_emb = f32s(&input("demo_embeddings.npy"));
+    let sample_emb = f32s(&input("sample_embeddings.npy"));
+    let masks = f64s(&input("demo_masks.npy"));
+    let pref = Preference::from_key("1_0_0_0_0").unwrap();
+    let mut instructions = Vec::new();
+    for d in 0..nd {
+        instructions.push(Instruction {
+            text: format!("demo {d}"),
+            embedding: demo_emb[d * 384..(d + 1) * 384].to_vec(),
+            mask: mask_of(&masks.data[d * 19..(d + 1) * 19]),
+        });
+    }
+    for s in 0..ns {
+        instructions.push(Instruction {
+            text: format!("sample {s}"),
+            embedding: sample_emb[s * 384..(s + 1) * 384].to_vec(),
+            mask: [1; 19],
+        });
+    }
+    let demo = |i: usize| Demo {
+        trajectory: i,
+        preference: pref,
+        instruction: i,
+    };
+    Some(StepFixture {
+        expected: json(&dir.join("expected.json")),
+        states: [demo_states, sample_states].concat(),
+        instructions,
+        demos: (0..nd).map(demo).collect(),
+        samples: (nd..nd + ns).map(demo).collect(),
+        noise: f32s(&input("noise.npy")),
+        dir,
+    })
+}
+
+impl StepFixture {
+    fn draws(&self) -> RecordedStep {
+        RecordedStep {
+            noise: self.noise.clone(),
+            demos: self.demos.len(),
+            samples: self.samples.clone(),
+        }
+    }
+}
+
+/// The reference's step at lambda = 10 (Masked IRL, release form, 10 repeats, oracle masks) and
+/// at lambda = 0 (LC-RL).
+fn golden_methods(lambda: f32) -> Method {
+    let name = if lambda > 0.0 {
+        "masked-oracle"
+    } else {
+        "lcrl"
+    };
+    let m = Method::preset(name, None, lambda).unwrap();
+    assert_eq!(m.irl, IrlEstimator::Pooled);
+    assert_eq!(m.irl_form, IrlForm::Executed);
+    m
+}
+
+#[test]
+fn golden_step_matches_the_reference_costs_losses_and_gradients() {
+    let Some(fx) = step_fixture() else { return };
+    let e = &fx.expected;
+    let lambda = e["lambda"].as_f64().unwrap() as f32;
+    let repeats = e["repeats"].as_u64().unwrap() as usize;
+    let method = golden_methods(lambda);
+    if let MaskUse::Implicit {
+        repeats: r, form, ..
+    } = &method.masks
+    {
+        assert_eq!((*r, *form), (repeats, MaskLossForm::Release));
+    }
+    let trainer = Trainer {
+        states: &fx.states,
+        instructions: &fx.instructions,
+        method: &method,
+        batch_size: 512,
+    };
+    let model = load_model(&fx.dir.join("init"));
+    let (step, grads) = trainer
+        .loss_and_gradients(
+            &model,
+            model.net.alloc_grads(),
+            &fx.demos,
+            &fx.samples,
+            &mut fx.draws(),
+        )
+        .unwrap();
+    let (nd, ns) = (fx.demos.len(), fx.samples.len());
+    let mut worst = 0f64;
+    for (k, want) in numbers(e, "demo_costs").iter().enumerate() {
+        worst = worst.max(relative(step.costs[k] as f64, *want));
+    }
+    for (k, want) in numbers(e, "sample_costs").iter().enumerate() {
+        worst = worst.max(relative(step.costs[nd + k] as f64, *want));
+    }
+    // The reference lists perturbed costs repeat-major (r * nd + d); ours are demo-major.
+    for (k, want) in numbers(e, "perturbed_costs").iter().enumerate() {
+        let (r, d) = (k / nd, k % nd);
+        worst = worst.max(relative(
+            step.costs[nd + ns + d * repeats + r] as f64,
+            *want,
+        ));
+    }
+    println!("golden step: worst relative cost error {worst:.2e}");
+    assert!(worst <= 1e-5, "costs off by {worst:.2e}");
+    for (got, key) in [
+        (step.loss.irl, "maxent_loss"),
+        (step.loss.mask, "masked_loss"),
+        (step.loss.total, "loss"),
+    ] {
+        let want = e[key].as_f64().unwrap();
+        let r = relative(got, want);
+        println!("golden step: {key} {got:.9} vs {want:.9} (relative {r:.2e})");
+        assert!(r <= 1e-5, "{key}: {got} vs {want}");
+    }
+    let mut report = Vec::new();
+    for name in PARAMS {
+        let want = f32s(&fx.dir.join("grads").join(format!("{name}.npy")));
+        let r = gradient_error(
+            name,
+            &grad(&grads, &model.net, name),
+            &want,
+            &step.loss.grad,
+        );
+        report.push((name, r));
+    }
+    println!(
+        "golden step gradients (lambda = {lambda}): {}",
+        report
+            .iter()
+            .map(|(n, r)| format!("{n} {r:.1e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let lambda10 = report;
+
+    // L_IRL alone: the LC-RL step.
+    let lcrl = golden_methods(0.0);
+    let trainer = Trainer {
+        method: &lcrl,
+        ..trainer
+    };
+    let (step, grads) = trainer
+        .loss_and_gradients(
+            &model,
+            model.net.alloc_grads(),
+            &fx.demos,
+            &fx.samples,
+            &mut fx.draws(),
+        )
+        .unwrap();
+    assert!(relative(step.loss.total, e["maxent_loss"].as_f64().unwrap()) <= 1e-5);
+    let mut report = Vec::new();
+    for name in PARAMS {
+        let want = f32s(&fx.dir.join("grads-irl").join(format!("{name}.npy")));
+        let r = gradient_error(
+            name,
+            &grad(&grads, &model.net, name),
+            &want,
+            &step.loss.grad,
+        );
+        report.push((name, r));
+    }
+    println!(
+        "golden step gradients (lambda = 0): {}",
+        report
+            .iter()
+            .map(|(n, r)| format!("{n} {r:.1e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for (name, r) in lambda10 {
+        assert!(
+            r <= 1e-4,
+            "d loss / d {name} (lambda = {lambda}): relative L2 error {r:.2e}"
+        );
+    }
+    for (name, r) in report {
+        assert!(r <= 1e-4, "d L_IRL / d {name}: relative L2 error {r:.2e}");
+    }
+}
+
+/// The losses before each of `steps` Adam steps on the fixture's batch, through the training
+/// phase code (one batch per epoch), and the final model.
+fn adam_curve(fx: &StepFixture, method: &Method, steps: usize, lr: f64) -> (Vec<f64>, RewardModel) {
+    let trainer = Trainer {
+        states: &fx.states,
+        instructions: &fx.instructions,
+        method,
+        batch_size: 512,
+    };
+    let mut model = load_model(&fx.dir.join("init"));
+    let mut losses = Vec::new();
+    let mut record = |_: usize, _: &RewardModel, l: &EpochLoss| {
+        losses.push(l.loss as f64);
+        Ok(())
+    };
+    trainer
+        .train(
+            &mut model,
+            &fx.demos,
+            steps,
+            lr,
+            &mut fx.draws(),
+            &mut record,
+        )
+        .unwrap();
+    (losses, model)
+}
+
+#[test]
+fn golden_step_adam_curves_track_the_reference() {
+    let Some(fx) = step_fixture() else { return };
+    let e = &fx.expected;
+    let steps = e["adam_steps"].as_u64().unwrap() as usize;
+    let lr = e["lr"].as_f64().unwrap();
+    // lambda = 0: 1e-4 for the first 18 steps, then 5e-4: f32 rounding of the per-trajectory
+    // loss gradient alone puts ~8e-5 into the bias gradients (whose per-row terms cancel: the
+    // L_IRL weights sum to zero; the same in a NumPy f32 emulation, 8.5e-7 with f64 weights),
+    // and Adam's per-entry normalisation amplifies it to 2.2e-4 at step 18 (README).
+    // lambda = 10: 1e-4 for 12 steps, then 2e-2 (the L1 kink).
+    for (lambda, key, after, strict_steps, loose) in [
+        (
+            0.0f32,
+            "loss_before_each_adam_step_irl",
+            "after20-irl",
+            18,
+            5e-4,
+        ),
+        (10.0, "loss_before_each_adam_step", "after20", 12, 2e-2),
+    ] {
+        let method = golden_methods(lambda);
+        let (losses, model) = adam_curve(&fx, &method, steps, lr);
+        let want = numbers(e, key);
+        assert_eq!(losses.len(), want.len());
+        let errors: Vec<f64> = losses
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| relative(*a, *b))
+            .collect();
+        println!(
+            "Adam curve lambda = {lambda}: relative errors {}",
+            errors
+                .iter()
+                .map(|r| format!("{r:.1e}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        let drift: Vec<String> = PARAMS
+            .iter()
+            .map(|name| {
+                let w = f32s(&fx.dir.join(after).join(format!("{name}.npy")));
+                format!("{name} {:.1e}", relative_l2(&param(&model.net, name), &w))
+            })
+            .collect();
+        println!(
+            "parameters after {steps} steps vs {after}/: {}",
+            drift.join(", ")
+        );
+        for (k, r) in errors.iter().enumerate() {
+            let tol = if k < strict_steps { 1e-4 } else { loose };
+            assert!(
+                *r <= tol,
+                "lambda = {lambda}, step {k}: {} vs {} ({r:.2e})",
+                losses[k],
+                want[k]
+            );
+        }
+    }
+}
+
+/// The golden loop's draws: recorded demonstration orders and contrast samples per epoch.
+struct RecordedLoop {
+    epoch: usize,
+    orders: npy::NdArray<i64>,
+    samples: npy::NdArray<i64>,
+    prefs: Vec<Preference>,
+}
+
+impl Draws for RecordedLoop {
+    fn begin_epoch(&mut self, demos: usize) -> Vec<usize> {
+        let n = self.orders.shape[1];
+        assert_eq!(n, demos);
+        let order = self.orders.data[self.epoch * n..(self.epoch + 1) * n]
+            .iter()
+            .map(|i| *i as usize)
+            .collect();
+        self.epoch += 1;
+        order
+    }
+    fn contrast(&mut self, batch: usize, _demos: usize) -> Vec<Demo> {
+        assert_eq!(batch, 0, "the loop fixture has one batch per epoch");
+        let n = self.samples.shape[1];
+        let e = self.epoch - 1;
+        (0..n)
+            .map(|k| {
+                let at = (e * n + k) * 2;
+                let p = self.samples.data[at + 1] as usize;
+                Demo {
+                    trajectory: self.samples.data[at] as usize,
+                    preference: self.prefs[p],
+                    instruction: p,
+                }
+            })
+            .collect()
+    }
+    fn perturb(&mut self, _: MaskLossForm, _: usize, _: usize, _: &[usize], _: &mut [f32]) {
+        panic!("LC-RL has no masking noise");
+    }
+}
+
+#[test]
+fn golden_loop_replays_fifty_lcrl_epochs() {
+    let Some(dir) = reference("release-trainer-loop") else {
+        return;
+    };
+    let e = json(&dir.join("expected.json"));
+    let states = f32s(&dir.join("inputs/pool_states.npy"));
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let thetas = e["thetas"].as_array().unwrap();
+    let texts = e["instructions"].as_array().unwrap();
+    let prefs: Vec<Preference> = thetas
+        .iter()
+        .map(|t| {
+            let v: Vec<i8> = t
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap() as i8)
+                .collect();
+            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
+        })
+        .collect();
+    let instructions: Vec<Instruction> = (0..prefs.len())
+        .map(|k| Instruction {
+            text: texts[k].as_str().unwrap().to_string(),
+            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
+            mask: [1; 19],
+        })
+        .collect();
+    let demo_pairs = i64s(&dir.join("inputs/demos.npy"));
+    let demos: Vec<Demo> = demo_pairs
+        .data
+        .chunks_exact(2)
+        .map(|p| Demo {
+            trajectory: p[0] as usize,
+            preference: prefs[p[1] as usize],
+            instruction: p[1] as usize,
+        })
+        .collect();
+    let method = Method::preset("lcrl", None, 0.0).unwrap();
+    let trainer = Trainer {
+        states: &states,
+        instructions: &instructions,
+        method: &method,
+        batch_size: 512,
+    };
+    let mut draws = RecordedLoop {
+        epoch: 0,
+        orders: i64s(&dir.join("draws/demo_order.npy")),
+        samples: i64s(&dir.join("draws/samples.npy")),
+        prefs,
+    };
+    let epochs = e["epochs"].as_u64().unwrap() as usize;
+    let lr = e["lr"].as_f64().unwrap();
+    let mut model = load_model(&dir.join("init"));
+    let mut losses = Vec::new();
+    let mut record = |_: usize, _: &RewardModel, l: &EpochLoss| {
+        losses.push(l.loss as f64);
+        Ok(())
+    };
+    trainer
+        .train(&mut model, &demos, epochs, lr, &mut draws, &mut record)
+        .unwrap();
+    let want = numbers(&e, "loss_per_epoch");
+    let errors: Vec<f64> = losses
+        .iter()
+        .zip(&want)
+        .map(|(a, b)| relative(*a, *b))
+        .collect();
+    for k in [0, 4, 9, 14, 19, 24, 29, 39, 49] {
+        println!(
+            "golden loop epoch {:2}: {:.6} vs {:.6} (relative {:.1e})",
+            k + 1,
+            losses[k],
+            want[k],
+            errors[k]
+        );
+    }
+    let drift: Vec<String> = PARAMS
+        .iter()
+        .map(|name| {
+            let w = f32s(&dir.join("after").join(format!("{name}.npy")));
+            format!("{name} {:.1e}", relative_l2(&param(&model.net, name), &w))
+        })
+        .collect();
+    println!(
+        "parameters after {epochs} epochs vs after/: {}",
+        drift.join(", ")
+    );
+    assert_eq!(losses.len(), epochs);
+    // Measured here: <= 3.3e-5 through epoch 15, 9.8e-5 at epoch 20, then f32 rounding grows
+    // about tenfold every 5 epochs (1e-3 at 30, 3e-2 at 40): 1e-4 for 15 epochs, 3e-4 to 20.
+    for (k, r) in errors.iter().take(20).enumerate() {
+        let tol = if k < 15 { 1e-4 } else { 3e-4 };
+        assert!(
+            *r <= tol,
+            "epoch {}: {} vs {} ({r:.2e})",
+            k + 1,
+            losses[k],
+            want[k]
+        );
+    }
+}
+
+/// Deterministic masking noise for finite differences: a fixed value per (demo, repeat, entry).
+struct FixedNoise;
+
+impl Draws for FixedNoise {
+    fn begin_epoch(&mut self, demos: usize) -> Vec<usize> {
+        (0..demos).collect()
+    }
+    fn contrast(&mut self, _: usize, _: usize) -> Vec<Demo> {
+        Vec::new()
+    }
+    fn perturb(
+        &mut self,
+        form: MaskLossForm,
+        demo: usize,
+        repeat: usize,
+        irrelevant: &[usize],
+        states: &mut [f32],
+    ) {
+        for (w, row) in states.chunks_exact_mut(19).enumerate() {
+            let h = |j: usize| {
+                ((demo * 7919 + repeat * 104_729 + w * 31 + j * 17) % 1000) as f32 / 1000.0
+            };
+            match form {
+                MaskLossForm::Release => {
+                    for j in irrelevant {
+                        row[*j] += 2.0 * h(*j) - 1.0;
+                    }
+                }
+                // Away from 0, so that no per-state cost difference sits at the |x| kink.
+                MaskLossForm::Paper => {
+                    let j = irrelevant[(demo + repeat + w) % irrelevant.len()];
+                    row[j] += 1.0 + h(j);
+                }
+            }
+        }
+    }
+}
+
+/// Synthetic states in the dataset's ranges (positions, a rotation-like block, objects).
+fn synthetic_states(n: usize) -> Vec<f32> {
+    (0..n * TRAJ)
+        .map(|k| {
+            let x = ((k * 2_654_435_761usize) % 10_007) as f32 / 10_007.0;
+            2.0 * x - 1.0
+        })
+        .collect()
+}
+
+#[test]
+fn whole_step_gradients_match_finite_differences_for_every_method() {
+    let (nd, ns) = (3, 4);
+    let states = synthetic_states(nd + ns);
+    let prefs = [
+        Preference::from_key("1_0_0_0_0").unwrap(),
+        Preference::from_key("0_-1_1_0_0").unwrap(),
+        Preference::from_key("0_0_0_1_-1").unwrap(),
+    ];
+    let embedding = |seed: usize| -> Vec<f32> {
+        let v: Vec<f32> = (0..384)
+            .map(|k| (((k + 1) * (seed + 3) * 7 % 23) as f32 - 11.0) / 11.0)
+            .collect();
+        let norm = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+        v.iter().map(|x| x / norm).collect()
+    };
+    let checked = [
+        ("cond.weight", 2),
+        ("film_scale.weight", 2),
+        ("film_shift.bias", 2),
+        ("fc1.weight", 2),
+        ("fc3.weight", 2),
+        ("out.bias", 1),
+    ];
+    let (mut cases, mut kinks) = (0, 0);
+    for preset in [
+        "lcrl",
+        "explicit-oracle",
+        "explicit-llm",
+        "masked-oracle",
+        "masked-llm",
+    ] {
+        // The -llm presets read masks that differ from the oracle's (here: one extra relevant
+        // dimension); the trainer sees the mask each instruction carries.
+        let llm = preset.ends_with("-llm");
+        let instructions: Vec<Instruction> = prefs
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut mask = p.oracle_mask();
+                if llm {
+                    mask[(5 + k) % 19] = 1;
+                }
+                Instruction {
+                    text: p.instruction(mirl_sim::preferences::InstructionStyle::Clear),
+                    embedding: embedding(k),
+                    mask,
+                }
+            })
+            .collect();
+        let demos: Vec<Demo> = (0..nd)
+            .map(|i| Demo {
+                trajectory: i,
+                preference: prefs[i],
+                instruction: i,
+            })
+            .collect();
+        let samples: Vec<Demo> = (0..ns)
+            .map(|j| Demo {
+                trajectory: nd + j,
+                preference: prefs[j % 2],
+                instruction: j % 2,
+            })
+            .collect();
+        let masks_path = Path::new("unused-by-the-trainer.json");
+        let forms: &[MaskLossForm] = if preset.starts_with("masked") {
+            &[MaskLossForm::Release, MaskLossForm::Paper]
+        } else {
+            &[MaskLossForm::Release]
+        };
+        for form in forms {
+            for estimator in [IrlEstimator::Pooled, IrlEstimator::PerInstruction] {
+                for irl_form in [IrlForm::Executed, IrlForm::Elementwise] {
+                    let mut method = Method::preset(preset, Some(masks_path), 1.0).unwrap();
+                    method.irl = estimator;
+                    method.irl_form = irl_form;
+                    if let MaskUse::Implicit {
+                        form: f, repeats, ..
+                    } = &mut method.masks
+                    {
+                        *f = *form;
+                        *repeats = 2;
+                    }
+                    let trainer = Trainer {
+                        states: &states,
+                        instructions: &instructions,
+                        method: &method,
+                        batch_size: 512,
+                    };
+                    let mut model = RewardModel::new(11);
+                    let (base, grads) = trainer
+                        .loss_and_gradients(
+                            &model,
+                            model.net.alloc_grads(),
+                            &demos,
+                            &samples,
+                            &mut FixedNoise,
+                        )
+                        .unwrap();
+                    // The reference detaches L_IRL's proposal q: the step's gradient is the
+                    // derivative of the loss with q held at the base point's values.
+                    let q = base.loss.proposal.clone();
+                    let loss_at = |m: &RewardModel| -> f64 {
+                        trainer
+                            .loss_with_proposal(
+                                m,
+                                m.net.alloc_grads(),
+                                &demos,
+                                &samples,
+                                &mut FixedNoise,
+                                Some(&q),
+                            )
+                            .unwrap()
+                            .0
+                            .loss
+                            .total
+                    };
+                    for (name, take) in checked {
+                        let g = grad(&grads, &model.net, name);
+                        let mut idx: Vec<usize> = (0..g.len()).collect();
+                        idx.sort_by(|a, b| g[*b].abs().total_cmp(&g[*a].abs()));
+                        let mut taken = 0;
+                        for &k in &idx {
+                            if taken == take {
+                                break;
+                            }
+                            let original = param(&model.net, name);
+                            let h = 1e-2f32 * original[k].abs().max(0.1);
+                            let mut at = |delta: f32| {
+                                let mut v = original.clone();
+                                v[k] += delta;
+                                set_param(&mut model.net, name, &v);
+                                loss_at(&model)
+                            };
+                            let (up, mid, down) = (at(h), at(0.0), at(-h));
+                            set_param(&mut model.net, name, &original);
+                            let (forward, backward) =
+                                ((up - mid) / h as f64, (mid - down) / h as f64);
+                            // An |x| kink of the masking loss inside [-h, h] makes the one-sided
+                            // differences disagree: such an entry is not a test of the
+                            // gradient; the next largest is taken instead (counted).
+                            if (forward - backward).abs()
+                                > 0.02 * forward.abs().max(backward.abs()) + 1e-3
+                            {
+                                kinks += 1;
+                                continue;
+                            }
+                            let numeric = (up - down) / (2.0 * h as f64);
+                            let a = g[k] as f64;
+                            // f32 network, central differences with a 1% step: 3% plus an
+                            // absolute floor of 2e-3 (the loss is O(1)).
+                            assert!(
+                                (a - numeric).abs() <= 3e-2 * a.abs().max(numeric.abs()) + 2e-3,
+                                "{preset} {form:?} {estimator:?} {irl_form:?}: d loss / d {name}[{k}] \
+                                 analytic {a}, finite differences {numeric}"
+                            );
+                            cases += 1;
+                            taken += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("{cases} finite-difference checks ({kinks} entries skipped at a kink)");
+    // Kinks: ReLU and |x| of the masking loss; a fifth of the entries at most.
+    assert!(kinks <= cases / 5, "{kinks} kinks in {cases} checks");
+    assert_eq!(cases, (4 * 3 + 4 * 2 * 2) * 11);
+}
