@@ -563,6 +563,50 @@ mod tests {
     }
 
     #[test]
+    fn learner_keys_reach_the_settings_and_conflicts_are_named() {
+        use mirl_learn::train::ContrastSet;
+        let p = Path::new("s.toml");
+        let s = Scenario::parse(
+            "name = 'x'\nseed = 1\n[training]\neval_every = 25\nirl_form = 'elementwise'\n\
+             [training.settings]\ncontrast = 'demo_instructions'\n",
+            p,
+        )
+        .unwrap();
+        assert_eq!(s.training.settings.eval_every, 25);
+        assert_eq!(s.training.irl_form, IrlForm::Elementwise);
+        assert_eq!(s.training.settings.contrast, ContrastSet::DemoInstructions);
+        let d = Scenario::parse("name = 'x'\nseed = 1\n", p).unwrap();
+        assert_eq!(d.training.irl_form, IrlForm::Executed);
+        assert_eq!(d.training.settings.contrast, ContrastSet::Release);
+        assert_eq!(d.training.settings.eval_every, 0);
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[training]\neval_every = 5\n[training.settings]\neval_every = 7\n",
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("training.eval_every") && e.contains("s.toml"),
+            "{e}"
+        );
+        let e = Scenario::parse(
+            "name = 'x'\nseed = 1\n[training]\nirl_form = 'broadcast'\n",
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("irl_form") || e.contains("broadcast"), "{e}");
+        // The committed RQ1 scenario is at the paper's lambda with the reference's learner.
+        let rq1 = Scenario::from_file(
+            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-rq1.toml"),
+        )
+        .unwrap();
+        assert_eq!(rq1.training.lambda, 10.0);
+        assert_eq!(rq1.training.irl_form, IrlForm::Executed);
+        assert_eq!(rq1.training.settings.contrast, ContrastSet::Release);
+    }
+
+    #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let p = Path::new("s.toml");
         let e = Scenario::parse("name = 'x'\nseed = 1\n[dataset]\nconfigz = 3\n", p).unwrap_err();

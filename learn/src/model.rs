@@ -77,6 +77,10 @@ impl RewardModel {
     where
         T: Tape<f32, Cpu> + Merge<NoneTape> + Merge<T> + Default,
     {
+        // Every op here accumulates in its CPU backward (dfdx 0.13, checked): Linear (matmul
+        // with beta = 1, bias broadcast-add), `with_empty_tape` on the condition used twice (both
+        // Linear steps add), `broadcast_like` (a stride-0 view), mul/add (`+=`), contiguous
+        // `reshape_like` (same id), the fused MLP (adds). No slice (which assigns).
         let shape = *states.shape();
         let n = shape.0;
         let condition = self.net.0.forward(embeddings);

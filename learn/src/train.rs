@@ -527,6 +527,35 @@ impl<'a> Learner<'a> {
         out
     }
 
+    /// The seeded draws of `phase`: its stream of the run's seed, and the contrast set
+    /// `settings.contrast` says (see [`ContrastSet`]).
+    pub fn phase_draws(&self, phase: Phase) -> Result<SeededDraws> {
+        let s = self.settings;
+        let (prefs, stream_id) = match phase {
+            Phase::Pretrain => (&self.split.train, STREAM_BATCHES),
+            Phase::Finetune => (&self.split.test, STREAM_FINETUNE),
+        };
+        let (instructions, plan) = match (s.contrast, phase) {
+            (ContrastSet::Release, Phase::Pretrain) => (
+                self.carried_instructions(&self.split.train),
+                ContrastPlan::Permutation { size: s.batch_size },
+            ),
+            (ContrastSet::Release, Phase::Finetune) => (
+                self.carried_instructions(&self.split.train),
+                ContrastPlan::Uniform,
+            ),
+            (ContrastSet::DemoInstructions, _) => {
+                (self.carried_instructions(prefs), ContrastPlan::Uniform)
+            }
+        };
+        SeededDraws::new(
+            stream(s.seed, stream_id),
+            self.pool.clone(),
+            instructions,
+            plan,
+        )
+    }
+
     /// Trains `model` for `epochs` of `phase`: pretraining on the split's train preferences at
     /// `lr`, fine-tuning on its test preferences at `lr * finetune_lr_factor`, with contrast
     /// samples drawn as `settings.contrast` says and learning-curve points every
@@ -542,13 +571,9 @@ impl<'a> Learner<'a> {
         progress_total: usize,
     ) -> Result<()> {
         let s = self.settings;
-        let (prefs, lr, stream_id) = match phase {
-            Phase::Pretrain => (&self.split.train, s.lr, STREAM_BATCHES),
-            Phase::Finetune => (
-                &self.split.test,
-                s.lr * s.finetune_lr_factor,
-                STREAM_FINETUNE,
-            ),
+        let (prefs, lr) = match phase {
+            Phase::Pretrain => (&self.split.train, s.lr),
+            Phase::Finetune => (&self.split.test, s.lr * s.finetune_lr_factor),
         };
         let demos = self.demonstrations(prefs);
         if demos.is_empty() {
@@ -557,25 +582,7 @@ impl<'a> Learner<'a> {
                 "no demonstration to train on",
             ));
         }
-        let (instructions, plan) = match (s.contrast, phase) {
-            (ContrastSet::Release, Phase::Pretrain) => (
-                self.carried_instructions(&self.split.train),
-                ContrastPlan::Permutation { size: s.batch_size },
-            ),
-            (ContrastSet::Release, Phase::Finetune) => (
-                self.carried_instructions(&self.split.train),
-                ContrastPlan::Uniform,
-            ),
-            (ContrastSet::DemoInstructions, _) => {
-                (self.carried_instructions(prefs), ContrastPlan::Uniform)
-            }
-        };
-        let mut draws = SeededDraws::new(
-            stream(s.seed, stream_id),
-            self.pool.clone(),
-            instructions,
-            plan,
-        )?;
+        let mut draws = self.phase_draws(phase)?;
         let curve_sets: Vec<(&str, &[Preference])> = match phase {
             Phase::Pretrain => vec![("train", &self.split.train), ("test", &self.split.test)],
             Phase::Finetune => vec![("test", &self.split.test)],

@@ -458,3 +458,126 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
         .to_string();
     assert!(e.contains("0_1_0_0_0"), "{e}");
 }
+
+/// The reference's contrast set: pretraining draws `batch_size` distinct pool pairs per step
+/// (a fresh permutation each epoch), fine-tuning as many as the demonstrations, with the TRAIN
+/// preferences' instructions; `demo_instructions` draws the trained demonstrations' own.
+#[test]
+fn contrast_sets_are_drawn_as_the_reference_draws_them() {
+    use mirl_learn::train::{ContrastSet, Phase};
+    use mirl_learn::trainer::Draws;
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(4, 2, 1).unwrap();
+    let method = Method::preset("lcrl", None, 0.0).unwrap();
+    let learner = Learner::new(data, &method, &HashEncoder, &split, settings(6)).unwrap();
+    let train_demos = learner.demonstrations(&split.train);
+    let test_demos = learner.demonstrations(&split.test);
+    let instructions_of = |demos: &[Demo]| {
+        let mut v: Vec<usize> = demos.iter().map(|d| d.instruction).collect();
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let (train_ids, test_ids) = (instructions_of(&train_demos), instructions_of(&test_demos));
+    assert!(train_ids.iter().all(|i| !test_ids.contains(i)));
+    let mut pre = learner.phase_draws(Phase::Pretrain).unwrap();
+    let mut seen_epochs = Vec::new();
+    for _ in 0..2 {
+        let order = pre.begin_epoch(train_demos.len());
+        let mut sorted = order.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..train_demos.len()).collect::<Vec<_>>());
+        let s = pre.contrast(0, train_demos.len());
+        assert_eq!(s.len(), 512, "pretraining: batch_size samples per step");
+        let mut pairs: Vec<(usize, usize)> =
+            s.iter().map(|d| (d.trajectory, d.instruction)).collect();
+        pairs.sort_unstable();
+        pairs.dedup();
+        assert_eq!(pairs.len(), 512, "a slice of a permutation: no pair twice");
+        assert!(s.iter().all(|d| train_ids.contains(&d.instruction)));
+        assert!(s.iter().all(|d| data.split.train.contains(&d.trajectory)));
+        seen_epochs.push(pairs);
+    }
+    assert_ne!(
+        seen_epochs[0], seen_epochs[1],
+        "a fresh permutation each epoch"
+    );
+    let mut fine = learner.phase_draws(Phase::Finetune).unwrap();
+    fine.begin_epoch(test_demos.len());
+    let s = fine.contrast(0, test_demos.len());
+    assert_eq!(s.len(), test_demos.len());
+    assert!(
+        s.iter().all(|d| train_ids.contains(&d.instruction)),
+        "fine-tuning contrasts with the train instructions"
+    );
+    let mut alt = settings(6);
+    alt.contrast = ContrastSet::DemoInstructions;
+    let learner = Learner::new(data, &method, &HashEncoder, &split, alt).unwrap();
+    let mut pre = learner.phase_draws(Phase::Pretrain).unwrap();
+    pre.begin_epoch(train_demos.len());
+    assert_eq!(pre.contrast(0, train_demos.len()).len(), train_demos.len());
+    let mut fine = learner.phase_draws(Phase::Finetune).unwrap();
+    fine.begin_epoch(test_demos.len());
+    let s = fine.contrast(0, test_demos.len());
+    assert!(s.iter().all(|d| test_ids.contains(&d.instruction)));
+}
+
+/// `eval_every` logs learning-curve points of the train and test preferences during
+/// pretraining and of the test preferences during fine-tuning, at the right epochs.
+#[test]
+fn eval_every_logs_learning_curves() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let method = Method::preset("masked-oracle", None, 10.0).unwrap();
+    let mut s = settings(6);
+    s.eval_every = 2;
+    s.finetune_epochs = 3;
+    let learner = Learner::new(data, &method, &HashEncoder, &split, s).unwrap();
+    let mut rec = Recorder(vec![]);
+    let out = learner.run(&mut rec).unwrap();
+    let curves: Vec<(String, usize, String, f64, f64)> = rec
+        .0
+        .iter()
+        .filter_map(|e| match e {
+            LogEvent::Curve {
+                phase,
+                epoch,
+                preferences,
+                win_rate,
+                cost_spread,
+                ..
+            } => Some((
+                phase.clone(),
+                *epoch,
+                preferences.clone(),
+                *win_rate,
+                *cost_spread,
+            )),
+            _ => None,
+        })
+        .collect();
+    let keys: Vec<(&str, usize, &str)> = curves
+        .iter()
+        .map(|(p, e, s, _, _)| (p.as_str(), *e, s.as_str()))
+        .collect();
+    assert_eq!(
+        keys,
+        vec![
+            ("pretrain", 2, "train"),
+            ("pretrain", 2, "test"),
+            ("pretrain", 4, "train"),
+            ("pretrain", 4, "test"),
+            ("pretrain", 6, "train"),
+            ("pretrain", 6, "test"),
+            ("finetune", 2, "test"),
+        ]
+    );
+    assert!(
+        curves
+            .iter()
+            .all(|c| (0.0..=1.0).contains(&c.3) && c.4 >= 0.0)
+    );
+    // The last pretraining point is the pretrain evaluation's win rate (same model, same pairs).
+    assert!((curves[4].3 - out.reports[0].overall.win_rate).abs() < 1e-12);
+    assert!((curves[4].4 - out.reports[0].overall.cost_spread).abs() < 1e-12);
+}
