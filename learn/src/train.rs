@@ -596,7 +596,7 @@ impl<'a> Learner<'a> {
                     irl: loss.irl,
                     mask: loss.mask,
                 })?;
-                if s.eval_every > 0 && epoch % s.eval_every == 0 {
+                if s.eval_every > 0 && epoch.is_multiple_of(s.eval_every) {
                     for (name, set) in &curve_sets {
                         if set.is_empty() {
                             continue;
