@@ -261,6 +261,35 @@ fn gradient_error(name: &str, got: &[f32], want: &[f32], state_grad: &[f32]) -> 
     relative_l2(got, want)
 }
 
+/// Every parameter's [`gradient_error`] against the reference gradients in `dir`, printed.
+fn gradient_report(
+    dir: &Path,
+    grads: &Gradients<f32, Cpu>,
+    model: &RewardModel,
+    state_grad: &[f32],
+    lambda: f32,
+) -> Vec<(&'static str, f64)> {
+    let report: Vec<(&'static str, f64)> = PARAMS
+        .iter()
+        .map(|name| {
+            let want = f32s(&dir.join(format!("{name}.npy")));
+            (
+                *name,
+                gradient_error(name, &grad(grads, &model.net, name), &want, state_grad),
+            )
+        })
+        .collect();
+    println!(
+        "golden step gradients (lambda = {lambda}): {}",
+        report
+            .iter()
+            .map(|(n, r)| format!("{n} {r:.1e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    report
+}
+
 fn relative(got: f64, want: f64) -> f64 {
     (got - want).abs() / want.abs().max(1e-12)
 }
@@ -439,26 +468,13 @@ fn golden_step_matches_the_reference_costs_losses_and_gradients() {
         println!("golden step: {key} {got:.9} vs {want:.9} (relative {r:.2e})");
         assert!(r <= 1e-5, "{key}: {got} vs {want}");
     }
-    let mut report = Vec::new();
-    for name in PARAMS {
-        let want = f32s(&fx.dir.join("grads").join(format!("{name}.npy")));
-        let r = gradient_error(
-            name,
-            &grad(&grads, &model.net, name),
-            &want,
-            &step.loss.grad,
-        );
-        report.push((name, r));
-    }
-    println!(
-        "golden step gradients (lambda = {lambda}): {}",
-        report
-            .iter()
-            .map(|(n, r)| format!("{n} {r:.1e}"))
-            .collect::<Vec<_>>()
-            .join(", ")
+    let lambda10 = gradient_report(
+        &fx.dir.join("grads"),
+        &grads,
+        &model,
+        &step.loss.grad,
+        lambda,
     );
-    let lambda10 = report;
 
     // L_IRL alone: the LC-RL step.
     let lcrl = golden_methods(0.0);
@@ -476,24 +492,12 @@ fn golden_step_matches_the_reference_costs_losses_and_gradients() {
         )
         .unwrap();
     assert!(relative(step.loss.total, e["maxent_loss"].as_f64().unwrap()) <= 1e-5);
-    let mut report = Vec::new();
-    for name in PARAMS {
-        let want = f32s(&fx.dir.join("grads-irl").join(format!("{name}.npy")));
-        let r = gradient_error(
-            name,
-            &grad(&grads, &model.net, name),
-            &want,
-            &step.loss.grad,
-        );
-        report.push((name, r));
-    }
-    println!(
-        "golden step gradients (lambda = 0): {}",
-        report
-            .iter()
-            .map(|(n, r)| format!("{n} {r:.1e}"))
-            .collect::<Vec<_>>()
-            .join(", ")
+    let report = gradient_report(
+        &fx.dir.join("grads-irl"),
+        &grads,
+        &model,
+        &step.loss.grad,
+        0.0,
     );
     for (name, r) in lambda10 {
         assert!(
