@@ -1,165 +1,916 @@
-//! `mirl check`: the CI regression of win rates. A sweep's summary (all preferences, every
-//! method x demos x phase) is compared with a committed baseline; a mean win rate more than the
-//! baseline's tolerance below its baseline, or Masked IRL (oracle) more than the tolerance below
-//! LC-RL, fails the check.
+//! `mirl check`: the CI regression gate of win rates. It owns the baseline file
+//! (`results/ci-baseline/baseline.json`: every gated cell's per-seed win rates and cost spreads,
+//! the ordering claims, one digest per run, and who wrote it when and why) and the gate's tests:
+//!
+//! - **cells**: per method x demos x phase, the mean over seeds of the win rate on all of the
+//!   phase's preferences. One-sided equal-variance two-sample t test of now against the baseline
+//!   (seeds as samples); a regression when the mean fell by more than `t(1 - a) x SE`, with the
+//!   per-test rate `a` the family-wise false-alarm rate divided by the number of tests
+//!   (Bonferroni). The minimum detectable drop is `(t(1 - a) + t(power)) x SE`: a drop that
+//!   large fails with probability `power`.
+//! - **orderings**: the paper's claims at CI scale, per seed and paired (same seed and demos):
+//!   Masked IRL (oracle) and the explicit oracle mask above LC-RL on the train preferences after
+//!   pretraining. The per-seed advantage is tested like a cell: the margin it must stay above
+//!   is the baseline's advantage minus that test's threshold. A positive margin is the claim
+//!   "above by at least the margin"; where the baseline's seeds support none, the report says so
+//!   and the check is "not more than -margin below" (it still catches a collapse).
+//! - **near-constant reward**: a run whose median over preferences of the cost spread (the
+//!   standard deviation of its learned test costs) is below `near_constant_fraction` of the
+//!   smallest such median of the baseline's seeds of that cell; a failure of its own.
+//! - **exactness** (a warning only): on one machine kind a sweep is deterministic, so every
+//!   run's numbers are compared bit for bit with the baseline's digests; a change that alters
+//!   numbers without rewriting the baseline is reported.
 
-use crate::report::SummaryRow;
+use crate::stats;
+use crate::sweep::RunResult;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// One compared cell of the baseline.
+/// The gate's statistical settings, recorded in the baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GateRule {
+    /// Family-wise false-alarm rate: the probability that a learner as good as the baseline's,
+    /// run with fresh noise (a numerics change, another CPU kind), fails any cell or ordering
+    /// test.
+    pub false_alarm_rate: f64,
+    /// Probability with which a drop of the minimum detectable size fails its test.
+    pub power: f64,
+    /// Near-constant reward: a run's median cost spread below this fraction of the smallest
+    /// median cost spread of the baseline's seeds of the same cell.
+    pub near_constant_fraction: f64,
+}
+
+impl Default for GateRule {
+    fn default() -> Self {
+        GateRule {
+            false_alarm_rate: 0.05,
+            power: 0.8,
+            near_constant_fraction: 0.1,
+        }
+    }
+}
+
+impl GateRule {
+    fn validate(&self) -> Result<()> {
+        for (key, v, lo, hi) in [
+            ("false_alarm_rate", self.false_alarm_rate, 0.0, 0.5),
+            ("power", self.power, 0.5, 1.0),
+            (
+                "near_constant_fraction",
+                self.near_constant_fraction,
+                0.0,
+                1.0,
+            ),
+        ] {
+            if !(v.is_finite() && v > lo && v < hi) {
+                bail!("rule.{key} must be in ({lo}, {hi}), got {v}");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One gated cell of the baseline: a method at a demonstration count in a phase.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaselineCell {
-    /// Method (with lambda, as in the summary).
+    /// Method (with lambda, mask noise and instructions, as in the summary).
     pub method: String,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// Phase: pretrain, zero_shot or finetuned.
+    pub phase: String,
+    /// Mean win rate over seeds (all the phase's preferences), for reading.
+    pub win_rate: f64,
+    /// Its standard error over seeds, for reading.
+    pub win_rate_se: f64,
+    /// The seeds, in the order of the per-seed values.
+    pub seeds: Vec<u64>,
+    /// Win rate of each seed (mean over the phase's preferences).
+    pub win_rates: Vec<f64>,
+    /// Median over the phase's preferences of each seed's cost spread (`None`: not recorded).
+    pub cost_spreads: Vec<Option<f64>>,
+}
+
+/// A claim of the paper checked per seed: `better` above `worse`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OrderingClaim {
+    /// The method claimed better.
+    pub better: String,
+    /// The method it beats.
+    pub worse: String,
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
     pub phase: String,
-    /// Mean win rate over seeds, all preferences.
-    pub win_rate: f64,
-    /// Its standard error over seeds.
-    pub win_rate_se: f64,
-    /// Seeds.
-    pub seeds: u64,
+}
+
+/// The digest of one run's numbers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunDigest {
+    /// Method label.
+    pub method: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// SHA-256 of the run's evaluation reports (every number it produced).
+    pub sha256: String,
 }
 
 /// `results/ci-baseline/baseline.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Baseline {
-    /// Scenario the baseline was measured with.
+    /// Scenario name the baseline was measured with.
     pub scenario: String,
-    /// Allowed drop of a mean win rate, and allowed deficit of Masked IRL below LC-RL.
-    pub tolerance: f64,
-    /// How the tolerance was derived.
-    pub tolerance_rule: String,
-    /// The cells.
+    /// SHA-256 of the scenario file.
+    pub scenario_sha256: String,
+    /// Commit of the code that measured it (`-dirty` with uncommitted changes).
+    pub commit: String,
+    /// Why it was written (`--reason`).
+    pub reason: String,
+    /// Architecture, OS and CPU model it was measured on.
+    pub platform: String,
+    /// The gate's settings.
+    pub rule: GateRule,
+    /// The gated cells.
     pub cells: Vec<BaselineCell>,
+    /// The ordering claims.
+    pub orderings: Vec<OrderingClaim>,
+    /// One digest per run.
+    pub runs: Vec<RunDigest>,
 }
 
-/// The cells a check compares: every method x demos x phase on all preferences.
-pub fn cells(rows: &[SummaryRow]) -> Vec<BaselineCell> {
-    let mut out: Vec<BaselineCell> = rows
+/// Where and by what a baseline is written.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Provenance {
+    /// Scenario name.
+    pub scenario: String,
+    /// SHA-256 of the scenario file.
+    pub scenario_sha256: String,
+    /// Commit of the code.
+    pub commit: String,
+    /// Why.
+    pub reason: String,
+    /// Machine kind.
+    pub platform: String,
+}
+
+/// The label of a run's method, as the summary tables write it.
+pub fn method_label(r: &RunResult) -> String {
+    let mut label = r.spec.method.clone();
+    if let Some(l) = r.spec.lambda {
+        let _ = write!(label, " (lambda {l})");
+    }
+    if let Some(n) = r.spec.mask_noise {
+        let _ = write!(label, " (FP {}, FN {})", n.false_positive, n.false_negative);
+    }
+    match r.spec.instructions().name() {
+        "ambiguous" => label.push_str(" AI"),
+        "disambiguated" => label.push_str(" DI"),
+        _ => {}
+    }
+    label
+}
+
+/// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
+pub fn run_digest(r: &RunResult) -> String {
+    let json = serde_json::to_vec(&r.reports).expect("reports serialise");
+    Sha256::digest(&json)
         .iter()
-        .filter(|r| r.density == "all")
-        .map(|r| BaselineCell {
-            method: r.label(),
-            demos: r.demos,
-            phase: r.phase.clone(),
-            win_rate: r.win_rate,
-            win_rate_se: r.win_rate_se,
-            seeds: r.seeds,
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// SHA-256 of a file's bytes.
+pub fn file_sha256(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+/// This machine kind: architecture, OS and CPU model.
+pub fn platform() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
         })
-        .collect();
-    out.sort_by(|a, b| (&a.phase, &a.method, a.demos).cmp(&(&b.phase, &b.method, b.demos)));
+        .unwrap_or_else(|| "unknown CPU".into());
+    format!("{}-{} {cpu}", std::env::consts::ARCH, std::env::consts::OS)
+}
+
+type CellKey = (String, u64, String);
+
+/// Per cell, per seed: (win rate, median cost spread).
+fn per_seed(results: &[RunResult]) -> BTreeMap<CellKey, BTreeMap<u64, (f64, Option<f64>)>> {
+    let mut out: BTreeMap<CellKey, BTreeMap<u64, (f64, Option<f64>)>> = BTreeMap::new();
+    for r in results {
+        let label = method_label(r);
+        for rep in &r.reports {
+            let spreads: Option<Vec<f64>> = rep.preferences.iter().map(|p| p.cost_spread).collect();
+            let median = spreads.filter(|v| !v.is_empty()).map(|mut v| {
+                v.sort_by(f64::total_cmp);
+                let n = v.len();
+                if n % 2 == 1 {
+                    v[n / 2]
+                } else {
+                    0.5 * (v[n / 2 - 1] + v[n / 2])
+                }
+            });
+            out.entry((label.clone(), r.spec.demos as u64, rep.phase.clone()))
+                .or_default()
+                .insert(r.spec.seed, (rep.overall.win_rate, median));
+        }
+    }
     out
 }
 
-/// The tolerance rule: three times the largest standard error over seeds of any compared cell
-/// (the seed-to-seed spread), at least 0.01.
-pub fn tolerance(cells: &[BaselineCell]) -> f64 {
-    let max_se = cells.iter().map(|c| c.win_rate_se).fold(0.0, f64::max);
-    (3.0 * max_se).max(0.01)
-}
-
-/// Builds a baseline from a sweep's summary rows.
-pub fn baseline(scenario: &str, rows: &[SummaryRow]) -> Baseline {
-    let cells = cells(rows);
-    Baseline {
-        scenario: scenario.to_string(),
-        tolerance: tolerance(&cells),
-        tolerance_rule: "3 x the largest standard error over seeds of any cell (min 0.01)".into(),
-        cells,
+/// The paper's claims at CI scale, for the methods and demo counts the results have.
+fn claims(cells: &[BaselineCell]) -> Vec<OrderingClaim> {
+    let mut out = Vec::new();
+    for worse in cells
+        .iter()
+        .filter(|c| c.method == "lcrl" && c.phase == "pretrain")
+    {
+        for better in cells.iter().filter(|c| {
+            c.phase == "pretrain"
+                && c.demos == worse.demos
+                && (c.method == "explicit-oracle" || c.method.starts_with("masked-oracle (lambda"))
+                && !c.method.contains("(FP")
+                && !c.method.ends_with(" AI")
+                && !c.method.ends_with(" DI")
+        }) {
+            out.push(OrderingClaim {
+                better: better.method.clone(),
+                worse: worse.method.clone(),
+                demos: worse.demos,
+                phase: worse.phase.clone(),
+            });
+        }
     }
+    out
 }
 
-/// Reads `dir/baseline.json`.
+/// Builds a baseline from a sweep's results (errors when fewer than two seeds make a cell).
+pub fn build_baseline(
+    provenance: Provenance,
+    rule: GateRule,
+    results: &[RunResult],
+) -> Result<Baseline> {
+    rule.validate()?;
+    let mut cells = Vec::new();
+    for ((method, demos, phase), seeds) in per_seed(results) {
+        if seeds.len() < 2 {
+            bail!(
+                "{method} at {demos} demos ({phase}) has {} seed(s): the gate needs at least 2",
+                seeds.len()
+            );
+        }
+        let win_rates: Vec<f64> = seeds.values().map(|v| v.0).collect();
+        cells.push(BaselineCell {
+            method,
+            demos,
+            phase,
+            win_rate: stats::mean(&win_rates),
+            win_rate_se: stats::std_err(&win_rates),
+            seeds: seeds.keys().copied().collect(),
+            win_rates,
+            cost_spreads: seeds.values().map(|v| v.1).collect(),
+        });
+    }
+    let mut runs: Vec<RunDigest> = results
+        .iter()
+        .map(|r| RunDigest {
+            method: method_label(r),
+            seed: r.spec.seed,
+            demos: r.spec.demos as u64,
+            sha256: run_digest(r),
+        })
+        .collect();
+    runs.sort_by(|a, b| (&a.method, a.demos, a.seed).cmp(&(&b.method, b.demos, b.seed)));
+    let b = Baseline {
+        scenario: provenance.scenario,
+        scenario_sha256: provenance.scenario_sha256,
+        commit: provenance.commit,
+        reason: provenance.reason,
+        platform: provenance.platform,
+        rule,
+        orderings: claims(&cells),
+        cells,
+        runs,
+    };
+    Ok(b)
+}
+
+/// The ordering claims `report` does not support as "above": those whose margin is not above 0
+/// (checked as "not more than -margin below" instead).
+pub fn unsupported_claims(report: &GateReport) -> Vec<String> {
+    report
+        .orderings
+        .iter()
+        .filter(|o| o.margin.is_nan() || o.margin <= 0.0)
+        .map(|o| {
+            format!(
+                "{} above {} at {} demos ({}): advantage {:+.4} with threshold {:.4} leaves no \
+                 positive margin; checked as not more than {:.4} below",
+                o.claim.better,
+                o.claim.worse,
+                o.claim.demos,
+                o.claim.phase,
+                o.baseline_advantage,
+                o.threshold,
+                -o.margin
+            )
+        })
+        .collect()
+}
+
+/// Reads and validates `dir/baseline.json`.
 pub fn load_baseline(dir: &Path) -> Result<Baseline> {
     let path = dir.join("baseline.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("reading the baseline {}", path.display()))?;
     let b: Baseline =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    if !(b.tolerance.is_finite() && b.tolerance >= 0.0) {
-        bail!("{}: tolerance must be finite and >= 0", path.display());
+    b.rule
+        .validate()
+        .with_context(|| path.display().to_string())?;
+    for (i, c) in b.cells.iter().enumerate() {
+        if c.seeds.len() < 2
+            || c.win_rates.len() != c.seeds.len()
+            || c.cost_spreads.len() != c.seeds.len()
+        {
+            bail!(
+                "{}: cells[{i}] needs at least 2 seeds and one win rate and cost spread per seed",
+                path.display()
+            );
+        }
+        if c.win_rates.iter().any(|w| !(0.0..=1.0).contains(w)) {
+            bail!("{}: cells[{i}].win_rates must be in [0, 1]", path.display());
+        }
+    }
+    for (i, o) in b.orderings.iter().enumerate() {
+        for m in [&o.better, &o.worse] {
+            if !b
+                .cells
+                .iter()
+                .any(|c| &c.method == m && c.demos == o.demos && c.phase == o.phase)
+            {
+                bail!(
+                    "{}: orderings[{i}] names {m} at {} demos ({}), which no cell has",
+                    path.display(),
+                    o.demos,
+                    o.phase
+                );
+            }
+        }
     }
     Ok(b)
 }
 
-/// Compares `rows` with `baseline`; returns the report and whether the check passed.
-pub fn compare(baseline: &Baseline, rows: &[SummaryRow]) -> (String, bool) {
-    let now = cells(rows);
-    let tol = baseline.tolerance;
-    let mut text = String::new();
-    let mut ok = true;
-    let _ = writeln!(
-        text,
-        "{:<36} {:>5} {:<10} {:>9} {:>9} {:>8}",
-        "method", "demos", "phase", "baseline", "now", "change"
-    );
-    for b in &baseline.cells {
-        let found = now
-            .iter()
-            .find(|c| c.method == b.method && c.demos == b.demos && c.phase == b.phase);
-        match found {
-            Some(c) => {
-                let change = c.win_rate - b.win_rate;
-                let bad = change < -tol;
-                ok &= !bad;
-                let _ = writeln!(
-                    text,
-                    "{:<36} {:>5} {:<10} {:>9.3} {:>9.3} {:>+8.3}{}",
-                    b.method,
-                    b.demos,
-                    b.phase,
-                    b.win_rate,
-                    c.win_rate,
-                    change,
-                    if bad { "  REGRESSION" } else { "" }
-                );
-            }
-            None => {
-                ok = false;
-                let _ = writeln!(
-                    text,
-                    "{:<36} {:>5} {:<10} {:>9.3} {:>9} MISSING",
-                    b.method, b.demos, b.phase, b.win_rate, "-"
-                );
-            }
-        }
+/// The verdict of one cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellVerdict {
+    /// The baseline's cell.
+    pub method: String,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// Phase.
+    pub phase: String,
+    /// Baseline mean.
+    pub baseline: f64,
+    /// Mean now (NaN when missing).
+    pub now: f64,
+    /// Seeds now.
+    pub seeds: usize,
+    /// now - baseline.
+    pub difference: f64,
+    /// Standard error of the difference.
+    pub se: f64,
+    /// A fall larger than this fails.
+    pub threshold: f64,
+    /// Minimum detectable drop.
+    pub detectable_drop: f64,
+    /// Fewer than two seeds now.
+    pub missing: bool,
+    /// The test failed.
+    pub regression: bool,
+}
+
+/// The verdict of one ordering claim.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrderingVerdict {
+    /// The claim.
+    pub claim: OrderingClaim,
+    /// Mean per-seed advantage of the baseline.
+    pub baseline_advantage: f64,
+    /// Mean per-seed advantage now.
+    pub now_advantage: f64,
+    /// Standard error of the change of the advantage.
+    pub se: f64,
+    /// The test's threshold.
+    pub threshold: f64,
+    /// The advantage now must be above this: the baseline's advantage minus the threshold. The
+    /// baseline supports the claim "better above worse" when it is positive; otherwise the
+    /// check is the weaker "better not more than -margin below worse".
+    pub margin: f64,
+    /// Seeds where the claim holds now.
+    pub seeds_holding: usize,
+    /// Paired seeds now.
+    pub seeds: usize,
+    /// The claim failed (or its seeds are missing).
+    pub failed: bool,
+}
+
+/// A run whose reward is near-constant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NearConstant {
+    /// Method label.
+    pub method: String,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// Phase.
+    pub phase: String,
+    /// Seed.
+    pub seed: u64,
+    /// Its median cost spread.
+    pub spread: f64,
+    /// The floor.
+    pub floor: f64,
+}
+
+/// How the numbers compare bit for bit with the baseline's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Exactness {
+    /// Runs compared.
+    pub compared: usize,
+    /// Runs whose numbers differ (label, demos, seed).
+    pub differing: Vec<String>,
+    /// Baseline runs absent now.
+    pub absent: usize,
+    /// The scenario file changed since the baseline.
+    pub scenario_changed: bool,
+    /// The machine kind differs from the baseline's.
+    pub other_platform: bool,
+}
+
+impl Exactness {
+    /// Every run equals the baseline's, from the same scenario file.
+    pub fn exact(&self) -> bool {
+        self.differing.is_empty() && self.absent == 0 && !self.scenario_changed
     }
-    // Corrupted oracle masks (a mask-noise sweep) are not the oracle this rule is about.
-    let noisy: std::collections::HashSet<String> = rows
-        .iter()
-        .filter(|r| r.mask_noise.is_some())
-        .map(|r| r.label())
-        .collect();
-    for c in now
-        .iter()
-        .filter(|c| c.method.starts_with("masked-oracle") && !noisy.contains(&c.method))
-    {
-        if let Some(l) = now
-            .iter()
-            .find(|l| l.method == "lcrl" && l.demos == c.demos && l.phase == c.phase)
-            && c.win_rate < l.win_rate - tol
-        {
-            ok = false;
+}
+
+/// Everything `mirl check` reports.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GateReport {
+    /// The baseline's rule.
+    pub rule: GateRule,
+    /// Number of tests sharing the false-alarm rate.
+    pub tests: usize,
+    /// Per-test false-alarm rate.
+    pub per_test_rate: f64,
+    /// Cell verdicts.
+    pub cells: Vec<CellVerdict>,
+    /// Ordering verdicts.
+    pub orderings: Vec<OrderingVerdict>,
+    /// Near-constant runs.
+    pub near_constant: Vec<NearConstant>,
+    /// Run x phase pairs without recorded cost spreads (not checked).
+    pub spreads_unrecorded: usize,
+    /// Bit-for-bit comparison.
+    pub exactness: Exactness,
+    /// The baseline's provenance, for the report.
+    pub baseline_commit: String,
+    /// Why the baseline was written.
+    pub baseline_reason: String,
+}
+
+impl GateReport {
+    /// No cell regressed or is missing, every claim holds, no reward is near-constant.
+    pub fn passed(&self) -> bool {
+        !self.cells.iter().any(|c| c.regression || c.missing)
+            && !self.orderings.iter().any(|o| o.failed)
+            && self.near_constant.is_empty()
+    }
+
+    /// The report as `mirl check` prints it.
+    pub fn render(&self) -> String {
+        let mut t = String::new();
+        let _ = writeln!(
+            t,
+            "Regression gate: {} tests, family-wise false-alarm rate {} (Bonferroni: {:.5} per \
+             test, one-sided t); minimum detectable drop at power {}.",
+            self.tests, self.rule.false_alarm_rate, self.per_test_rate, self.rule.power
+        );
+        let _ = writeln!(
+            t,
+            "\nWin rate, all preferences of the phase (mean over seeds):\n{:<28} {:>5} {:<9} {:>8} \
+             {:>8} {:>8} {:>7} {:>9} {:>7}  verdict",
+            "method", "demos", "phase", "baseline", "now", "diff", "SE", "threshold", "MDD"
+        );
+        for c in &self.cells {
+            let verdict = if c.missing {
+                "MISSING (fewer than 2 seeds)"
+            } else if c.regression {
+                "REGRESSION"
+            } else {
+                "ok"
+            };
             let _ = writeln!(
-                text,
-                "{} at {} demos ({}): {:.3}, more than {tol:.3} below LC-RL's {:.3}",
-                c.method, c.demos, c.phase, c.win_rate, l.win_rate
+                t,
+                "{:<28} {:>5} {:<9} {:>8.4} {:>8.4} {:>+8.4} {:>7.4} {:>9.4} {:>7.4}  {verdict}",
+                c.method,
+                c.demos,
+                c.phase,
+                c.baseline,
+                c.now,
+                c.difference,
+                c.se,
+                -c.threshold,
+                c.detectable_drop
             );
         }
+        let _ = writeln!(
+            t,
+            "\nOrderings (per seed, paired; advantage = better - worse):\n{:<46} {:>5} {:>9} \
+             {:>9} {:>7} {:>8} {:>7}  verdict",
+            "claim", "demos", "baseline", "now", "SE", "margin", "seeds"
+        );
+        for o in &self.orderings {
+            let _ = writeln!(
+                t,
+                "{:<46} {:>5} {:>+9.4} {:>+9.4} {:>7.4} {:>+8.4} {:>3}/{:<3}  {}",
+                format!("{} > {} ({})", o.claim.better, o.claim.worse, o.claim.phase),
+                o.claim.demos,
+                o.baseline_advantage,
+                o.now_advantage,
+                o.se,
+                o.margin,
+                o.seeds_holding,
+                o.seeds,
+                if o.failed { "ORDERING FAILED" } else { "ok" }
+            );
+        }
+        for u in unsupported_claims(self) {
+            let _ = writeln!(t, "  not supported by the baseline: {u}");
+        }
+        let _ = writeln!(t);
+        if self.near_constant.is_empty() {
+            let _ = writeln!(t, "Near-constant reward: none.");
+        }
+        for n in &self.near_constant {
+            let _ = writeln!(
+                t,
+                "NEAR-CONSTANT REWARD: {} at {} demos, seed {} ({}): median cost spread {:.4} \
+                 below the floor {:.4}",
+                n.method, n.demos, n.seed, n.phase, n.spread, n.floor
+            );
+        }
+        if self.spreads_unrecorded > 0 {
+            let _ = writeln!(
+                t,
+                "({} run phases have no recorded cost spreads: not checked for a near-constant \
+                 reward)",
+                self.spreads_unrecorded
+            );
+        }
+        let e = &self.exactness;
+        if e.exact() {
+            let _ = writeln!(
+                t,
+                "Exactness: all {} runs equal the baseline's bit for bit (baseline {}).",
+                e.compared, self.baseline_commit
+            );
+        } else {
+            let _ = writeln!(
+                t,
+                "WARNING (exactness): {} of {} runs differ from the baseline's numbers{}{}{}: \
+                 the baseline was written at {} ({:?}). If the change is meant to alter numbers, \
+                 rewrite it with `mirl check --write-baseline --reason \"...\"`.",
+                e.differing.len(),
+                e.compared,
+                if e.absent > 0 {
+                    format!(", {} baseline runs are absent", e.absent)
+                } else {
+                    String::new()
+                },
+                if e.scenario_changed {
+                    ", the scenario file changed"
+                } else {
+                    ""
+                },
+                if e.other_platform {
+                    " (another machine kind than the baseline's: differences are expected)"
+                } else {
+                    ""
+                },
+                self.baseline_commit,
+                self.baseline_reason
+            );
+            for d in e.differing.iter().take(10) {
+                let _ = writeln!(t, "  differs: {d}");
+            }
+        }
+        let _ = writeln!(
+            t,
+            "\nGate: {}",
+            if self.passed() { "passed" } else { "FAILED" }
+        );
+        t
     }
-    let _ = writeln!(
-        text,
-        "tolerance {tol:.3} ({}): {}",
-        baseline.tolerance_rule,
-        if ok { "passed" } else { "FAILED" }
-    );
-    (text, ok)
+}
+
+/// The critical values of a one-sided test at `per_test` with `df` degrees of freedom:
+/// (t(1 - per_test), t(power)).
+pub fn critical_values(per_test: f64, power: f64, df: f64) -> (f64, f64) {
+    (
+        stats::t_quantile(1.0 - per_test, df),
+        stats::t_quantile(power, df),
+    )
+}
+
+/// One-sided test of `now` against `base` (seeds as samples) with `critical` from
+/// [`critical_values`] (`None`: computed here): (difference of means, its SE, the threshold a
+/// fall must exceed to fail, the minimum detectable drop).
+pub fn drop_test(
+    base: &[f64],
+    now: &[f64],
+    rule: &GateRule,
+    per_test: f64,
+    critical: Option<(f64, f64)>,
+) -> (f64, f64, f64, f64) {
+    let diff = stats::mean(now) - stats::mean(base);
+    let (se, df) = stats::pooled_diff_se(base, now);
+    if df < 1.0 {
+        return (diff, se, f64::NAN, f64::NAN);
+    }
+    let (t_alarm, t_power) = critical.unwrap_or_else(|| critical_values(per_test, rule.power, df));
+    (diff, se, t_alarm * se, (t_alarm + t_power) * se)
+}
+
+/// Runs the gate's tests on `results` against `baseline`.
+pub fn evaluate(
+    baseline: &Baseline,
+    results: &[RunResult],
+    scenario_sha256: &str,
+    platform: &str,
+) -> GateReport {
+    let rule = baseline.rule;
+    let now = per_seed(results);
+    let mut critical: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
+    let tests = baseline.cells.len() + baseline.orderings.len();
+    let per_test = rule.false_alarm_rate / tests.max(1) as f64;
+    let key = |c: &BaselineCell| (c.method.clone(), c.demos, c.phase.clone());
+    let mut cells = Vec::new();
+    let mut near_constant = Vec::new();
+    let mut spreads_unrecorded = 0;
+    for c in &baseline.cells {
+        let seeds = now.get(&key(c)).cloned().unwrap_or_default();
+        let values: Vec<f64> = seeds.values().map(|v| v.0).collect();
+        let missing = values.len() < 2;
+        let (difference, se, threshold, detectable_drop) = if missing {
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
+        } else {
+            {
+                let df = (c.win_rates.len() + values.len() - 2) as f64;
+                let crit = *critical
+                    .entry(df as u64)
+                    .or_insert_with(|| critical_values(per_test, rule.power, df));
+                drop_test(&c.win_rates, &values, &rule, per_test, Some(crit))
+            }
+        };
+        cells.push(CellVerdict {
+            method: c.method.clone(),
+            demos: c.demos,
+            phase: c.phase.clone(),
+            baseline: stats::mean(&c.win_rates),
+            now: if missing {
+                f64::NAN
+            } else {
+                stats::mean(&values)
+            },
+            seeds: values.len(),
+            difference,
+            se,
+            threshold,
+            detectable_drop,
+            missing,
+            regression: !missing && difference < -threshold,
+        });
+        let floor = c
+            .cost_spreads
+            .iter()
+            .copied()
+            .collect::<Option<Vec<f64>>>()
+            .map(|v| rule.near_constant_fraction * v.into_iter().fold(f64::INFINITY, f64::min));
+        for (seed, (_, spread)) in &seeds {
+            match (spread, floor) {
+                (Some(s), Some(f)) if *s < f => near_constant.push(NearConstant {
+                    method: c.method.clone(),
+                    demos: c.demos,
+                    phase: c.phase.clone(),
+                    seed: *seed,
+                    spread: *s,
+                    floor: f,
+                }),
+                (Some(_), Some(_)) => {}
+                _ => spreads_unrecorded += 1,
+            }
+        }
+    }
+    let mut orderings = Vec::new();
+    for o in &baseline.orderings {
+        let cell = |m: &str| {
+            baseline
+                .cells
+                .iter()
+                .find(|c| c.method == m && c.demos == o.demos && c.phase == o.phase)
+        };
+        let advantage = |better: &BTreeMap<u64, f64>, worse: &BTreeMap<u64, f64>| -> Vec<f64> {
+            better
+                .iter()
+                .filter_map(|(s, b)| worse.get(s).map(|w| b - w))
+                .collect()
+        };
+        let base_map = |m: &str| -> BTreeMap<u64, f64> {
+            cell(m)
+                .map(|c| {
+                    c.seeds
+                        .iter()
+                        .copied()
+                        .zip(c.win_rates.iter().copied())
+                        .collect()
+                })
+                .unwrap_or_default()
+        };
+        let now_map = |m: &str| -> BTreeMap<u64, f64> {
+            now.get(&(m.to_string(), o.demos, o.phase.clone()))
+                .map(|s| s.iter().map(|(k, v)| (*k, v.0)).collect())
+                .unwrap_or_default()
+        };
+        let base_adv = advantage(&base_map(&o.better), &base_map(&o.worse));
+        let now_adv = advantage(&now_map(&o.better), &now_map(&o.worse));
+        let (_, se, threshold, _) = drop_test(&base_adv, &now_adv, &rule, per_test, None);
+        let baseline_advantage = stats::mean(&base_adv);
+        let now_advantage = if now_adv.is_empty() {
+            f64::NAN
+        } else {
+            stats::mean(&now_adv)
+        };
+        let margin = if base_adv.len() < 2 {
+            f64::NAN
+        } else {
+            baseline_advantage - threshold
+        };
+        let failed = now_adv.len() < 2
+            || now_advantage.is_nan()
+            || margin.is_nan()
+            || now_advantage <= margin;
+        orderings.push(OrderingVerdict {
+            claim: o.clone(),
+            baseline_advantage,
+            now_advantage,
+            se,
+            threshold,
+            margin,
+            seeds_holding: now_adv.iter().filter(|a| **a > 0.0).count(),
+            seeds: now_adv.len(),
+            failed,
+        });
+    }
+    // Bit-for-bit: the baseline's digests against this run's.
+    let digests: BTreeMap<(String, u64, u64), String> = results
+        .iter()
+        .map(|r| {
+            (
+                (method_label(r), r.spec.demos as u64, r.spec.seed),
+                run_digest(r),
+            )
+        })
+        .collect();
+    let mut differing = Vec::new();
+    let mut absent = 0;
+    let mut compared = 0;
+    for d in &baseline.runs {
+        match digests.get(&(d.method.clone(), d.demos, d.seed)) {
+            Some(h) => {
+                compared += 1;
+                if *h != d.sha256 {
+                    differing.push(format!(
+                        "{} at {} demos, seed {}",
+                        d.method, d.demos, d.seed
+                    ));
+                }
+            }
+            None => absent += 1,
+        }
+    }
+    GateReport {
+        rule,
+        tests,
+        per_test_rate: per_test,
+        cells,
+        orderings,
+        near_constant,
+        spreads_unrecorded,
+        exactness: Exactness {
+            compared,
+            differing,
+            absent,
+            scenario_changed: scenario_sha256 != baseline.scenario_sha256,
+            other_platform: platform != baseline.platform,
+        },
+        baseline_commit: baseline.commit.clone(),
+        baseline_reason: baseline.reason.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// The stated rates hold for normally distributed seeds: with both samples from one
+    /// distribution a cell fails at the per-test rate; a drop of the minimum detectable size
+    /// fails with the stated power.
+    #[test]
+    fn false_alarm_rate_and_power_are_what_the_rule_states() {
+        let rule = GateRule::default();
+        let per_test = 0.02; // large enough to estimate in 20,000 trials
+        let n = 12;
+        let crit = critical_values(per_test, rule.power, (2 * n - 2) as f64);
+        let noise = Normal::new(0.0, 0.02).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let trials = 20_000;
+        let (mut alarms, mut caught) = (0, 0);
+        for _ in 0..trials {
+            let base: Vec<f64> = (0..n).map(|_| 0.7 + noise.sample(&mut rng)).collect();
+            let now: Vec<f64> = (0..n).map(|_| 0.7 + noise.sample(&mut rng)).collect();
+            let (d, _, thr, _) = drop_test(&base, &now, &rule, per_test, Some(crit));
+            alarms += usize::from(d < -thr);
+            // The true minimum detectable drop: (t + t_power) x the true SE of the difference.
+            let mdd = (crit.0 + crit.1) * 0.02 * (2.0 / n as f64).sqrt();
+            let low: Vec<f64> = now.iter().map(|v| v - mdd).collect();
+            let (d, _, thr, _) = drop_test(&base, &low, &rule, per_test, Some(crit));
+            caught += usize::from(d < -thr);
+        }
+        let alarm_rate = alarms as f64 / trials as f64;
+        let power = caught as f64 / trials as f64;
+        // Binomial SE at 20,000 trials: 0.001 for 0.02, 0.003 for 0.8.
+        assert!(
+            (alarm_rate - per_test).abs() < 0.004,
+            "false alarms {alarm_rate}"
+        );
+        assert!((power - rule.power).abs() < 0.015, "power {power}");
+    }
+
+    #[test]
+    fn a_drop_of_the_detectable_size_fails_and_half_of_it_passes() {
+        let rule = GateRule::default();
+        let base: Vec<f64> = (0..10).map(|i| 0.7 + 0.003 * i as f64).collect();
+        let (_, _, thr, mdd) = drop_test(&base, &base, &rule, 0.001, None);
+        assert!(mdd > thr && thr > 0.0);
+        for (shift, fails) in [(mdd, true), (mdd / 2.0, false)] {
+            let now: Vec<f64> = base.iter().map(|v| v - shift).collect();
+            let (d, _, t, _) = drop_test(&base, &now, &rule, 0.001, None);
+            assert_eq!(d < -t, fails, "shift {shift}");
+        }
+    }
+
+    #[test]
+    fn bad_rules_are_named() {
+        let mut rule = GateRule {
+            false_alarm_rate: f64::NAN,
+            ..GateRule::default()
+        };
+        let e = rule.validate().unwrap_err().to_string();
+        assert!(e.contains("rule.false_alarm_rate"), "{e}");
+        rule = GateRule {
+            power: 1.5,
+            ..GateRule::default()
+        };
+        assert!(
+            rule.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("rule.power")
+        );
+    }
 }

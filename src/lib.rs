@@ -9,5 +9,6 @@ pub mod inspect;
 pub mod language;
 pub mod report;
 pub mod scenario;
+pub mod stats;
 pub mod sweep;
 pub mod training;

@@ -92,8 +92,9 @@ enum Command {
         #[arg(long, default_value_t = 16)]
         max_parallel: usize,
     },
-    /// Run a scenario's sweep and compare its win rates with a committed baseline (fails on a
-    /// regression beyond the baseline's tolerance, or Masked IRL below LC-RL).
+    /// The CI regression gate: run a scenario's sweep (or read `--results`) and test its win
+    /// rates, orderings and cost spreads against a committed baseline (fails on a regression);
+    /// reports whether every number equals the baseline bit for bit.
     Check {
         /// Scenario TOML (e.g. scenarios/ci.toml).
         #[arg(long)]
@@ -101,12 +102,20 @@ enum Command {
         /// Baseline directory (holds baseline.json).
         #[arg(long)]
         baseline: PathBuf,
-        /// Results directory of the sweep (default target/mirl-check-<scenario name>).
-        #[arg(long)]
+        /// Results directory of the sweep; finished runs in it are reused (default
+        /// target/mirl-check-<scenario name>, emptied first).
+        #[arg(long, conflicts_with = "results")]
         out: Option<PathBuf>,
-        /// Write the baseline from this sweep instead of checking against it.
+        /// Check the result files already in this directory (e.g. from a Slurm sweep) instead
+        /// of running the sweep.
         #[arg(long)]
+        results: Option<PathBuf>,
+        /// Write the baseline from this sweep instead of checking against it.
+        #[arg(long, requires = "reason")]
         write_baseline: bool,
+        /// Why the baseline is rewritten (recorded in it with the commit and scenario hash).
+        #[arg(long, requires = "write_baseline")]
+        reason: Option<String>,
     },
     /// Run one task of a Slurm manifest written by `mirl sweep --emit-slurm`.
     RunTask {
@@ -257,25 +266,161 @@ fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Result<
     Ok(())
 }
 
-fn check(scenario: &Path, baseline: &Path, out: Option<PathBuf>, write: bool) -> Result<()> {
+/// The commit of the working directory's checkout (`-dirty` with uncommitted changes to tracked
+/// files), or why it is unknown.
+fn git_commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(head) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
+            Some(changes) if changes.is_empty() => head,
+            _ => format!("{head}-dirty"),
+        },
+        None => "unknown (not a git checkout)".into(),
+    }
+}
+
+/// Copies a results directory's record (plan, run files, summary) into a new baseline
+/// directory and swaps it in for `baseline`, so that a failure leaves the old one whole.
+fn write_baseline(
+    baseline_dir: &Path,
+    results: &Path,
+    baseline: &masked_irl::check::Baseline,
+) -> Result<()> {
+    let parent = baseline_dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = baseline_dir
+        .file_name()
+        .context("the baseline directory needs a name")?
+        .to_string_lossy()
+        .to_string();
+    let staged = parent.join(format!(".{name}.new-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staged);
+    std::fs::create_dir_all(staged.join("runs"))
+        .with_context(|| format!("creating {}", staged.display()))?;
+    let copy = |from: &Path, to: &Path| -> Result<()> {
+        std::fs::copy(from, to)
+            .map(|_| ())
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))
+    };
+    copy(&results.join("plan.json"), &staged.join("plan.json"))?;
+    copy(&results.join("summary.md"), &staged.join("summary.md"))?;
+    std::fs::create_dir_all(staged.join("tables"))?;
+    copy(
+        &results.join("tables/summary.csv"),
+        &staged.join("tables/summary.csv"),
+    )?;
+    let runs = results.join("runs");
+    for e in std::fs::read_dir(&runs).with_context(|| format!("listing {}", runs.display()))? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            copy(
+                &p,
+                &staged
+                    .join("runs")
+                    .join(p.file_name().context("a file name")?),
+            )?;
+        }
+    }
+    masked_irl::sweep::write_json(&staged.join("baseline.json"), baseline)?;
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    if baseline_dir.exists() {
+        std::fs::rename(baseline_dir, &old)
+            .with_context(|| format!("moving the old baseline {} aside", baseline_dir.display()))?;
+    }
+    std::fs::rename(&staged, baseline_dir)
+        .with_context(|| format!("moving the new baseline to {}", baseline_dir.display()))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+fn check(
+    scenario: &Path,
+    baseline: &Path,
+    out: Option<PathBuf>,
+    results: Option<PathBuf>,
+    reason: Option<String>,
+) -> Result<()> {
     use masked_irl::check;
     let name = Scenario::from_file(scenario)?.name;
-    let out = out.unwrap_or_else(|| PathBuf::from(format!("target/mirl-check-{name}")));
-    masked_irl::sweep::sweep(Some(scenario), &out)?;
-    let rows = masked_irl::report::report(&out)?.rows;
-    if write {
-        let b = check::baseline(&name, &rows);
-        masked_irl::sweep::write_json(&baseline.join("baseline.json"), &b)?;
-        for f in ["summary.md", "tables/summary.csv"] {
-            let to = baseline.join(Path::new(f).file_name().expect("a file name"));
-            std::fs::copy(out.join(f), &to)
-                .with_context(|| format!("copying {f} to {}", to.display()))?;
+    let scenario_sha256 = check::file_sha256(scenario)?;
+    let dir = match results {
+        Some(dir) => dir,
+        None => {
+            // The default directory is the check's own scratch: emptied first, so that a rerun
+            // after a code change does not reuse the runs of the code before it.
+            let out = match out {
+                Some(out) => out,
+                None => {
+                    let out = PathBuf::from(format!("target/mirl-check-{name}"));
+                    if out.exists() {
+                        std::fs::remove_dir_all(&out)
+                            .with_context(|| format!("emptying {}", out.display()))?;
+                    }
+                    out
+                }
+            };
+            let started = Instant::now();
+            masked_irl::sweep::sweep(Some(scenario), &out)?;
+            eprintln!(
+                "sweep of {name} finished in {:.0} s",
+                started.elapsed().as_secs_f64()
+            );
+            out
         }
+    };
+    let (runs, unreadable) = masked_irl::sweep::load_results(&dir)?;
+    if let Some((path, why)) = unreadable.first() {
+        bail!(
+            "{} result files in {} are unreadable, e.g. {}: {why}",
+            unreadable.len(),
+            dir.display(),
+            path.display()
+        );
+    }
+    if runs.is_empty() {
+        bail!("no result files in {}", dir.join("runs").display());
+    }
+    if let Some(r) = runs.iter().find(|r| r.spec.scenario != name) {
+        bail!(
+            "{} holds runs of scenario {:?} (run {}), not {name:?}",
+            dir.display(),
+            r.spec.scenario,
+            r.id
+        );
+    }
+    if let Some(reason) = reason {
+        if reason.trim().is_empty() {
+            bail!("--reason must say why the baseline is rewritten");
+        }
+        masked_irl::report::report(&dir)?;
+        let provenance = check::Provenance {
+            scenario: name,
+            scenario_sha256,
+            commit: git_commit(),
+            reason,
+            platform: check::platform(),
+        };
+        let b = check::build_baseline(provenance, check::GateRule::default(), &runs)?;
+        let report = check::evaluate(&b, &runs, &b.scenario_sha256, &b.platform);
+        print!("{}", report.render());
+        write_baseline(baseline, &dir, &b)?;
         println!(
-            "baseline of {} cells written to {} (tolerance {:.3})",
+            "baseline of {} cells, {} orderings and {} runs written to {} (commit {})",
             b.cells.len(),
+            b.orderings.len(),
+            b.runs.len(),
             baseline.display(),
-            b.tolerance
+            b.commit
         );
         return Ok(());
     }
@@ -286,9 +431,9 @@ fn check(scenario: &Path, baseline: &Path, out: Option<PathBuf>, write: bool) ->
             b.scenario
         );
     }
-    let (report, ok) = check::compare(&b, &rows);
-    print!("{report}");
-    if !ok {
+    let report = check::evaluate(&b, &runs, &scenario_sha256, &check::platform());
+    print!("{}", report.render());
+    if !report.passed() {
         bail!("win-rate regression against {}", baseline.display());
     }
     Ok(())
@@ -325,8 +470,16 @@ fn main() -> Result<()> {
             scenario,
             baseline,
             out,
+            results,
             write_baseline,
-        } => check(&scenario, &baseline, out, write_baseline),
+            reason,
+        } => check(
+            &scenario,
+            &baseline,
+            out,
+            results,
+            reason.filter(|_| write_baseline),
+        ),
         Command::RunTask { manifest, index } => {
             println!("{}", masked_irl::sweep::run_task(&manifest, index)?);
             Ok(())

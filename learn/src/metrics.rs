@@ -20,9 +20,9 @@ pub struct PreferenceMetrics {
     /// repeats on the irrelevant dimensions (None when not computed).
     pub reward_variance: Option<f64>,
     /// Standard deviation of the learned trajectory costs over the test trajectories: near 0
-    /// means a near-constant reward (files written before this field read as 0).
+    /// means a near-constant reward (`None`: not recorded, in files written before it was).
     #[serde(default)]
-    pub cost_spread: f64,
+    pub cost_spread: Option<f64>,
 }
 
 /// Means of the metrics over a group of preferences.
@@ -36,9 +36,10 @@ pub struct MetricSummary {
     pub regret: f64,
     /// Mean reward variance, where computed.
     pub reward_variance: Option<f64>,
-    /// Mean cost spread (see [`PreferenceMetrics::cost_spread`]).
+    /// Mean cost spread (see [`PreferenceMetrics::cost_spread`]; `None` unless every
+    /// preference has one).
     #[serde(default)]
-    pub cost_spread: f64,
+    pub cost_spread: Option<f64>,
 }
 
 /// Win rate of one preference: `gt` and `learned` are costs of the test trajectories, pairs
@@ -128,7 +129,7 @@ pub fn preference_metrics(
         win_rate: win_rate(gt, learned),
         regret: regret(gt, learned),
         reward_variance: variance,
-        cost_spread: cost_spread(learned),
+        cost_spread: Some(cost_spread(learned)),
     }
 }
 
@@ -151,12 +152,14 @@ pub fn summarize(metrics: &[PreferenceMetrics], density: Option<Density>) -> Met
     } else {
         None
     };
+    let spread = (n > 0 && group.iter().all(|m| m.cost_spread.is_some()))
+        .then(|| mean(&|m| m.cost_spread.unwrap_or(0.0)));
     MetricSummary {
         preferences: n,
         win_rate: mean(&|m| m.win_rate),
         regret: mean(&|m| m.regret),
         reward_variance: variance,
-        cost_spread: mean(&|m| m.cost_spread),
+        cost_spread: spread,
     }
 }
 

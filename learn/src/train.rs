@@ -317,11 +317,15 @@ fn weighted_metrics(mut parts: Vec<(PreferenceMetrics, f64)>) -> PreferenceMetri
         .iter()
         .all(|(m, _)| m.reward_variance.is_some())
         .then(|| mean(&|m| m.reward_variance.unwrap_or(0.0)));
+    let spread = parts
+        .iter()
+        .all(|(m, _)| m.cost_spread.is_some())
+        .then(|| mean(&|m| m.cost_spread.unwrap_or(0.0)));
     PreferenceMetrics {
         win_rate: mean(&|m| m.win_rate),
         regret: mean(&|m| m.regret),
         reward_variance: variance,
-        cost_spread: mean(&|m| m.cost_spread),
+        cost_spread: spread,
         ..parts[0].0.clone()
     }
 }
@@ -608,7 +612,8 @@ impl<'a> Learner<'a> {
                             preferences: name.to_string(),
                             win_rate: report.overall.win_rate,
                             regret: report.overall.regret,
-                            cost_spread: report.overall.cost_spread,
+                            // Always computed by this evaluation.
+                            cost_spread: report.overall.cost_spread.unwrap_or(f64::NAN),
                         })?;
                     }
                 }

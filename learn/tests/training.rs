@@ -579,5 +579,6 @@ fn eval_every_logs_learning_curves() {
     );
     // The last pretraining point is the pretrain evaluation's win rate (same model, same pairs).
     assert!((curves[4].3 - out.reports[0].overall.win_rate).abs() < 1e-12);
-    assert!((curves[4].4 - out.reports[0].overall.cost_spread).abs() < 1e-12);
+    let spread = out.reports[0].overall.cost_spread.expect("a cost spread");
+    assert!((curves[4].4 - spread).abs() < 1e-12);
 }

@@ -1,0 +1,186 @@
+//! End-to-end tests of `mirl check`, the CI regression gate, on committed result files (no
+//! training): the fixed learner's own CI results pass bit for bit; one method's win rates
+//! lowered by the printed minimum detectable drop fail and lowered by half of it pass; the CI
+//! results of the learner before the conformance fixes fail in the Masked IRL checks.
+
+use masked_irl::check::{self, Baseline};
+use masked_irl::sweep::{RunResult, load_results};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn baseline_dir() -> PathBuf {
+    root().join("results/ci-baseline")
+}
+
+/// Runs `mirl check` on the result files in `results`; (passed, stdout + stderr).
+fn gate(results: &Path) -> (bool, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_mirl"))
+        .arg("check")
+        .arg("--scenario")
+        .arg(root().join("scenarios/ci.toml"))
+        .arg("--baseline")
+        .arg(baseline_dir())
+        .arg("--results")
+        .arg(results)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    (o.status.success(), text)
+}
+
+fn baseline() -> (Baseline, Vec<RunResult>) {
+    let b = check::load_baseline(&baseline_dir()).unwrap();
+    let (runs, bad) = load_results(&baseline_dir()).unwrap();
+    assert!(bad.is_empty(), "{bad:?}");
+    (b, runs)
+}
+
+/// The report lines of the cells of `method`.
+fn cell_lines<'a>(text: &'a str, method: &str) -> Vec<&'a str> {
+    text.lines()
+        .filter(|l| {
+            l.starts_with(method)
+                && l[method.len()..].starts_with(' ')
+                && ["pretrain", "zero_shot", "finetuned"]
+                    .iter()
+                    .any(|p| l.contains(p))
+                && !l.contains(" > ")
+        })
+        .collect()
+}
+
+#[test]
+fn the_fixed_learners_ci_results_pass_bit_for_bit() {
+    let (b, runs) = baseline();
+    assert_eq!(runs.len(), b.runs.len());
+    let (passed, text) = gate(&baseline_dir());
+    assert!(passed, "{text}");
+    assert!(
+        text.contains(&format!(
+            "Exactness: all {} runs equal the baseline's bit for bit",
+            b.runs.len()
+        )),
+        "{text}"
+    );
+    // Every gated cell is printed with its standard error, threshold and detectable drop, and
+    // meets the stated power: SE over seeds <= 0.01.
+    for c in &b.cells {
+        assert!(
+            c.win_rate_se <= 0.01,
+            "{} {} {}: SE {}",
+            c.method,
+            c.demos,
+            c.phase,
+            c.win_rate_se
+        );
+    }
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.trim_end().ends_with(" ok"))
+            .count(),
+        b.cells.len() + b.orderings.len(),
+        "{text}"
+    );
+    assert!(text.contains("Gate: passed"), "{text}");
+}
+
+/// Writes `runs` with `method`'s win rates lowered, per phase, by `fraction` of its cell's
+/// minimum detectable drop, into a new results directory.
+fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, f64)]) {
+    std::fs::create_dir_all(dir.join("runs")).unwrap();
+    for r in runs {
+        let mut r = r.clone();
+        if check::method_label(&r) == method {
+            for rep in &mut r.reports {
+                let drop = drops
+                    .iter()
+                    .find(|(p, d, _)| *p == rep.phase && *d == r.spec.demos as u64)
+                    .map(|x| x.2)
+                    .unwrap();
+                for p in &mut rep.preferences {
+                    p.win_rate -= drop;
+                }
+                rep.overall.win_rate -= drop;
+                for (_, s) in &mut rep.by_density {
+                    s.win_rate -= drop;
+                }
+            }
+        }
+        let text = serde_json::to_string_pretty(&r).unwrap();
+        std::fs::write(dir.join("runs").join(format!("{}.json", r.id)), text).unwrap();
+    }
+}
+
+#[test]
+fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
+    let (b, runs) = baseline();
+    let own = check::evaluate(&b, &runs, &b.scenario_sha256, &b.platform);
+    assert!(own.passed());
+    let tmp = tempfile::tempdir().unwrap();
+    let methods: Vec<String> = {
+        let mut m: Vec<String> = b.cells.iter().map(|c| c.method.clone()).collect();
+        m.dedup();
+        m.sort();
+        m.dedup();
+        m
+    };
+    assert_eq!(methods.len(), 3, "{methods:?}");
+    for method in &methods {
+        for (fraction, fails) in [(1.0, true), (0.5, false)] {
+            let drops: Vec<(String, u64, f64)> = own
+                .cells
+                .iter()
+                .filter(|c| &c.method == method)
+                .map(|c| {
+                    // The "all preferences" cells meet the 0.03 target.
+                    assert!(
+                        c.detectable_drop <= 0.03,
+                        "{method} {}: {}",
+                        c.phase,
+                        c.detectable_drop
+                    );
+                    (c.phase.clone(), c.demos, fraction * c.detectable_drop)
+                })
+                .collect();
+            let dir = tmp
+                .path()
+                .join(format!("{}-{fraction}", method.replace(' ', "_")));
+            lowered(&dir, &runs, method, &drops);
+            let (passed, text) = gate(&dir);
+            assert_eq!(
+                passed, !fails,
+                "{method} lowered by {fraction} x MDD:\n{text}"
+            );
+            let lines = cell_lines(&text, method);
+            assert_eq!(lines.len(), drops.len(), "{text}");
+            for l in lines {
+                assert_eq!(l.contains("REGRESSION"), fails, "{l}\n{text}");
+            }
+            // Numbers changed without a rewritten baseline: flagged, not failed.
+            assert!(text.contains("WARNING (exactness)"), "{text}");
+        }
+    }
+}
+
+#[test]
+fn the_pre_fix_learners_ci_results_fail_in_the_masked_irl_checks() {
+    let fixture = root().join("tests/fixtures/ci-pre-fix-learner");
+    let (passed, text) = gate(&fixture);
+    assert!(!passed, "{text}");
+    let masked = "masked-oracle (lambda 10)";
+    let regressions = cell_lines(&text, masked)
+        .into_iter()
+        .filter(|l| l.contains("REGRESSION"))
+        .count();
+    let ordering = text
+        .lines()
+        .any(|l| l.starts_with(&format!("{masked} > lcrl")) && l.contains("ORDERING FAILED"));
+    assert!(regressions > 0 && ordering, "{text}");
+    // Its files predate the cost spread: reported as not checked, not as a constant reward.
+    assert!(text.contains("no recorded cost spreads"), "{text}");
+    assert!(!text.contains("NEAR-CONSTANT REWARD"), "{text}");
+}
