@@ -190,15 +190,6 @@ pub fn run_digest(r: &RunResult) -> String {
         .collect()
 }
 
-/// SHA-256 of a file's bytes.
-pub fn file_sha256(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
-}
-
 /// This machine kind: architecture, OS and CPU model.
 pub fn platform() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")

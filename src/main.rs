@@ -352,7 +352,7 @@ fn check(
 ) -> Result<()> {
     use masked_irl::check;
     let name = Scenario::from_file(scenario)?.name;
-    let scenario_sha256 = check::file_sha256(scenario)?;
+    let scenario_sha256 = masked_irl::sweep::file_sha256(scenario)?;
     let dir = match results {
         Some(dir) => dir,
         None => {

@@ -121,7 +121,8 @@ pub struct RunResult {
     pub crate_version: String,
 }
 
-fn file_sha256(path: &Path) -> Result<String> {
+/// SHA-256 of a file's bytes, as hex.
+pub fn file_sha256(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     Ok(Sha256::digest(&bytes)
         .iter()

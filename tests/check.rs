@@ -174,3 +174,32 @@ fn the_pre_fix_learners_ci_results_fail_in_the_masked_irl_checks() {
     assert!(text.contains("no recorded cost spreads"), "{text}");
     assert!(!text.contains("NEAR-CONSTANT REWARD"), "{text}");
 }
+
+#[test]
+fn a_near_constant_reward_fails_as_such() {
+    let (_, runs) = baseline();
+    let tmp = tempfile::tempdir().unwrap();
+    let masked = "masked-oracle (lambda 10)";
+    std::fs::create_dir_all(tmp.path().join("runs")).unwrap();
+    for r in &runs {
+        let mut r = r.clone();
+        if check::method_label(&r) == masked && r.spec.seed == 3 {
+            // The learned test costs of every train preference barely vary: win rates untouched.
+            for p in &mut r.reports[0].preferences {
+                p.cost_spread = Some(0.01);
+            }
+        }
+        let text = serde_json::to_string_pretty(&r).unwrap();
+        std::fs::write(tmp.path().join("runs").join(format!("{}.json", r.id)), text).unwrap();
+    }
+    let (passed, text) = gate(tmp.path());
+    assert!(!passed, "{text}");
+    assert!(
+        text.contains(&format!(
+            "NEAR-CONSTANT REWARD: {masked} at 5 demos, seed 3 (pretrain): median cost spread 0.0100"
+        )),
+        "{text}"
+    );
+    assert_eq!(text.matches("NEAR-CONSTANT REWARD").count(), 1, "{text}");
+    assert!(!text.contains("REGRESSION"), "{text}");
+}
