@@ -677,13 +677,11 @@ pub fn evaluate(
         let (difference, se, threshold, detectable_drop) = if missing {
             (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         } else {
-            {
-                let df = (c.win_rates.len() + values.len() - 2) as f64;
-                let crit = *critical
-                    .entry(df as u64)
-                    .or_insert_with(|| critical_values(per_test, rule.power, df));
-                drop_test(&c.win_rates, &values, &rule, per_test, Some(crit))
-            }
+            let df = (c.win_rates.len() + values.len() - 2) as f64;
+            let crit = *critical
+                .entry(df as u64)
+                .or_insert_with(|| critical_values(per_test, rule.power, df));
+            drop_test(&c.win_rates, &values, &rule, per_test, Some(crit))
         };
         cells.push(CellVerdict {
             method: c.method.clone(),
@@ -701,7 +699,8 @@ pub fn evaluate(
             threshold,
             detectable_drop,
             missing,
-            regression: !missing && difference < -threshold,
+            // A NaN win rate (a phase without preferences) is a failure, not a pass.
+            regression: !missing && (difference.is_nan() || difference < -threshold),
         });
         let floor = c
             .cost_spreads
