@@ -25,7 +25,6 @@ use crate::stats;
 use crate::sweep::RunResult;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -166,28 +165,19 @@ pub struct Provenance {
 
 /// The label of a run's method, as the summary tables write it.
 pub fn method_label(r: &RunResult) -> String {
-    let mut label = r.spec.method.clone();
-    if let Some(l) = r.spec.lambda {
-        let _ = write!(label, " (lambda {l})");
-    }
-    if let Some(n) = r.spec.mask_noise {
-        let _ = write!(label, " (FP {}, FN {})", n.false_positive, n.false_negative);
-    }
-    match r.spec.instructions().name() {
-        "ambiguous" => label.push_str(" AI"),
-        "disambiguated" => label.push_str(" DI"),
-        _ => {}
-    }
-    label
+    crate::report::label(
+        &r.spec.method,
+        r.spec.lambda.map(crate::report::lambda_value),
+        r.spec
+            .mask_noise
+            .map(|n| (n.false_positive, n.false_negative)),
+        r.spec.instructions().name(),
+    )
 }
 
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
 pub fn run_digest(r: &RunResult) -> String {
-    let json = serde_json::to_vec(&r.reports).expect("reports serialise");
-    Sha256::digest(&json)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    crate::sweep::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
 }
 
 /// This machine kind: architecture, OS and CPU model.
@@ -626,31 +616,45 @@ impl GateReport {
     }
 }
 
-/// The critical values of a one-sided test at `per_test` with `df` degrees of freedom:
-/// (t(1 - per_test), t(power)).
-pub fn critical_values(per_test: f64, power: f64, df: f64) -> (f64, f64) {
-    (
-        stats::t_quantile(1.0 - per_test, df),
-        stats::t_quantile(power, df),
-    )
+/// The critical values of the gate's one-sided tests at a per-test false-alarm rate and a
+/// power, computed once per degrees of freedom.
+pub struct CriticalValues {
+    per_test: f64,
+    power: f64,
+    by_df: BTreeMap<u64, (f64, f64)>,
 }
 
-/// One-sided test of `now` against `base` (seeds as samples) with `critical` from
-/// [`critical_values`] (`None`: computed here): (difference of means, its SE, the threshold a
-/// fall must exceed to fail, the minimum detectable drop).
-pub fn drop_test(
-    base: &[f64],
-    now: &[f64],
-    rule: &GateRule,
-    per_test: f64,
-    critical: Option<(f64, f64)>,
-) -> (f64, f64, f64, f64) {
+impl CriticalValues {
+    /// Critical values at `per_test` and `power`.
+    pub fn new(per_test: f64, power: f64) -> Self {
+        CriticalValues {
+            per_test,
+            power,
+            by_df: BTreeMap::new(),
+        }
+    }
+
+    /// (t(1 - per_test), t(power)) with `df` (a whole number) degrees of freedom.
+    pub fn get(&mut self, df: f64) -> (f64, f64) {
+        let (per_test, power) = (self.per_test, self.power);
+        *self.by_df.entry(df as u64).or_insert_with(|| {
+            (
+                stats::t_quantile(1.0 - per_test, df),
+                stats::t_quantile(power, df),
+            )
+        })
+    }
+}
+
+/// One-sided test of `now` against `base` (seeds as samples): (difference of means, its SE,
+/// the threshold a fall must exceed to fail, the minimum detectable drop).
+pub fn drop_test(base: &[f64], now: &[f64], critical: &mut CriticalValues) -> (f64, f64, f64, f64) {
     let diff = stats::mean(now) - stats::mean(base);
     let (se, df) = stats::pooled_diff_se(base, now);
     if df < 1.0 {
         return (diff, se, f64::NAN, f64::NAN);
     }
-    let (t_alarm, t_power) = critical.unwrap_or_else(|| critical_values(per_test, rule.power, df));
+    let (t_alarm, t_power) = critical.get(df);
     (diff, se, t_alarm * se, (t_alarm + t_power) * se)
 }
 
@@ -663,9 +667,9 @@ pub fn evaluate(
 ) -> GateReport {
     let rule = baseline.rule;
     let now = per_seed(results);
-    let mut critical: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
     let tests = baseline.cells.len() + baseline.orderings.len();
     let per_test = rule.false_alarm_rate / tests.max(1) as f64;
+    let mut critical = CriticalValues::new(per_test, rule.power);
     let key = |c: &BaselineCell| (c.method.clone(), c.demos, c.phase.clone());
     let mut cells = Vec::new();
     let mut near_constant = Vec::new();
@@ -677,11 +681,7 @@ pub fn evaluate(
         let (difference, se, threshold, detectable_drop) = if missing {
             (f64::NAN, f64::NAN, f64::NAN, f64::NAN)
         } else {
-            let df = (c.win_rates.len() + values.len() - 2) as f64;
-            let crit = *critical
-                .entry(df as u64)
-                .or_insert_with(|| critical_values(per_test, rule.power, df));
-            drop_test(&c.win_rates, &values, &rule, per_test, Some(crit))
+            drop_test(&c.win_rates, &values, &mut critical)
         };
         cells.push(CellVerdict {
             method: c.method.clone(),
@@ -755,7 +755,7 @@ pub fn evaluate(
         };
         let base_adv = advantage(&base_map(&o.better), &base_map(&o.worse));
         let now_adv = advantage(&now_map(&o.better), &now_map(&o.worse));
-        let (_, se, threshold, _) = drop_test(&base_adv, &now_adv, &rule, per_test, None);
+        let (_, se, threshold, _) = drop_test(&base_adv, &now_adv, &mut critical);
         let baseline_advantage = stats::mean(&base_adv);
         let now_advantage = if now_adv.is_empty() {
             f64::NAN
@@ -845,7 +845,8 @@ mod tests {
         let rule = GateRule::default();
         let per_test = 0.02; // large enough to estimate in 20,000 trials
         let n = 12;
-        let crit = critical_values(per_test, rule.power, (2 * n - 2) as f64);
+        let mut critical = CriticalValues::new(per_test, rule.power);
+        let crit = critical.get((2 * n - 2) as f64);
         let noise = Normal::new(0.0, 0.02).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let trials = 20_000;
@@ -853,12 +854,12 @@ mod tests {
         for _ in 0..trials {
             let base: Vec<f64> = (0..n).map(|_| 0.7 + noise.sample(&mut rng)).collect();
             let now: Vec<f64> = (0..n).map(|_| 0.7 + noise.sample(&mut rng)).collect();
-            let (d, _, thr, _) = drop_test(&base, &now, &rule, per_test, Some(crit));
+            let (d, _, thr, _) = drop_test(&base, &now, &mut critical);
             alarms += usize::from(d < -thr);
             // The true minimum detectable drop: (t + t_power) x the true SE of the difference.
             let mdd = (crit.0 + crit.1) * 0.02 * (2.0 / n as f64).sqrt();
             let low: Vec<f64> = now.iter().map(|v| v - mdd).collect();
-            let (d, _, thr, _) = drop_test(&base, &low, &rule, per_test, Some(crit));
+            let (d, _, thr, _) = drop_test(&base, &low, &mut critical);
             caught += usize::from(d < -thr);
         }
         let alarm_rate = alarms as f64 / trials as f64;
@@ -873,13 +874,13 @@ mod tests {
 
     #[test]
     fn a_drop_of_the_detectable_size_fails_and_half_of_it_passes() {
-        let rule = GateRule::default();
+        let mut critical = CriticalValues::new(0.001, GateRule::default().power);
         let base: Vec<f64> = (0..10).map(|i| 0.7 + 0.003 * i as f64).collect();
-        let (_, _, thr, mdd) = drop_test(&base, &base, &rule, 0.001, None);
+        let (_, _, thr, mdd) = drop_test(&base, &base, &mut critical);
         assert!(mdd > thr && thr > 0.0);
         for (shift, fails) in [(mdd, true), (mdd / 2.0, false)] {
             let now: Vec<f64> = base.iter().map(|v| v - shift).collect();
-            let (d, _, t, _) = drop_test(&base, &now, &rule, 0.001, None);
+            let (d, _, t, _) = drop_test(&base, &now, &mut critical);
             assert_eq!(d < -t, fails, "shift {shift}");
         }
     }

@@ -23,6 +23,40 @@ fn density_name(d: Density) -> &'static str {
     }
 }
 
+/// A run's lambda as the tables hold it: through the decimal form, so that 0.01 (f32) is 0.01,
+/// not 0.0099999998.
+pub fn lambda_value(l: f32) -> f64 {
+    l.to_string().parse::<f64>().unwrap_or(f64::from(l))
+}
+
+/// A method's label with its lambda (`masked-oracle (lambda 10)`).
+pub fn method_label(method: &str, lambda: Option<f64>) -> String {
+    match lambda {
+        Some(l) => format!("{method} (lambda {l})"),
+        None => method.to_string(),
+    }
+}
+
+/// The label of a method x lambda x mask noise x instructions, as the summary and the CI gate
+/// name it (`lcrl AI`, `masked-oracle (lambda 10) (FP 0.1, FN 0)`).
+pub fn label(
+    method: &str,
+    lambda: Option<f64>,
+    mask_noise: Option<(f64, f64)>,
+    instructions: &str,
+) -> String {
+    let mut label = method_label(method, lambda);
+    if let Some((fp, fn_)) = mask_noise {
+        let _ = write!(label, " (FP {fp}, FN {fn_})");
+    }
+    match instructions {
+        "ambiguous" => label.push_str(" AI"),
+        "disambiguated" => label.push_str(" DI"),
+        _ => {}
+    }
+    label
+}
+
 /// One row per run x phase x preference.
 pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
     let mut run_id = Vec::new();
@@ -47,12 +81,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                 method.push(r.spec.method.clone());
                 mask_source.push(r.spec.mask_source().to_string());
                 instructions.push(r.spec.instructions().name().to_string());
-                // Through the decimal form, so that 0.01 (f32) is 0.01 in the tables, not 0.0099999998.
-                lambda.push(
-                    r.spec
-                        .lambda
-                        .map(|l| l.to_string().parse::<f64>().unwrap_or(f64::from(l))),
-                );
+                lambda.push(r.spec.lambda.map(lambda_value));
                 false_positive.push(r.spec.mask_noise.map(|n| n.false_positive));
                 false_negative.push(r.spec.mask_noise.map(|n| n.false_negative));
                 seed.push(r.spec.seed);
@@ -226,24 +255,17 @@ pub struct SummaryRow {
 impl SummaryRow {
     /// Method label with lambda and mask noise when the method has them.
     pub fn label(&self) -> String {
-        let mut label = self.method_label();
-        if let Some((fp, fn_)) = self.mask_noise {
-            let _ = write!(label, " (FP {fp}, FN {fn_})");
-        }
-        match self.instructions.as_str() {
-            "ambiguous" => label.push_str(" AI"),
-            "disambiguated" => label.push_str(" DI"),
-            _ => {}
-        }
-        label
+        label(
+            &self.method,
+            self.lambda,
+            self.mask_noise,
+            &self.instructions,
+        )
     }
 
     /// Method label with lambda, without the mask noise (the lines of the mask-noise figure).
     pub fn method_label(&self) -> String {
-        match self.lambda {
-            Some(l) => format!("{} (lambda {l})", self.method),
-            None => self.method.clone(),
-        }
+        method_label(&self.method, self.lambda)
     }
 }
 

@@ -16,20 +16,28 @@ fn baseline_dir() -> PathBuf {
     root().join("results/ci-baseline")
 }
 
-/// Runs `mirl check` on the result files in `results`; (passed, stdout + stderr).
-fn gate(results: &Path) -> (bool, String) {
+/// Runs `mirl check` with `args`; (passed, stdout + stderr).
+fn mirl_check(args: &[&std::ffi::OsStr]) -> (bool, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_mirl"))
         .arg("check")
         .arg("--scenario")
         .arg(root().join("scenarios/ci.toml"))
-        .arg("--baseline")
-        .arg(baseline_dir())
-        .arg("--results")
-        .arg(results)
+        .args(args)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
     (o.status.success(), text)
+}
+
+/// Runs `mirl check` on the result files in `results` against the committed baseline.
+fn gate(results: &Path) -> (bool, String) {
+    let baseline = baseline_dir();
+    mirl_check(&[
+        "--baseline".as_ref(),
+        baseline.as_os_str(),
+        "--results".as_ref(),
+        results.as_os_str(),
+    ])
 }
 
 fn baseline() -> (Baseline, Vec<RunResult>) {
@@ -202,4 +210,56 @@ fn a_near_constant_reward_fails_as_such() {
     );
     assert_eq!(text.matches("NEAR-CONSTANT REWARD").count(), 1, "{text}");
     assert!(!text.contains("REGRESSION"), "{text}");
+}
+
+#[test]
+fn write_baseline_records_why_and_from_what_and_the_new_baseline_passes() {
+    let (committed, _) = baseline();
+    let tmp = tempfile::tempdir().unwrap();
+    let results = tmp.path().join("results");
+    std::fs::create_dir_all(results.join("runs")).unwrap();
+    std::fs::copy(baseline_dir().join("plan.json"), results.join("plan.json")).unwrap();
+    for e in std::fs::read_dir(baseline_dir().join("runs")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, results.join("runs").join(p.file_name().unwrap())).unwrap();
+    }
+    let written = tmp.path().join("baseline");
+    let args = |extra: &[&str]| -> (bool, String) {
+        let mut a: Vec<&std::ffi::OsStr> = vec![
+            "--baseline".as_ref(),
+            written.as_os_str(),
+            "--results".as_ref(),
+            results.as_os_str(),
+        ];
+        a.extend(extra.iter().map(std::ffi::OsStr::new));
+        mirl_check(&a)
+    };
+    // A rewrite needs a reason.
+    let (ok, text) = args(&["--write-baseline"]);
+    assert!(!ok && text.contains("--reason"), "{text}");
+    assert!(!written.exists());
+    let (ok, text) = args(&["--write-baseline", "--reason", "a test of the rewrite"]);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains("baseline of 9 cells, 2 orderings and 48 runs written"),
+        "{text}"
+    );
+    let b = check::load_baseline(&written).unwrap();
+    assert_eq!(b.reason, "a test of the rewrite");
+    assert_eq!(
+        b.scenario_sha256,
+        masked_irl::sweep::file_sha256(&root().join("scenarios/ci.toml")).unwrap()
+    );
+    assert!(!b.commit.is_empty() && !b.platform.is_empty());
+    assert_eq!(b.cells, committed.cells);
+    assert_eq!(b.orderings, committed.orderings);
+    assert_eq!(b.runs, committed.runs);
+    assert_eq!(std::fs::read_dir(written.join("runs")).unwrap().count(), 48);
+    assert!(written.join("summary.md").is_file() && written.join("tables/summary.csv").is_file());
+    // The new baseline passes the results it was written from, bit for bit.
+    let (ok, text) = args(&[]);
+    assert!(
+        ok && text.contains("Exactness: all 48 runs equal"),
+        "{text}"
+    );
 }
