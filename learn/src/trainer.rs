@@ -231,8 +231,23 @@ impl Draws for SeededDraws {
     }
 }
 
-/// Mean losses of one epoch (over its batches).
+/// The loss terms of one optimisation step, before its update.
 #[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepTerms {
+    /// Demonstrations in the step's mini-batch.
+    pub demos: usize,
+    /// Contrast samples of the step.
+    pub samples: usize,
+    /// Total loss.
+    pub loss: f64,
+    /// L_IRL.
+    pub irl: f64,
+    /// Masking loss before lambda.
+    pub mask: f64,
+}
+
+/// Mean losses of one epoch (over its batches) and the terms of each of its steps.
+#[derive(Clone, Debug, PartialEq)]
 pub struct EpochLoss {
     /// Total loss.
     pub loss: f32,
@@ -240,6 +255,8 @@ pub struct EpochLoss {
     pub irl: f32,
     /// Masking loss before lambda.
     pub mask: f32,
+    /// Every step of the epoch, in order.
+    pub steps: Vec<StepTerms>,
 }
 
 /// The loss of one step, before the update.
@@ -387,7 +404,19 @@ impl<'a> Trainer<'a> {
                 value: loss.total as f32,
             });
         }
-        let grads = loss_op(state_costs, &loss, &model.dev).backward();
+        let mut grads = loss_op(state_costs, &loss, &model.dev).backward();
+        // Every loss of this trainer is invariant to a constant added to every state cost
+        // (L_IRL's demo mean and log-partition shift by opposite amounts with q detached; the
+        // masking loss compares costs of the same number of states), so d loss / d out.bias is
+        // exactly 0. Its f32 value is the rounding of a sum of row gradients (~1e-6), which
+        // Adam's per-entry normalisation would turn into a step of about lr every update: a
+        // random walk of the output bias that the reference (float64, ~1e-15, below Adam's
+        // epsilon) does not take. Measured by the multi-batch replay: 0.32 relative after
+        // one epoch of two steps without this line, 0 with it.
+        grads
+            .get_or_alloc_mut(&model.net.3.3.bias)
+            .map_err(|e| LearnError::invalid("training", format!("{e:?}")))?
+            .fill(0.0);
         let costs = values
             .chunks_exact(WAYPOINTS)
             .map(|r| r.iter().sum())
@@ -435,21 +464,27 @@ impl<'a> Trainer<'a> {
                 ),
             ));
         }
-        let (mut total, mut irl, mut mask, mut batches) = (0f64, 0f64, 0f64, 0usize);
+        let mut steps = Vec::with_capacity(order.len().div_ceil(self.batch_size.max(1)));
         for (b, chunk) in order.chunks(self.batch_size.max(1)).enumerate() {
             let batch: Vec<Demo> = chunk.iter().map(|i| demos[*i]).collect();
             let samples = draws.contrast(b, batch.len());
             let s = self.step(model, opt, grads, &batch, &samples, draws)?;
-            total += s.loss.total;
-            irl += s.loss.irl;
-            mask += s.loss.mask;
-            batches += 1;
+            steps.push(StepTerms {
+                demos: batch.len(),
+                samples: samples.len(),
+                loss: s.loss.total,
+                irl: s.loss.irl,
+                mask: s.loss.mask,
+            });
         }
-        let b = batches.max(1) as f64;
+        let mean = |f: fn(&StepTerms) -> f64| {
+            (steps.iter().map(f).sum::<f64>() / steps.len().max(1) as f64) as f32
+        };
         Ok(EpochLoss {
-            loss: (total / b) as f32,
-            irl: (irl / b) as f32,
-            mask: (mask / b) as f32,
+            loss: mean(|t| t.loss),
+            irl: mean(|t| t.irl),
+            mask: mean(|t| t.mask),
+            steps,
         })
     }
 

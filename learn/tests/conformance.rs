@@ -960,3 +960,202 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
     assert!(kinks <= cases / 5, "{kinks} kinks in {cases} checks");
     assert_eq!(cases, (4 * 3 + 4 * 2 * 2) * 11);
 }
+
+/// The multi-batch fixture's draws: per epoch, the demonstrations of each mini-batch (their
+/// concatenation is the epoch's order), its contrast samples and its masking noise (repeat r of
+/// the mini-batch's demonstration j adds `noise[r, j]` on the irrelevant dimensions).
+struct RecordedMultiBatch {
+    dir: PathBuf,
+    batches: usize,
+    epoch: Option<usize>,
+    batch: usize,
+    noise: Vec<f32>,
+    noise_demos: usize,
+    prefs: Vec<Preference>,
+}
+
+impl RecordedMultiBatch {
+    fn draw(&self, epoch: usize, batch: usize, file: &str) -> PathBuf {
+        self.dir
+            .join(format!("draws/e{epoch}b{batch}"))
+            .join(file)
+    }
+}
+
+impl Draws for RecordedMultiBatch {
+    fn begin_epoch(&mut self, demos: usize) -> Vec<usize> {
+        let e = self.epoch.map_or(0, |e| e + 1);
+        self.epoch = Some(e);
+        let order: Vec<usize> = (0..self.batches)
+            .flat_map(|b| i64s(&self.draw(e, b, "demos.npy")).data)
+            .map(|i| i as usize)
+            .collect();
+        assert_eq!(order.len(), demos, "epoch {e}: recorded order");
+        order
+    }
+    fn contrast(&mut self, batch: usize, demos: usize) -> Vec<Demo> {
+        let e = self.epoch.unwrap();
+        self.batch = batch;
+        let noise = npy::read::<f32>(&self.draw(e, batch, "noise.npy")).unwrap();
+        assert_eq!(noise.shape[1], demos, "e{e}b{batch}: noise for {demos} demos");
+        self.noise_demos = demos;
+        self.noise = noise.data;
+        i64s(&self.draw(e, batch, "samples.npy"))
+            .data
+            .chunks_exact(2)
+            .map(|p| Demo {
+                trajectory: p[0] as usize,
+                preference: self.prefs[p[1] as usize],
+                instruction: p[1] as usize,
+            })
+            .collect()
+    }
+    fn perturb(
+        &mut self,
+        form: MaskLossForm,
+        demo: usize,
+        repeat: usize,
+        irrelevant: &[usize],
+        states: &mut [f32],
+    ) {
+        assert_eq!(form, MaskLossForm::Release);
+        let base = (repeat * self.noise_demos + demo) * TRAJ;
+        for (k, v) in states.iter_mut().enumerate() {
+            if irrelevant.contains(&(k % 19)) {
+                *v += self.noise[base + k];
+            }
+        }
+    }
+}
+
+/// The preferences of a fixture's `expected.json` `thetas`.
+fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
+    e["thetas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            let v: Vec<i8> = t
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap() as i8)
+                .collect();
+            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
+    let Some(dir) = reference("release-trainer-multibatch") else {
+        return;
+    };
+    let e = json(&dir.join("expected.json"));
+    let states = f32s(&dir.join("inputs/pool_states.npy"));
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let masks = f64s(&dir.join("inputs/masks.npy"));
+    let texts = e["instructions"].as_array().unwrap();
+    let prefs = fixture_preferences(&e);
+    let instructions: Vec<Instruction> = (0..prefs.len())
+        .map(|k| Instruction {
+            text: texts[k].as_str().unwrap().to_string(),
+            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
+            mask: mask_of(&masks.data[k * 19..(k + 1) * 19]),
+        })
+        .collect();
+    // The fixture's masks are the oracle's.
+    for (p, i) in prefs.iter().zip(&instructions) {
+        assert_eq!(i.mask, p.oracle_mask(), "{}: fixture mask", p.key());
+    }
+    let demos: Vec<Demo> = i64s(&dir.join("inputs/demos.npy"))
+        .data
+        .chunks_exact(2)
+        .map(|p| Demo {
+            trajectory: p[0] as usize,
+            preference: prefs[p[1] as usize],
+            instruction: p[1] as usize,
+        })
+        .collect();
+    let lambda = e["lambda"].as_f64().unwrap() as f32;
+    let method = Method::preset("masked-oracle", None, lambda).unwrap();
+    match &method.masks {
+        MaskUse::Implicit { repeats, form, .. } => {
+            assert_eq!(*repeats as u64, e["mask_repeats"].as_u64().unwrap());
+            assert_eq!(*form, MaskLossForm::Release);
+        }
+        other => panic!("masked-oracle uses masks {other:?}"),
+    }
+    let batch_size = e["batch_size"].as_u64().unwrap() as usize;
+    let trainer = Trainer {
+        states: &states,
+        instructions: &instructions,
+        method: &method,
+        batch_size,
+    };
+    let epochs = e["epochs"].as_u64().unwrap() as usize;
+    let batches = demos.len().div_ceil(batch_size);
+    let mut draws = RecordedMultiBatch {
+        dir: dir.clone(),
+        batches,
+        epoch: None,
+        batch: 0,
+        noise: Vec::new(),
+        noise_demos: 0,
+        prefs: prefs.clone(),
+    };
+    let mut model = load_model(&dir.join("init"));
+    let mut steps = Vec::new();
+    let mut drifts = Vec::new();
+    let mut record = |epoch: usize, m: &RewardModel, l: &EpochLoss| {
+        steps.extend(l.steps.iter().copied());
+        let after = dir.join(format!("after-epoch{}", epoch - 1));
+        let drift: Vec<(&str, f64)> = PARAMS
+            .iter()
+            .map(|name| {
+                let w = f32s(&after.join(format!("{name}.npy")));
+                (*name, relative_l2(&param(&m.net, name), &w))
+            })
+            .collect();
+        drifts.push(drift);
+        Ok(())
+    };
+    let lr = e["lr"].as_f64().unwrap();
+    trainer
+        .train(&mut model, &demos, epochs, lr, &mut draws, &mut record)
+        .unwrap();
+    let want = e["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), want.len(), "steps");
+    for (k, (got, w)) in steps.iter().zip(want).enumerate() {
+        assert_eq!(got.demos as u64, w["demos"].as_u64().unwrap(), "step {k}");
+        assert_eq!(got.samples, batch_size, "step {k}: contrast samples");
+        for (value, key) in [
+            (got.irl, "maxent_loss"),
+            (got.mask, "masked_loss"),
+            (got.loss, "loss"),
+        ] {
+            let w = w[key].as_f64().unwrap();
+            let r = relative(value, w);
+            println!(
+                "multi-batch step {k} (epoch {}, batch {}, {} demos): {key} {value:.9} vs {w:.9} (relative {r:.1e})",
+                k / batches,
+                k % batches,
+                got.demos
+            );
+            assert!(r <= 1e-5, "step {k}: {key} {value} vs {w} ({r:.2e})");
+        }
+    }
+    for (epoch, drift) in drifts.iter().enumerate() {
+        println!(
+            "parameters after epoch {epoch} vs after-epoch{epoch}/: {}",
+            drift
+                .iter()
+                .map(|(n, r)| format!("{n} {r:.1e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        for (name, r) in drift {
+            assert!(*r <= 1e-4, "after epoch {epoch}: {name} off by {r:.2e}");
+        }
+    }
+}
