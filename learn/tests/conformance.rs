@@ -5,6 +5,9 @@
 //!   lambda = 10 and 0, and the 20-step Adam curves;
 //! - the golden loop (`release-trainer-loop/`): 50 LC-RL epochs replayed with the reference's
 //!   recorded demonstration orders and contrast samples;
+//! - the multi-batch replay (`release-trainer-multibatch/`): two Masked IRL epochs of two
+//!   mini-batches each (256 and 144 demonstrations, 256 contrast samples each), every draw
+//!   recorded: the loss terms before each of the four steps and the parameters after each epoch;
 //! - finite differences of the whole step for every preset, both masking-loss forms, both
 //!   estimators and both L_IRL forms (no reference data needed).
 //!
@@ -14,7 +17,7 @@
 use dfdx::prelude::*;
 use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MaskUse, Method};
 use mirl_learn::model::{Network, RewardModel};
-use mirl_learn::trainer::{Demo, Draws, EpochLoss, Instruction, Trainer};
+use mirl_learn::trainer::{Demo, Draws, EpochLoss, Instruction, StepTerms, Trainer};
 use mirl_sim::npy;
 use mirl_sim::preferences::{Preference, StateMask};
 use std::path::{Path, PathBuf};
@@ -968,17 +971,17 @@ struct RecordedMultiBatch {
     dir: PathBuf,
     batches: usize,
     epoch: Option<usize>,
-    batch: usize,
     noise: Vec<f32>,
     noise_demos: usize,
     prefs: Vec<Preference>,
+    /// Hands each mini-batch's contrast samples over in reverse order: the same loss in exact
+    /// arithmetic, another order of f32 sums (the f32 floor of the comparison).
+    reverse_samples: bool,
 }
 
 impl RecordedMultiBatch {
     fn draw(&self, epoch: usize, batch: usize, file: &str) -> PathBuf {
-        self.dir
-            .join(format!("draws/e{epoch}b{batch}"))
-            .join(file)
+        self.dir.join(format!("draws/e{epoch}b{batch}")).join(file)
     }
 }
 
@@ -995,12 +998,14 @@ impl Draws for RecordedMultiBatch {
     }
     fn contrast(&mut self, batch: usize, demos: usize) -> Vec<Demo> {
         let e = self.epoch.unwrap();
-        self.batch = batch;
         let noise = npy::read::<f32>(&self.draw(e, batch, "noise.npy")).unwrap();
-        assert_eq!(noise.shape[1], demos, "e{e}b{batch}: noise for {demos} demos");
+        assert_eq!(
+            noise.shape[1], demos,
+            "e{e}b{batch}: noise for {demos} demos"
+        );
         self.noise_demos = demos;
         self.noise = noise.data;
-        i64s(&self.draw(e, batch, "samples.npy"))
+        let mut samples: Vec<Demo> = i64s(&self.draw(e, batch, "samples.npy"))
             .data
             .chunks_exact(2)
             .map(|p| Demo {
@@ -1008,7 +1013,11 @@ impl Draws for RecordedMultiBatch {
                 preference: self.prefs[p[1] as usize],
                 instruction: p[1] as usize,
             })
-            .collect()
+            .collect();
+        if self.reverse_samples {
+            samples.reverse();
+        }
+        samples
     }
     fn perturb(
         &mut self,
@@ -1046,11 +1055,18 @@ fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
         .collect()
 }
 
-#[test]
-fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
-    let Some(dir) = reference("release-trainer-multibatch") else {
-        return;
-    };
+/// One replay of the multi-batch fixture through [`Trainer::train`]: the terms of every step,
+/// and every parameter's relative L2 error against `after-epoch<e>/` after each epoch.
+struct MultiBatchReplay {
+    steps: Vec<StepTerms>,
+    batches: usize,
+    batch_size: usize,
+    drifts: Vec<Vec<(&'static str, f64)>>,
+    /// Relative L2 error of all parameters together, after each epoch.
+    whole: Vec<f64>,
+}
+
+fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
     let e = json(&dir.join("expected.json"));
     let states = f32s(&dir.join("inputs/pool_states.npy"));
     let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
@@ -1096,66 +1112,205 @@ fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
     let epochs = e["epochs"].as_u64().unwrap() as usize;
     let batches = demos.len().div_ceil(batch_size);
     let mut draws = RecordedMultiBatch {
-        dir: dir.clone(),
+        dir: dir.to_path_buf(),
         batches,
         epoch: None,
-        batch: 0,
         noise: Vec::new(),
         noise_demos: 0,
-        prefs: prefs.clone(),
+        prefs,
+        reverse_samples,
     };
     let mut model = load_model(&dir.join("init"));
-    let mut steps = Vec::new();
-    let mut drifts = Vec::new();
+    let (mut steps, mut drifts, mut whole) = (Vec::new(), Vec::new(), Vec::new());
     let mut record = |epoch: usize, m: &RewardModel, l: &EpochLoss| {
         steps.extend(l.steps.iter().copied());
         let after = dir.join(format!("after-epoch{}", epoch - 1));
-        let drift: Vec<(&str, f64)> = PARAMS
+        let (mut all_got, mut all_want) = (Vec::new(), Vec::new());
+        let drift: Vec<(&'static str, f64)> = PARAMS
             .iter()
             .map(|name| {
-                let w = f32s(&after.join(format!("{name}.npy")));
-                (*name, relative_l2(&param(&m.net, name), &w))
+                let want = f32s(&after.join(format!("{name}.npy")));
+                let got = param(&m.net, name);
+                let r = relative_l2(&got, &want);
+                all_got.extend(got);
+                all_want.extend(want);
+                (*name, r)
             })
             .collect();
         drifts.push(drift);
+        whole.push(relative_l2(&all_got, &all_want));
         Ok(())
     };
     let lr = e["lr"].as_f64().unwrap();
     trainer
         .train(&mut model, &demos, epochs, lr, &mut draws, &mut record)
         .unwrap();
+    MultiBatchReplay {
+        steps,
+        batches,
+        batch_size,
+        drifts,
+        whole,
+    }
+}
+
+/// Hidden-layer biases: their gradients are sums over every row whose terms largely cancel
+/// (L_IRL's weights sum to zero), so f32 rounding of the rows reaches them amplified (golden
+/// step: 8e-5 and 5e-5 relative, every other gradient <= 7e-6), and Adam's per-entry
+/// normalisation amplifies it again. Measured here after epoch 2: fc3.bias 1.6e-4 with the
+/// recorded sample order and 8.3e-5 with the same samples reversed (the same loss in exact
+/// arithmetic), so 1e-4 is the f32 floor for these two, not a bound on the method.
+const CANCELLING_BIASES: [&str; 2] = ["fc2.bias", "fc3.bias"];
+
+#[test]
+fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
+    let Some(dir) = reference("release-trainer-multibatch") else {
+        return;
+    };
+    let e = json(&dir.join("expected.json"));
     let want = e["steps"].as_array().unwrap();
-    assert_eq!(steps.len(), want.len(), "steps");
-    for (k, (got, w)) in steps.iter().zip(want).enumerate() {
-        assert_eq!(got.demos as u64, w["demos"].as_u64().unwrap(), "step {k}");
-        assert_eq!(got.samples, batch_size, "step {k}: contrast samples");
-        for (value, key) in [
-            (got.irl, "maxent_loss"),
-            (got.mask, "masked_loss"),
-            (got.loss, "loss"),
-        ] {
-            let w = w[key].as_f64().unwrap();
-            let r = relative(value, w);
+    for reverse in [false, true] {
+        let order = if reverse {
+            "contrast samples reversed"
+        } else {
+            "recorded order"
+        };
+        let run = replay_multi_batch(&dir, reverse);
+        assert_eq!(run.steps.len(), want.len(), "{order}: steps");
+        for (k, (got, w)) in run.steps.iter().zip(want).enumerate() {
+            assert_eq!(got.demos as u64, w["demos"].as_u64().unwrap(), "step {k}");
+            assert_eq!(got.samples, run.batch_size, "step {k}: contrast samples");
+            for (value, key) in [
+                (got.irl, "maxent_loss"),
+                (got.mask, "masked_loss"),
+                (got.loss, "loss"),
+            ] {
+                let w = w[key].as_f64().unwrap();
+                let r = relative(value, w);
+                println!(
+                    "multi-batch ({order}) step {k} (epoch {}, batch {}, {} demos): {key} \
+                     {value:.9} vs {w:.9} (relative {r:.1e})",
+                    k / run.batches + 1,
+                    k % run.batches + 1,
+                    got.demos
+                );
+                assert!(
+                    r <= 1e-5,
+                    "{order}, step {k}: {key} {value} vs {w} ({r:.2e})"
+                );
+            }
+        }
+        for (epoch, (drift, whole)) in run.drifts.iter().zip(&run.whole).enumerate() {
             println!(
-                "multi-batch step {k} (epoch {}, batch {}, {} demos): {key} {value:.9} vs {w:.9} (relative {r:.1e})",
-                k / batches,
-                k % batches,
-                got.demos
+                "multi-batch ({order}): parameters after epoch {}: all {whole:.1e}; {}",
+                epoch + 1,
+                drift
+                    .iter()
+                    .map(|(n, r)| format!("{n} {r:.1e}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
-            assert!(r <= 1e-5, "step {k}: {key} {value} vs {w} ({r:.2e})");
+            assert!(
+                *whole <= 1e-4,
+                "{order}, after epoch {}: all parameters off by {whole:.2e}",
+                epoch + 1
+            );
+            for (name, r) in drift {
+                let tol = if CANCELLING_BIASES.contains(name) {
+                    5e-4
+                } else {
+                    1e-4
+                };
+                assert!(
+                    *r <= tol,
+                    "{order}, after epoch {}: {name} off by {r:.2e}",
+                    epoch + 1
+                );
+            }
         }
     }
-    for (epoch, drift) in drifts.iter().enumerate() {
-        println!(
-            "parameters after epoch {epoch} vs after-epoch{epoch}/: {}",
-            drift
-                .iter()
-                .map(|(n, r)| format!("{n} {r:.1e}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        for (name, r) in drift {
-            assert!(*r <= 1e-4, "after epoch {epoch}: {name} off by {r:.2e}");
+}
+
+/// The premise of the trainer's zero output-bias gradient: every method's loss is unchanged when
+/// a constant is added to every state cost (here: the output bias moved by 0.5), and the step
+/// hands Adam exactly 0 for it.
+#[test]
+fn every_loss_is_invariant_to_the_output_bias() {
+    let (nd, ns) = (3, 4);
+    let states = synthetic_states(nd + ns);
+    let prefs = [
+        Preference::from_key("1_0_0_0_0").unwrap(),
+        Preference::from_key("0_-1_1_0_0").unwrap(),
+        Preference::from_key("0_0_0_1_-1").unwrap(),
+    ];
+    let instructions: Vec<Instruction> = prefs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Instruction {
+            text: format!("instruction {k}"),
+            embedding: (0..384)
+                .map(|j| ((j * (k + 2)) % 7) as f32 / 7.0 - 0.4)
+                .collect(),
+            mask: p.oracle_mask(),
+        })
+        .collect();
+    let demos: Vec<Demo> = (0..nd)
+        .map(|i| Demo {
+            trajectory: i,
+            preference: prefs[i],
+            instruction: i,
+        })
+        .collect();
+    let samples: Vec<Demo> = (0..ns)
+        .map(|j| Demo {
+            trajectory: nd + j,
+            preference: prefs[j % 3],
+            instruction: j % 3,
+        })
+        .collect();
+    for preset in ["lcrl", "explicit-oracle", "masked-oracle"] {
+        for form in [MaskLossForm::Release, MaskLossForm::Paper] {
+            for estimator in [IrlEstimator::Pooled, IrlEstimator::PerInstruction] {
+                for irl_form in [IrlForm::Executed, IrlForm::Elementwise] {
+                    let mut method = Method::preset(preset, None, 1.0).unwrap();
+                    method.irl = estimator;
+                    method.irl_form = irl_form;
+                    if let MaskUse::Implicit { form: f, .. } = &mut method.masks {
+                        *f = form;
+                    }
+                    let trainer = Trainer {
+                        states: &states,
+                        instructions: &instructions,
+                        method: &method,
+                        batch_size: 512,
+                    };
+                    let mut model = RewardModel::new(5);
+                    let loss = |m: &RewardModel| {
+                        trainer
+                            .loss_and_gradients(
+                                m,
+                                m.net.alloc_grads(),
+                                &demos,
+                                &samples,
+                                &mut FixedNoise,
+                            )
+                            .unwrap()
+                    };
+                    let (base, grads) = loss(&model);
+                    assert_eq!(grad(&grads, &model.net, "out.bias"), vec![0.0]);
+                    let b = param(&model.net, "out.bias")[0];
+                    set_param(&mut model.net, "out.bias", &[b + 0.5]);
+                    let (shifted, _) = loss(&model);
+                    let r = relative(shifted.loss.total, base.loss.total);
+                    assert!(
+                        r <= 1e-6,
+                        "{preset} {form:?} {estimator:?} {irl_form:?}: loss {} -> {} when the \
+                         output bias moves",
+                        base.loss.total,
+                        shifted.loss.total
+                    );
+                }
+            }
         }
     }
 }
