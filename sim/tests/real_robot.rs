@@ -194,6 +194,51 @@ fn the_imported_real_robot_dataset_keeps_the_release_features() {
     }
     assert_eq!(dataset.feature_params.table_height, 0.0);
     assert_eq!(manifest.origin.as_ref().unwrap().layout, "real-robot");
+    // Every training state is the release's `calc_eef_object_states` (state_dim 19) of the raw
+    // waypoint [eef xyz, quaternion x y z w, 7 joints, human xyz, laptop xyz]: eef position,
+    // PyBullet's getMatrixFromQuaternion (row-major, s = 2 / |q|^2), human, laptop, table 0.
+    let raw = npy::read::<f32>(&dir.join("filtered_trajs.npy")).unwrap();
+    assert_eq!(raw.shape, [1186, 21, RAW_DIM]);
+    let states = &dataset.train.states.data;
+    let mut worst = 0f64;
+    for (w, (r, st)) in raw
+        .data
+        .chunks_exact(RAW_DIM)
+        .zip(states.chunks_exact(19))
+        .enumerate()
+    {
+        let r: Vec<f64> = r.iter().map(|v| *v as f64).collect();
+        let (x, y, z, qw) = (r[3], r[4], r[5], r[6]);
+        let q = 2.0 / (x * x + y * y + z * z + qw * qw);
+        let rotation = [
+            1.0 - q * (y * y + z * z),
+            q * (x * y - z * qw),
+            q * (x * z + y * qw),
+            q * (x * y + z * qw),
+            1.0 - q * (x * x + z * z),
+            q * (y * z - x * qw),
+            q * (x * z - y * qw),
+            q * (y * z + x * qw),
+            1.0 - q * (x * x + y * y),
+        ];
+        let mut want = Vec::with_capacity(19);
+        want.extend_from_slice(&r[0..3]);
+        want.extend_from_slice(&rotation);
+        want.extend_from_slice(&r[14..17]);
+        want.extend_from_slice(&r[17..20]);
+        want.push(0.0);
+        for (j, (a, b)) in st.iter().zip(&want).enumerate() {
+            let d = (*a as f64 - b).abs();
+            assert!(
+                d <= 1e-5,
+                "trajectory {} waypoint {} state {j}: {a} vs the release's {b}",
+                w / 21,
+                w % 21
+            );
+            worst = worst.max(d);
+        }
+    }
+    println!("largest difference from the release's real-robot states: {worst:.1e}");
     let want =
         npy::read_shaped::<f64>(&dir.join("test_paired_features.npy"), &[Some(330), Some(5)])
             .unwrap();

@@ -1,0 +1,345 @@
+#!/usr/bin/env python3
+"""An independent float64 NumPy implementation of the release's Masked IRL / LC-RL training loop
+(`MaskedRL.train()` and `MEIRL_Lang.train()` as they execute; REFERENCE.md, "Reward model and
+losses"), written for this project to measure the release's algorithm on inputs this project
+builds, without PyTorch. It is a measurement tool, not part of the harness.
+
+  check DIR     replay `release-trainer-multibatch/` (DIR) with its recorded draws and print the
+                relative error of every step's loss terms and of the parameters after each epoch
+                against the release's own numbers (it must be ~1e-12: float64 on both sides).
+  real ...      train one method on an imported real-robot dataset (`mirl import --layout
+                real-robot`) with the release's protocol (its own NumPy draws), then print the
+                win rates after pretraining (train preferences) and zero-shot (test preferences)
+                as JSON.
+
+Network (PyTorch layout, weight (out, in)): cond Linear(384 -> 128) on the frozen instruction
+embedding, FiLM scale/shift Linear(128 -> 19), fc1 19 -> 128 ReLU, fc2 128 -> 256 Tanh, fc3
+256 -> 128 Tanh, out 128 -> 1 per state; a trajectory's cost is the sum over its 21 states.
+"""
+
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+PARAMS = [
+    "cond.weight", "cond.bias", "film_scale.weight", "film_scale.bias", "film_shift.weight",
+    "film_shift.bias", "fc1.weight", "fc1.bias", "fc2.weight", "fc2.bias", "fc3.weight",
+    "fc3.bias", "out.weight", "out.bias",
+]
+SHAPES = {
+    "cond.weight": (128, 384), "cond.bias": (128,), "film_scale.weight": (19, 128),
+    "film_scale.bias": (19,), "film_shift.weight": (19, 128), "film_shift.bias": (19,),
+    "fc1.weight": (128, 19), "fc1.bias": (128,), "fc2.weight": (256, 128), "fc2.bias": (256,),
+    "fc3.weight": (128, 256), "fc3.bias": (128,), "out.weight": (1, 128), "out.bias": (1,),
+}
+FEATURE_TEXT = [
+    ("Stay away from the table surface.", "Stay close to the table surface."),
+    ("Stay close to the human.", "Stay away from the human."),
+    ("Stay close to the laptop.", "Stay away from the laptop."),
+    ("Stay close to the human face.", "Stay away from the human face."),
+    ("Keep the cup upside down.", "Keep the cup upright."),
+]
+
+
+def init_params(rng):
+    """PyTorch's default Linear initialisation: U(-1/sqrt(in), 1/sqrt(in)) for weight and bias."""
+    p = {}
+    for name in PARAMS:
+        layer = name.rsplit(".", 1)[0]
+        fan_in = SHAPES[layer + ".weight"][1]
+        bound = 1.0 / math.sqrt(fan_in)
+        p[name] = rng.uniform(-bound, bound, SHAPES[name])
+    return p
+
+
+def oracle_mask(theta):
+    """The release's theta_to_state_mask for 19-d states (REFERENCE.md, "Oracle state masks")."""
+    m = np.zeros(19)
+    if theta[0]:
+        m[[2, 18]] = 1
+    if theta[1] or theta[3]:
+        m[[0, 1, 12, 13]] = 1
+    if theta[2]:
+        m[[0, 1, 15, 16]] = 1
+    if theta[4]:
+        m[9] = 1
+    return m
+
+
+def instruction(theta):
+    """The clear instruction: the weighted features' sentences in feature order, joined."""
+    return " ".join(FEATURE_TEXT[i][0 if t < 0 else 1] for i, t in enumerate(theta) if t != 0)
+
+
+class Network:
+    def __init__(self, params):
+        self.p = params
+
+    def forward(self, states, emb):
+        """Per-state costs (n, T) of states (n, T, 19) under embeddings (n, 384), with the
+        activations the backward pass needs."""
+        p = self.p
+        n, t, _ = states.shape
+        cond = emb @ p["cond.weight"].T + p["cond.bias"]
+        gamma = cond @ p["film_scale.weight"].T + p["film_scale.bias"]
+        beta = cond @ p["film_shift.weight"].T + p["film_shift.bias"]
+        x = (gamma[:, None, :] * states + beta[:, None, :]).reshape(n * t, 19)
+        h1 = np.maximum(x @ p["fc1.weight"].T + p["fc1.bias"], 0.0)
+        h2 = np.tanh(h1 @ p["fc2.weight"].T + p["fc2.bias"])
+        h3 = np.tanh(h2 @ p["fc3.weight"].T + p["fc3.bias"])
+        y = h3 @ p["out.weight"][0] + p["out.bias"][0]
+        cache = (states, emb, cond, gamma, x, h1, h2, h3)
+        return y.reshape(n, t), cache
+
+    def backward(self, gy, cache):
+        """Parameter gradients for d loss / d per-state cost gy (n, T)."""
+        p = self.p
+        states, emb, cond, gamma, x, h1, h2, h3 = cache
+        n, t, _ = states.shape
+        gy = gy.reshape(n * t)
+        g = {}
+        g["out.weight"] = (gy @ h3)[None, :]
+        g["out.bias"] = np.array([gy.sum()])
+        gz3 = gy[:, None] * p["out.weight"][0][None, :] * (1.0 - h3 * h3)
+        g["fc3.weight"] = gz3.T @ h2
+        g["fc3.bias"] = gz3.sum(0)
+        gz2 = (gz3 @ p["fc3.weight"]) * (1.0 - h2 * h2)
+        g["fc2.weight"] = gz2.T @ h1
+        g["fc2.bias"] = gz2.sum(0)
+        gz1 = (gz2 @ p["fc2.weight"]) * (h1 > 0)
+        g["fc1.weight"] = gz1.T @ x
+        g["fc1.bias"] = gz1.sum(0)
+        gx = (gz1 @ p["fc1.weight"]).reshape(n, t, 19)
+        ggamma = (gx * states).sum(1)
+        gbeta = gx.sum(1)
+        g["film_scale.weight"] = ggamma.T @ cond
+        g["film_scale.bias"] = ggamma.sum(0)
+        g["film_shift.weight"] = gbeta.T @ cond
+        g["film_shift.bias"] = gbeta.sum(0)
+        gcond = ggamma @ p["film_scale.weight"] + gbeta @ p["film_shift.weight"]
+        g["cond.weight"] = gcond.T @ emb
+        g["cond.bias"] = gcond.sum(0)
+        return g
+
+
+class Adam:
+    """torch.optim.Adam with its defaults (betas 0.9 / 0.999, eps 1e-8, no weight decay)."""
+
+    def __init__(self, params, lr):
+        self.p, self.lr, self.t = params, lr, 0
+        self.m = {k: np.zeros_like(v) for k, v in params.items()}
+        self.v = {k: np.zeros_like(v) for k, v in params.items()}
+
+    def step(self, grads):
+        self.t += 1
+        c1, c2 = 1.0 - 0.9 ** self.t, 1.0 - 0.999 ** self.t
+        for k, gk in grads.items():
+            self.m[k] = 0.9 * self.m[k] + 0.1 * gk
+            self.v[k] = 0.999 * self.v[k] + 0.001 * gk * gk
+            denom = np.sqrt(self.v[k]) / math.sqrt(c2) + 1e-8
+            self.p[k] = self.p[k] - (self.lr / c1) * self.m[k] / denom
+
+
+def log_mean_exp(v):
+    m = v.max()
+    return m + math.log(np.exp(v - m).mean())
+
+
+def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb, noise, lam):
+    """One step's loss terms and gradients, as the release executes them: L_IRL with (B, 1)
+    costs against (B,) detached q (the broadcast), plus lam * mean |c(perturbed) - c(demo)|
+    with the perturbed copies repeat-major (copy r of demonstration j is row r * B + j)."""
+    nd, ns = len(demo_states), len(sample_states)
+    parts = [demo_states, sample_states]
+    embs = [demo_emb, sample_emb]
+    repeats = 0
+    if noise is not None:
+        repeats = noise.shape[0] // nd
+        tiled = np.tile(demo_states, (repeats, 1, 1))
+        mask = np.tile(demo_masks, (repeats, 1))[:, None, :]
+        parts.append(tiled + noise * (1.0 - mask))
+        embs.append(np.tile(demo_emb, (repeats, 1)))
+    states = np.concatenate(parts)
+    emb = np.concatenate(embs)
+    state_costs, cache = net.forward(states, emb)
+    c = state_costs.sum(1)
+    cd, cs = c[:nd], c[nd:nd + ns]
+
+    def side(costs):
+        # log( mean_i e^{-c_i} * mean_j 1/q_j ), q = softmax(-c) detached, and its gradient.
+        lse = log_mean_exp(-costs) + math.log(len(costs))
+        log_inv_q = costs + lse
+        value = log_mean_exp(-costs) + log_mean_exp(log_inv_q)
+        weights = np.exp(-costs - log_mean_exp(-costs)) / len(costs)  # d value / d (-c_i)
+        return value, -weights
+
+    vd, gd_side = side(cd)
+    vs, gs_side = side(cs)
+    top = max(vd, vs)
+    log_z = top + math.log(math.exp(vd - top) + math.exp(vs - top))
+    wd, ws = math.exp(vd - log_z), math.exp(vs - log_z)
+    irl = cd.mean() + log_z
+    grad_c = np.zeros(len(c))
+    grad_c[:nd] = 1.0 / nd + wd * gd_side
+    grad_c[nd:nd + ns] = ws * gs_side
+    mask_loss = 0.0
+    if repeats:
+        cp = c[nd + ns:]
+        diff = cp - np.tile(cd, repeats)
+        mask_loss = np.abs(diff).mean()
+        sign = np.sign(diff) * lam / len(diff)
+        grad_c[nd + ns:] += sign
+        grad_c[:nd] -= sign.reshape(repeats, nd).sum(0)
+    grads = net.backward(np.repeat(grad_c[:, None], state_costs.shape[1], axis=1), cache)
+    return irl, mask_loss, irl + lam * mask_loss, grads
+
+
+def check(directory):
+    e = json.load(open(os.path.join(directory, "expected.json")))
+    load = lambda *parts: np.load(os.path.join(directory, *parts))
+    pool = load("inputs", "pool_states.npy")
+    emb = load("inputs", "instruction_embeddings.npy")
+    masks = load("inputs", "masks.npy")
+    demos = load("inputs", "demos.npy")
+    params = {k: load("init", k + ".npy").astype(np.float64) for k in PARAMS}
+    net = Network(params)
+    opt = Adam(params, e["lr"])
+    worst_loss, k = 0.0, 0
+    for epoch in range(e["epochs"]):
+        b = 0
+        while os.path.isdir(os.path.join(directory, "draws", f"e{epoch}b{b}")):
+            d = load("draws", f"e{epoch}b{b}", "demos.npy")
+            s = load("draws", f"e{epoch}b{b}", "samples.npy")
+            noise = load("draws", f"e{epoch}b{b}", "noise.npy").astype(np.float64)
+            noise = noise.reshape(-1, *noise.shape[2:])
+            pairs = demos[d]
+            irl, mask, total, grads = batch_step(
+                net, pool[pairs[:, 0]], emb[pairs[:, 1]], masks[pairs[:, 1]],
+                pool[s[:, 0]], emb[s[:, 1]], noise, e["lambda"])
+            want = e["steps"][k]
+            for got, key in [(irl, "maxent_loss"), (mask, "masked_loss"), (total, "loss")]:
+                r = abs(got - want[key]) / abs(want[key])
+                worst_loss = max(worst_loss, r)
+                print(f"step {k} (epoch {epoch}, batch {b}): {key} {got:.12f} vs "
+                      f"{want[key]:.12f} ({r:.1e})")
+            opt.step(grads)
+            b, k = b + 1, k + 1
+        errors = []
+        for name in PARAMS:
+            w = load(f"after-epoch{epoch}", name + ".npy")
+            errors.append(np.linalg.norm(params[name] - w) / max(np.linalg.norm(w), 1e-300))
+        print(f"after epoch {epoch}: " + ", ".join(f"{n} {r:.1e}" for n, r in zip(PARAMS, errors)))
+        # out.bias: its exact gradient is 0 (every loss is invariant to a constant added to all
+        # state costs); both sides feed Adam float64 rounding below its epsilon, which moves it
+        # by ~1e-10 a step, differently on each side.
+        for name, r in zip(PARAMS, errors):
+            if r > (1e-6 if name == "out.bias" else 1e-9):
+                sys.exit(f"{name} after epoch {epoch} differs: {r:.2e}")
+    if worst_loss > 1e-9:
+        sys.exit(f"loss terms differ: {worst_loss:.2e}")
+    print("release-trainer check: passed")
+
+
+def win_rates(net, states, features, prefs, embed):
+    """Per preference, the share of consecutive test pairs whose learned cost order agrees with
+    theta . phi (the release's evaluate())."""
+    out = {}
+    for key, theta in prefs:
+        e = np.repeat(embed[instruction(theta)][None, :], len(states), axis=0)
+        lc = net.forward(states, e)[0].sum(1).reshape(-1, 2)
+        gt = (features @ np.array(theta, dtype=np.float64)).reshape(-1, 2)
+        out[key] = float(np.mean((gt[:, 0] > gt[:, 1]) == (lc[:, 0] > lc[:, 1])))
+    return out
+
+
+def real(args):
+    manifest = json.load(open(os.path.join(args.data, "manifest.json")))
+    train_states = np.load(os.path.join(args.data, "train", "states.npy")).astype(np.float64)
+    test_states = np.load(os.path.join(args.data, "test", "states.npy")).astype(np.float64)
+    test_raw = np.load(os.path.join(args.data, "test", "features.npy"))
+    scaling = manifest["scaling"]
+    lo, hi = np.array(scaling["min"]), np.array(scaling["max"])
+    test_features = (test_raw - lo) / (hi - lo)
+    pool = manifest["split"]["train"]
+    demo_table = np.load(os.path.join(args.data, "demos.npy"))
+    row_of = {k: i for i, k in enumerate(manifest["demo_preferences"])}
+    split = json.load(open(args.split))
+    parse = lambda k: tuple(int(v) for v in k.split("_"))
+    train_keys, test_keys = split["train"], split["test"]
+    texts = json.load(open(args.embeddings + ".json"))["texts"]
+    vectors = np.load(args.embeddings + ".npy").astype(np.float64)
+    embed = dict(zip(texts, vectors))
+    # Demonstrations: the recorded ones of each train preference (first 24), as (trajectory,
+    # preference) pairs; the contrast pool is every (pool trajectory, train preference) pair,
+    # k = h * len(pool) + t as the release stacks it.
+    demo_traj, demo_pref = [], []
+    for h, key in enumerate(train_keys):
+        row = demo_table[row_of[key]] if key in row_of else np.array([], dtype=np.int64)
+        for t in row[row >= 0][: args.demos]:
+            demo_traj.append(int(t))
+            demo_pref.append(h)
+    demo_traj, demo_pref = np.array(demo_traj), np.array(demo_pref)
+    thetas = [parse(k) for k in train_keys]
+    pref_emb = np.stack([embed[instruction(t)] for t in thetas])
+    pref_mask = np.stack([oracle_mask(t) for t in thetas])
+    rng = np.random.default_rng(args.seed)
+    params = init_params(rng)
+    net = Network(params)
+    opt = Adam(params, args.lr)
+    nd, npool, bs = len(demo_traj), len(pool) * len(train_keys), args.batch_size
+    masked = args.method == "masked-oracle"
+    for epoch in range(args.epochs):
+        demo_perm = rng.permutation(nd)
+        train_perm = rng.permutation(npool)
+        losses = []
+        for i in range(0, nd, bs):
+            d = demo_perm[i:i + bs]
+            s = train_perm[i:i + bs]
+            if len(s) < bs:
+                s = np.concatenate([s, rng.integers(0, npool, bs - len(s))])
+            st, sp = np.array(pool)[s % len(pool)], s // len(pool)
+            noise = rng.standard_normal((10 * len(d), 21, 19)) if masked else None
+            irl, mask, total, grads = batch_step(
+                net, train_states[demo_traj[d]], pref_emb[demo_pref[d]], pref_mask[demo_pref[d]],
+                train_states[st], pref_emb[sp], noise, args.lam if masked else 0.0)
+            opt.step(grads)
+            losses.append(total)
+        if (epoch + 1) % 10 == 0:
+            print(f"epoch {epoch + 1}: loss {np.mean(losses):.4f}", file=sys.stderr, flush=True)
+    prefs = lambda keys: [(k, parse(k)) for k in keys]
+    pre = win_rates(net, test_states, test_features, prefs(train_keys), embed)
+    zero = win_rates(net, test_states, test_features, prefs(test_keys), embed)
+    print(json.dumps({
+        "method": args.method, "seed": args.seed, "epochs": args.epochs, "demos": int(nd),
+        "pretrain": float(np.mean(list(pre.values()))),
+        "zero_shot": float(np.mean(list(zero.values()))),
+        "pretrain_per_preference": pre, "zero_shot_per_preference": zero,
+    }))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("check")
+    c.add_argument("dir")
+    r = sub.add_parser("real")
+    r.add_argument("--data", required=True, help="an imported real-robot dataset directory")
+    r.add_argument("--split", required=True, help='JSON {"train": [keys], "test": [keys]}')
+    r.add_argument("--embeddings", required=True, help="embedding table path without extension")
+    r.add_argument("--method", choices=["lcrl", "masked-oracle"], required=True)
+    r.add_argument("--seed", type=int, required=True)
+    r.add_argument("--epochs", type=int, default=100)
+    r.add_argument("--demos", type=int, default=24)
+    r.add_argument("--batch-size", type=int, default=512)
+    r.add_argument("--lr", type=float, default=1e-3)
+    r.add_argument("--lam", type=float, default=1.0)
+    a = ap.parse_args()
+    check(a.dir) if a.cmd == "check" else real(a)
+
+
+if __name__ == "__main__":
+    main()
