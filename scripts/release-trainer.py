@@ -166,7 +166,7 @@ def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb
     states = np.concatenate(parts)
     emb = np.concatenate(embs)
     state_costs, cache = net.forward(states, emb)
-    c = state_costs.sum(1)
+    c = state_costs.astype(np.float64).sum(1)
     cd, cs = c[:nd], c[nd:nd + ns]
 
     def side(costs):
@@ -194,7 +194,8 @@ def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb
         sign = np.sign(diff) * lam / len(diff)
         grad_c[nd + ns:] += sign
         grad_c[:nd] -= sign.reshape(repeats, nd).sum(0)
-    grads = net.backward(np.repeat(grad_c[:, None], state_costs.shape[1], axis=1), cache)
+    gy = np.repeat(grad_c[:, None], state_costs.shape[1], axis=1).astype(state_costs.dtype)
+    grads = net.backward(gy, cache)
     return irl, mask_loss, irl + lam * mask_loss, grads
 
 
@@ -287,7 +288,9 @@ def real(args):
     pref_emb = np.stack([embed[instruction(t)] for t in thetas])
     pref_mask = np.stack([oracle_mask(t) for t in thetas])
     rng = np.random.default_rng(args.seed)
-    params = init_params(rng)
+    params = {k: v.astype(args.dtype) for k, v in init_params(rng).items()}
+    train_states = train_states.astype(args.dtype)
+    pref_emb = pref_emb.astype(args.dtype)
     net = Network(params)
     opt = Adam(params, args.lr)
     nd, npool, bs = len(demo_traj), len(pool) * len(train_keys), args.batch_size
@@ -303,18 +306,24 @@ def real(args):
                 s = np.concatenate([s, rng.integers(0, npool, bs - len(s))])
             st, sp = np.array(pool)[s % len(pool)], s // len(pool)
             noise = rng.standard_normal((10 * len(d), 21, 19)) if masked else None
+            if noise is not None:
+                noise = noise.astype(args.dtype)
             irl, mask, total, grads = batch_step(
                 net, train_states[demo_traj[d]], pref_emb[demo_pref[d]], pref_mask[demo_pref[d]],
                 train_states[st], pref_emb[sp], noise, args.lam if masked else 0.0)
             opt.step(grads)
-            losses.append(total)
+            losses.append((irl, mask))
         if (epoch + 1) % 10 == 0:
-            print(f"epoch {epoch + 1}: loss {np.mean(losses):.4f}", file=sys.stderr, flush=True)
+            irl, mask = np.mean(losses, axis=0)
+            print(f"epoch {epoch + 1}: L_IRL {irl:.4f}, masking loss {mask:.3e}", file=sys.stderr,
+                  flush=True)
     prefs = lambda keys: [(k, parse(k)) for k in keys]
+    test_states = test_states.astype(args.dtype)
+    embed = {k: v.astype(args.dtype) for k, v in embed.items()}
     pre = win_rates(net, test_states, test_features, prefs(train_keys), embed)
     zero = win_rates(net, test_states, test_features, prefs(test_keys), embed)
     print(json.dumps({
-        "method": args.method, "seed": args.seed, "epochs": args.epochs, "demos": int(nd),
+        "method": args.method, "seed": args.seed, "dtype": args.dtype, "epochs": args.epochs, "demos": int(nd),
         "pretrain": float(np.mean(list(pre.values()))),
         "zero_shot": float(np.mean(list(zero.values()))),
         "pretrain_per_preference": pre, "zero_shot_per_preference": zero,
@@ -337,6 +346,9 @@ def main():
     r.add_argument("--batch-size", type=int, default=512)
     r.add_argument("--lr", type=float, default=1e-3)
     r.add_argument("--lam", type=float, default=1.0)
+    r.add_argument("--dtype", choices=["float64", "float32"], default="float64",
+                   help="float64 as the release; float32 runs the network and Adam in f32 "
+                        "(loss reductions stay float64, as this project's learner)")
     a = ap.parse_args()
     check(a.dir) if a.cmd == "check" else real(a)
 

@@ -305,6 +305,24 @@ fn mask_of(values: &[f64]) -> StateMask {
     m
 }
 
+/// Adds the reference's recorded masking noise (repeat-major: copy `repeat` of demonstration
+/// `demo` of a batch of `demos` is `noise[repeat * demos + demo]`) on the irrelevant dimensions.
+fn add_recorded_noise(
+    noise: &[f32],
+    demos: usize,
+    demo: usize,
+    repeat: usize,
+    irrelevant: &[usize],
+    states: &mut [f32],
+) {
+    let base = (repeat * demos + demo) * TRAJ;
+    for (k, v) in states.iter_mut().enumerate() {
+        if irrelevant.contains(&(k % 19)) {
+            *v += noise[base + k];
+        }
+    }
+}
+
 /// The golden step's draws: the recorded masking noise (repeat r of demonstration d adds
 /// `noise[r, d]` on the irrelevant dimensions), the identity demonstration order and the fixed
 /// contrast samples of the batch.
@@ -330,12 +348,7 @@ impl Draws for RecordedStep {
         states: &mut [f32],
     ) {
         assert_eq!(form, MaskLossForm::Release);
-        let base = (repeat * self.demos + demo) * TRAJ;
-        for (k, v) in states.iter_mut().enumerate() {
-            if irrelevant.contains(&(k % 19)) {
-                *v += self.noise[base + k];
-            }
-        }
+        add_recorded_noise(&self.noise, self.demos, demo, repeat, irrelevant, states);
     }
 }
 
@@ -794,6 +807,26 @@ fn synthetic_states(n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// A synthetic batch over `synthetic_states(nd + ns)`: demonstration i is trajectory i under
+/// instruction i (preference i), contrast sample j trajectory nd + j under instruction
+/// j % `groups`.
+fn synthetic_batch(
+    prefs: &[Preference],
+    nd: usize,
+    ns: usize,
+    groups: usize,
+) -> (Vec<Demo>, Vec<Demo>) {
+    let demo = |trajectory: usize, i: usize| Demo {
+        trajectory,
+        preference: prefs[i],
+        instruction: i,
+    };
+    (
+        (0..nd).map(|i| demo(i, i)).collect(),
+        (0..ns).map(|j| demo(nd + j, j % groups)).collect(),
+    )
+}
+
 #[test]
 fn whole_step_gradients_match_finite_differences_for_every_method() {
     let (nd, ns) = (3, 4);
@@ -844,20 +877,7 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
                 }
             })
             .collect();
-        let demos: Vec<Demo> = (0..nd)
-            .map(|i| Demo {
-                trajectory: i,
-                preference: prefs[i],
-                instruction: i,
-            })
-            .collect();
-        let samples: Vec<Demo> = (0..ns)
-            .map(|j| Demo {
-                trajectory: nd + j,
-                preference: prefs[j % 2],
-                instruction: j % 2,
-            })
-            .collect();
+        let (demos, samples) = synthetic_batch(&prefs, nd, ns, 2);
         let masks_path = Path::new("unused-by-the-trainer.json");
         let forms: &[MaskLossForm] = if preset.starts_with("masked") {
             &[MaskLossForm::Release, MaskLossForm::Paper]
@@ -1028,12 +1048,14 @@ impl Draws for RecordedMultiBatch {
         states: &mut [f32],
     ) {
         assert_eq!(form, MaskLossForm::Release);
-        let base = (repeat * self.noise_demos + demo) * TRAJ;
-        for (k, v) in states.iter_mut().enumerate() {
-            if irrelevant.contains(&(k % 19)) {
-                *v += self.noise[base + k];
-            }
-        }
+        add_recorded_noise(
+            &self.noise,
+            self.noise_demos,
+            demo,
+            repeat,
+            irrelevant,
+            states,
+        );
     }
 }
 
@@ -1254,20 +1276,7 @@ fn every_loss_is_invariant_to_the_output_bias() {
             mask: p.oracle_mask(),
         })
         .collect();
-    let demos: Vec<Demo> = (0..nd)
-        .map(|i| Demo {
-            trajectory: i,
-            preference: prefs[i],
-            instruction: i,
-        })
-        .collect();
-    let samples: Vec<Demo> = (0..ns)
-        .map(|j| Demo {
-            trajectory: nd + j,
-            preference: prefs[j % 3],
-            instruction: j % 3,
-        })
-        .collect();
+    let (demos, samples) = synthetic_batch(&prefs, nd, ns, 3);
     for preset in ["lcrl", "explicit-oracle", "masked-oracle"] {
         for form in [MaskLossForm::Release, MaskLossForm::Paper] {
             for estimator in [IrlEstimator::Pooled, IrlEstimator::PerInstruction] {
