@@ -270,7 +270,12 @@ def real(args):
     row_of = {k: i for i, k in enumerate(manifest["demo_preferences"])}
     split = json.load(open(args.split))
     parse = lambda k: tuple(int(v) for v in k.split("_"))
-    train_keys, test_keys = split["train"], split["test"]
+    if "train_thetas" in split:  # the release's splits/real_preference_split.json
+        key = lambda t: "_".join(str(int(v)) for v in t)
+        train_keys = [key(t) for t in split["train_thetas"]]
+        test_keys = [key(t) for t in split["test_thetas"]]
+    else:
+        train_keys, test_keys = split["train"], split["test"]
     texts = json.load(open(args.embeddings + ".json"))["texts"]
     vectors = np.load(args.embeddings + ".npy").astype(np.float64)
     embed = dict(zip(texts, vectors))
@@ -337,7 +342,9 @@ def main():
     c.add_argument("dir")
     r = sub.add_parser("real")
     r.add_argument("--data", required=True, help="an imported real-robot dataset directory")
-    r.add_argument("--split", required=True, help='JSON {"train": [keys], "test": [keys]}')
+    r.add_argument("--split", required=True,
+                   help="the release's real_preference_split.json, or JSON "
+                        '{"train": [keys], "test": [keys]}')
     r.add_argument("--embeddings", required=True, help="embedding table path without extension")
     r.add_argument("--method", choices=["lcrl", "masked-oracle"], required=True)
     r.add_argument("--seed", type=int, required=True)
