@@ -13,6 +13,8 @@
 //! loss ([`crate::loss::loss_op`]: adds). No slice, select, gather or concat is on the tape:
 //! dfdx's CPU `slice` backward assigns (`view[i] = grad`), which lost the masking loss's
 //! gradient through the demonstrations before this module computed the loss in one place.
+//! The output bias's gradient is set to its exact value, 0 (every loss is invariant to a
+//! constant added to all state costs), so that f32 rounding does not make Adam walk it.
 
 use crate::encoder::EMBED_DIM;
 use crate::error::{LearnError, Result};
