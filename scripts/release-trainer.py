@@ -259,25 +259,25 @@ def win_rates(net, states, features, prefs, embed):
 
 def real(args):
     manifest = json.load(open(os.path.join(args.data, "manifest.json")))
-    train_states = np.load(os.path.join(args.data, "train", "states.npy")).astype(np.float64)
-    test_states = np.load(os.path.join(args.data, "test", "states.npy")).astype(np.float64)
+    train_states = np.load(os.path.join(args.data, "train", "states.npy")).astype(args.dtype)
+    test_states = np.load(os.path.join(args.data, "test", "states.npy")).astype(args.dtype)
     test_raw = np.load(os.path.join(args.data, "test", "features.npy"))
     scaling = manifest["scaling"]
     lo, hi = np.array(scaling["min"]), np.array(scaling["max"])
     test_features = (test_raw - lo) / (hi - lo)
-    pool = manifest["split"]["train"]
+    pool = np.array(manifest["split"]["train"])
     demo_table = np.load(os.path.join(args.data, "demos.npy"))
     row_of = {k: i for i, k in enumerate(manifest["demo_preferences"])}
     split = json.load(open(args.split))
     parse = lambda k: tuple(int(v) for v in k.split("_"))
     if "train_thetas" in split:  # the release's splits/real_preference_split.json
-        key = lambda t: "_".join(str(int(v)) for v in t)
-        train_keys = [key(t) for t in split["train_thetas"]]
-        test_keys = [key(t) for t in split["test_thetas"]]
+        key_of = lambda t: "_".join(str(int(v)) for v in t)
+        train_keys = [key_of(t) for t in split["train_thetas"]]
+        test_keys = [key_of(t) for t in split["test_thetas"]]
     else:
         train_keys, test_keys = split["train"], split["test"]
     texts = json.load(open(args.embeddings + ".json"))["texts"]
-    vectors = np.load(args.embeddings + ".npy").astype(np.float64)
+    vectors = np.load(args.embeddings + ".npy").astype(args.dtype)
     embed = dict(zip(texts, vectors))
     # Demonstrations: the recorded ones of each train preference (first 24), as (trajectory,
     # preference) pairs; the contrast pool is every (pool trajectory, train preference) pair,
@@ -290,12 +290,10 @@ def real(args):
             demo_pref.append(h)
     demo_traj, demo_pref = np.array(demo_traj), np.array(demo_pref)
     thetas = [parse(k) for k in train_keys]
-    pref_emb = np.stack([embed[instruction(t)] for t in thetas])
+    pref_emb = np.stack([embed[instruction(t)] for t in thetas])  # in args.dtype
     pref_mask = np.stack([oracle_mask(t) for t in thetas])
     rng = np.random.default_rng(args.seed)
     params = {k: v.astype(args.dtype) for k, v in init_params(rng).items()}
-    train_states = train_states.astype(args.dtype)
-    pref_emb = pref_emb.astype(args.dtype)
     net = Network(params)
     opt = Adam(params, args.lr)
     nd, npool, bs = len(demo_traj), len(pool) * len(train_keys), args.batch_size
@@ -309,7 +307,7 @@ def real(args):
             s = train_perm[i:i + bs]
             if len(s) < bs:
                 s = np.concatenate([s, rng.integers(0, npool, bs - len(s))])
-            st, sp = np.array(pool)[s % len(pool)], s // len(pool)
+            st, sp = pool[s % len(pool)], s // len(pool)
             noise = rng.standard_normal((10 * len(d), 21, 19)) if masked else None
             if noise is not None:
                 noise = noise.astype(args.dtype)
@@ -323,8 +321,6 @@ def real(args):
             print(f"epoch {epoch + 1}: L_IRL {irl:.4f}, masking loss {mask:.3e}", file=sys.stderr,
                   flush=True)
     prefs = lambda keys: [(k, parse(k)) for k in keys]
-    test_states = test_states.astype(args.dtype)
-    embed = {k: v.astype(args.dtype) for k, v in embed.items()}
     pre = win_rates(net, test_states, test_features, prefs(train_keys), embed)
     zero = win_rates(net, test_states, test_features, prefs(test_keys), embed)
     print(json.dumps({

@@ -615,6 +615,54 @@ fn golden_step_adam_curves_track_the_reference() {
     }
 }
 
+/// The preferences of a fixture's `expected.json` `thetas`.
+fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
+    e["thetas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            let v: Vec<i8> = t
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap() as i8)
+                .collect();
+            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
+        })
+        .collect()
+}
+
+/// A fixture's instructions: `expected.json`'s texts, the embeddings of
+/// `inputs/instruction_embeddings.npy` and `mask(k)` for instruction k.
+fn fixture_instructions(
+    e: &serde_json::Value,
+    dir: &Path,
+    mask: impl Fn(usize) -> StateMask,
+) -> Vec<Instruction> {
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let texts = e["instructions"].as_array().unwrap();
+    (0..texts.len())
+        .map(|k| Instruction {
+            text: texts[k].as_str().unwrap().to_string(),
+            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
+            mask: mask(k),
+        })
+        .collect()
+}
+
+/// Demonstrations (or contrast samples) of flat (trajectory, preference index) pairs.
+fn pair_demos(pairs: &[i64], prefs: &[Preference]) -> Vec<Demo> {
+    pairs
+        .chunks_exact(2)
+        .map(|p| Demo {
+            trajectory: p[0] as usize,
+            preference: prefs[p[1] as usize],
+            instruction: p[1] as usize,
+        })
+        .collect()
+}
+
 /// The golden loop's draws: recorded demonstration orders and contrast samples per epoch.
 struct RecordedLoop {
     epoch: usize,
@@ -638,17 +686,7 @@ impl Draws for RecordedLoop {
         assert_eq!(batch, 0, "the loop fixture has one batch per epoch");
         let n = self.samples.shape[1];
         let e = self.epoch - 1;
-        (0..n)
-            .map(|k| {
-                let at = (e * n + k) * 2;
-                let p = self.samples.data[at + 1] as usize;
-                Demo {
-                    trajectory: self.samples.data[at] as usize,
-                    preference: self.prefs[p],
-                    instruction: p,
-                }
-            })
-            .collect()
+        pair_demos(&self.samples.data[e * n * 2..(e + 1) * n * 2], &self.prefs)
     }
     fn perturb(&mut self, _: MaskLossForm, _: usize, _: usize, _: &[usize], _: &mut [f32]) {
         panic!("LC-RL has no masking noise");
@@ -662,38 +700,9 @@ fn golden_loop_replays_fifty_lcrl_epochs() {
     };
     let e = json(&dir.join("expected.json"));
     let states = f32s(&dir.join("inputs/pool_states.npy"));
-    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
-    let thetas = e["thetas"].as_array().unwrap();
-    let texts = e["instructions"].as_array().unwrap();
-    let prefs: Vec<Preference> = thetas
-        .iter()
-        .map(|t| {
-            let v: Vec<i8> = t
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_i64().unwrap() as i8)
-                .collect();
-            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
-        })
-        .collect();
-    let instructions: Vec<Instruction> = (0..prefs.len())
-        .map(|k| Instruction {
-            text: texts[k].as_str().unwrap().to_string(),
-            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
-            mask: [1; 19],
-        })
-        .collect();
-    let demo_pairs = i64s(&dir.join("inputs/demos.npy"));
-    let demos: Vec<Demo> = demo_pairs
-        .data
-        .chunks_exact(2)
-        .map(|p| Demo {
-            trajectory: p[0] as usize,
-            preference: prefs[p[1] as usize],
-            instruction: p[1] as usize,
-        })
-        .collect();
+    let prefs = fixture_preferences(&e);
+    let instructions = fixture_instructions(&e, &dir, |_| [1; 19]);
+    let demos = pair_demos(&i64s(&dir.join("inputs/demos.npy")).data, &prefs);
     let method = Method::preset("lcrl", None, 0.0).unwrap();
     let trainer = Trainer {
         states: &states,
@@ -1025,15 +1034,7 @@ impl Draws for RecordedMultiBatch {
         );
         self.noise_demos = demos;
         self.noise = noise.data;
-        let mut samples: Vec<Demo> = i64s(&self.draw(e, batch, "samples.npy"))
-            .data
-            .chunks_exact(2)
-            .map(|p| Demo {
-                trajectory: p[0] as usize,
-                preference: self.prefs[p[1] as usize],
-                instruction: p[1] as usize,
-            })
-            .collect();
+        let mut samples = pair_demos(&i64s(&self.draw(e, batch, "samples.npy")).data, &self.prefs);
         if self.reverse_samples {
             samples.reverse();
         }
@@ -1059,24 +1060,6 @@ impl Draws for RecordedMultiBatch {
     }
 }
 
-/// The preferences of a fixture's `expected.json` `thetas`.
-fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
-    e["thetas"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let v: Vec<i8> = t
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_i64().unwrap() as i8)
-                .collect();
-            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
-        })
-        .collect()
-}
-
 /// One replay of the multi-batch fixture through [`Trainer::train`]: the terms of every step,
 /// and every parameter's relative L2 error against `after-epoch<e>/` after each epoch.
 struct MultiBatchReplay {
@@ -1091,30 +1074,15 @@ struct MultiBatchReplay {
 fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
     let e = json(&dir.join("expected.json"));
     let states = f32s(&dir.join("inputs/pool_states.npy"));
-    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
     let masks = f64s(&dir.join("inputs/masks.npy"));
-    let texts = e["instructions"].as_array().unwrap();
     let prefs = fixture_preferences(&e);
-    let instructions: Vec<Instruction> = (0..prefs.len())
-        .map(|k| Instruction {
-            text: texts[k].as_str().unwrap().to_string(),
-            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
-            mask: mask_of(&masks.data[k * 19..(k + 1) * 19]),
-        })
-        .collect();
+    let instructions =
+        fixture_instructions(&e, dir, |k| mask_of(&masks.data[k * 19..(k + 1) * 19]));
     // The fixture's masks are the oracle's.
     for (p, i) in prefs.iter().zip(&instructions) {
         assert_eq!(i.mask, p.oracle_mask(), "{}: fixture mask", p.key());
     }
-    let demos: Vec<Demo> = i64s(&dir.join("inputs/demos.npy"))
-        .data
-        .chunks_exact(2)
-        .map(|p| Demo {
-            trajectory: p[0] as usize,
-            preference: prefs[p[1] as usize],
-            instruction: p[1] as usize,
-        })
-        .collect();
+    let demos = pair_demos(&i64s(&dir.join("inputs/demos.npy")).data, &prefs);
     let lambda = e["lambda"].as_f64().unwrap() as f32;
     let method = Method::preset("masked-oracle", None, lambda).unwrap();
     match &method.masks {
