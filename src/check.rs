@@ -165,9 +165,9 @@ pub struct Provenance {
 
 /// The label of a run's method, as the summary tables write it.
 pub fn method_label(r: &RunResult) -> String {
-    crate::report::label(
+    crate::labels::label(
         &r.spec.method,
-        r.spec.lambda.map(crate::report::lambda_value),
+        r.spec.lambda.map(crate::labels::lambda_value),
         r.spec
             .mask_noise
             .map(|n| (n.false_positive, n.false_negative)),

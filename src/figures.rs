@@ -1,10 +1,11 @@
 //! Figures of a results directory (plotters, PNG and SVG, text in the committed DejaVu Sans):
-//! the paper's Fig. 3, win rate against demonstrations per preference, one panel per density;
-//! and the mask-noise figure, win rate against the false-positive and false-negative rates of
-//! corrupted oracle masks.
+//! the paper's Fig. 3 (win rate per reward density, methods side by side), the demonstration
+//! curves (win rate against demonstrations per preference, log axis), Figs. 4 and 5, and the
+//! mask-noise figure. Methods carry the paper's names and fixed colours.
 
 use crate::inspect::register_fonts;
-use crate::report::SummaryRow;
+use crate::labels::{DisplayNames, method_rank, phase_description};
+use crate::report::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -18,17 +19,16 @@ const PANELS: [(&str, &str); 4] = [
     ("all", "All preferences"),
 ];
 
-/// Line colours by method, fixed so every figure uses the same.
-fn method_color(label: &str) -> RGBColor {
-    let base = label.split(' ').next().unwrap_or(label);
-    match base {
+/// Line and bar colours by method preset, fixed so every figure uses the same.
+fn method_color(method: &str) -> RGBColor {
+    match method {
         "lcrl" => RGBColor(110, 110, 110),
         "explicit-oracle" => RGBColor(230, 140, 30),
         "explicit-llm" => RGBColor(240, 200, 60),
         "masked-oracle" => RGBColor(30, 90, 200),
         "masked-llm" => RGBColor(90, 180, 230),
         _ => {
-            let h = label
+            let h = method
                 .bytes()
                 .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
             RGBColor(
@@ -38,6 +38,53 @@ fn method_color(label: &str) -> RGBColor {
             )
         }
     }
+}
+
+/// One line or bar series of a figure: the label that identifies its rows, the name its legend
+/// shows and its colour.
+struct Series {
+    key: String,
+    name: String,
+    color: RGBColor,
+}
+
+/// The series of `rows` (one per distinct `key`), in the paper's method order.
+fn series<'a>(
+    rows: impl IntoIterator<Item = &'a SummaryRow>,
+    key: impl Fn(&SummaryRow) -> String,
+    name: impl Fn(&SummaryRow) -> String,
+) -> Vec<Series> {
+    let mut out: Vec<(usize, Series)> = Vec::new();
+    for r in rows {
+        let k = key(r);
+        if out.iter().any(|(_, s)| s.key == k) {
+            continue;
+        }
+        out.push((
+            method_rank(&r.method),
+            Series {
+                key: k,
+                name: name(r),
+                color: method_color(&r.method),
+            },
+        ));
+    }
+    out.sort_by(|a, b| (a.0, &a.1.key).cmp(&(b.0, &b.1.key)));
+    out.into_iter().map(|(_, s)| s).collect()
+}
+
+/// The series of whole methods: one per label (lambda, mask noise, instructions), named as the
+/// paper does.
+fn method_series<'a>(
+    rows: impl IntoIterator<Item = &'a SummaryRow>,
+    names: &DisplayNames,
+) -> Vec<Series> {
+    series(rows, |r| r.label(), |r| r.display(names))
+}
+
+/// The legend entries of `series`.
+fn entries(series: &[Series]) -> Vec<(String, RGBColor)> {
+    series.iter().map(|s| (s.name.clone(), s.color)).collect()
 }
 
 /// A white figure with `title` on top: returns the legend row and the body below it.
@@ -67,12 +114,131 @@ where
             color.stroke_width(4),
         ))?;
         legend.draw(&Text::new(label.clone(), (x + 38, 8), ("sans-serif", 17)))?;
-        x += 38 + 9 * label.len() as i32 + 40;
+        x += 38 + 9 * label.chars().count() as i32 + 40;
     }
     Ok(())
 }
 
-fn draw<DB: DrawingBackend>(
+/// The demonstration axis: log scale over the measured counts, ticks and grid lines at exactly
+/// those counts (no minor grid).
+type DemoAxis =
+    plotters::coord::combinators::WithKeyPoints<plotters::coord::combinators::LogCoord<f64>>;
+
+fn demo_axis(counts: &[u64]) -> DemoAxis {
+    let lo = counts.first().copied().unwrap_or(1).max(1) as f64;
+    let hi = counts.last().copied().unwrap_or(2).max(2) as f64;
+    (lo / 1.25..hi * 1.25)
+        .log_scale()
+        .with_key_points(counts.iter().map(|c| *c as f64).collect())
+}
+
+/// The demonstration counts of `rows`, ascending.
+fn counts<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> Vec<u64> {
+    let mut c: Vec<u64> = rows.into_iter().map(|r| r.demos).collect();
+    c.sort_unstable();
+    c.dedup();
+    c
+}
+
+/// The lower end of a win-rate axis that shows every `value - se` of `rows`.
+fn win_rate_floor<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>, at_most: f64) -> f64 {
+    let lowest = rows
+        .into_iter()
+        .map(|r| r.win_rate - r.win_rate_se)
+        .filter(|v| v.is_finite())
+        .fold(at_most, f64::min);
+    ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0
+}
+
+/// One chart of win rate against demonstrations: a line per series with a shaded standard-error
+/// band (a whisker where a series has one count).
+fn demo_chart<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    caption: &str,
+    rows: &[&SummaryRow],
+    lines: &[Series],
+    axis: &[u64],
+    y_min: f64,
+    y_desc: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(panel)
+        .caption(caption, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(if y_desc.is_empty() { 40 } else { 60 })
+        .build_cartesian_2d(demo_axis(axis), y_min..1.0f64)?;
+    chart
+        .configure_mesh()
+        .x_desc("demonstrations per preference")
+        .y_desc(y_desc)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .light_line_style(RGBColor(238, 238, 238))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()?;
+    for line in lines {
+        let mut points: Vec<&SummaryRow> = rows
+            .iter()
+            .copied()
+            .filter(|r| r.label() == line.key)
+            .collect();
+        if points.is_empty() {
+            continue;
+        }
+        points.sort_by_key(|r| r.demos);
+        let color = line.color;
+        let at = |r: &SummaryRow, y: f64| (r.demos as f64, y);
+        if points.len() > 1 {
+            let band: Vec<(f64, f64)> = points
+                .iter()
+                .map(|r| at(r, r.win_rate + r.win_rate_se))
+                .chain(
+                    points
+                        .iter()
+                        .rev()
+                        .map(|r| at(r, r.win_rate - r.win_rate_se)),
+                )
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                color.mix(0.18).filled(),
+            )))?;
+        } else {
+            let r = points[0];
+            chart.draw_series(std::iter::once(PathElement::new(
+                [
+                    at(r, r.win_rate - r.win_rate_se),
+                    at(r, r.win_rate + r.win_rate_se),
+                ],
+                color.stroke_width(2),
+            )))?;
+        }
+        let line: Vec<(f64, f64)> = points.iter().map(|r| at(r, r.win_rate)).collect();
+        chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(3)))?;
+        chart.draw_series(line.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
+    }
+    Ok(())
+}
+
+/// Writes "no finished runs" into an empty legend row.
+fn no_runs<DB: DrawingBackend>(legend: &DrawingArea<DB, Shift>, what: &str) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    legend.draw(&Text::new(
+        format!("no finished runs {what}"),
+        (70, 8),
+        ("sans-serif", 17),
+    ))?;
+    Ok(())
+}
+
+/// Win rate against demonstrations in one phase, a panel per density and one for all
+/// preferences.
+fn draw_demos_by_density<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
     phase: &str,
@@ -82,89 +248,172 @@ where
     DB::ErrorType: 'static,
 {
     let (legend, body) = frame(root, title)?;
-    let panels = body.split_evenly((1, PANELS.len()));
+    let names = display_names(rows);
     let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
-    let max_demos = phase_rows.iter().map(|r| r.demos).max().unwrap_or(1).max(2) as f64;
-    let lowest = phase_rows
+    let y_min = win_rate_floor(phase_rows.iter().copied(), 0.3);
+    let lines = method_series(phase_rows.iter().copied(), &names);
+    draw_legend(&legend, &entries(&lines))?;
+    if lines.is_empty() {
+        no_runs(&legend, "for this phase")?;
+    }
+    let axis = counts(phase_rows.iter().copied());
+    for (k, (panel, (density, name))) in body
+        .split_evenly((1, PANELS.len()))
         .iter()
-        .map(|r| r.win_rate - r.win_rate_se)
-        .filter(|v| v.is_finite())
-        .fold(0.3f64, f64::min);
-    let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
-    let mut labels: Vec<String> = phase_rows.iter().map(|r| r.label()).collect();
-    labels.sort();
-    labels.dedup();
-    // One legend row for all panels, under the title.
-    let entries: Vec<(String, RGBColor)> = labels
-        .iter()
-        .map(|l| (l.clone(), method_color(l)))
+        .zip(PANELS)
+        .enumerate()
+    {
+        let these: Vec<&SummaryRow> = phase_rows
+            .iter()
+            .copied()
+            .filter(|r| r.density == density)
+            .collect();
+        let y_desc = if k == 0 { "win rate" } else { "" };
+        demo_chart(panel, name, &these, &lines, &axis, y_min, y_desc)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The phases of the demonstration-curve figure, left to right.
+const DEMO_PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
+
+/// Win rate on all preferences against demonstrations: train after pretraining, test zero-shot,
+/// test after fine-tuning (the phases present), the curve sample efficiency is read from.
+fn draw_demos_by_phase<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[SummaryRow],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (legend, body) = frame(
+        root,
+        "Win rate against demonstrations per preference (all preferences; mean ± standard error over seeds)",
+    )?;
+    let names = display_names(rows);
+    let all: Vec<&SummaryRow> = rows.iter().filter(|r| r.density == "all").collect();
+    let phases: Vec<&str> = DEMO_PHASES
+        .into_iter()
+        .filter(|p| all.iter().any(|r| r.phase == *p))
         .collect();
-    draw_legend(&legend, &entries)?;
-    if labels.is_empty() {
-        legend.draw(&Text::new(
-            "no finished runs for this phase".to_string(),
-            (70, 8),
+    let lines = method_series(all.iter().copied(), &names);
+    draw_legend(&legend, &entries(&lines))?;
+    if lines.is_empty() {
+        no_runs(&legend, "")?;
+    }
+    let y_min = win_rate_floor(all.iter().copied(), 0.4);
+    let axis = counts(all.iter().copied());
+    for (k, (panel, phase)) in body
+        .split_evenly((1, phases.len().max(1)))
+        .iter()
+        .zip(&phases)
+        .enumerate()
+    {
+        let these: Vec<&SummaryRow> = all.iter().copied().filter(|r| r.phase == *phase).collect();
+        let caption = phase_description(phase);
+        let caption = caption[..1].to_uppercase() + &caption[1..];
+        let y_desc = if k == 0 { "win rate" } else { "" };
+        demo_chart(panel, &caption, &these, &lines, &axis, y_min, y_desc)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Densities of the paper's Fig. 3, left to right.
+const FIG3_DENSITIES: [(&str, &str); 3] = [
+    ("sparse", "Sparse"),
+    ("medium", "Medium"),
+    ("dense", "Dense"),
+];
+
+/// The paper's Fig. 3 panel: win rate per reward density at one demonstration count, a bar per
+/// method (mean over seeds, standard-error whiskers, the value on top).
+fn draw_fig3<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[SummaryRow],
+    phase: &str,
+    title: &str,
+    demos: u64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (legend, body) = frame(
+        root,
+        &format!("{title}, {demos} demonstrations per preference"),
+    )?;
+    let names = display_names(rows);
+    let these: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.phase == phase && r.demos == demos && r.density != "all")
+        .collect();
+    let bars = method_series(these.iter().copied(), &names);
+    let mut legend_entries = entries(&bars);
+    legend_entries.push(("whiskers: standard error over seeds".into(), BLACK));
+    draw_legend(&legend, &legend_entries)?;
+    if bars.is_empty() {
+        no_runs(&legend, "for this phase")?;
+    }
+    let y_min = win_rate_floor(these.iter().copied(), 0.4) - 0.05;
+    let y_min = y_min.max(0.0);
+    let groups = FIG3_DENSITIES.len() as f64;
+    let mut chart = ChartBuilder::on(&body)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..groups, y_min..1.0f64)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .disable_x_axis()
+        .y_desc("win rate")
+        .light_line_style(RGBColor(238, 238, 238))
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()?;
+    chance_line(&mut chart, groups)?;
+    let width = 0.8 / bars.len().max(1) as f64;
+    for (g, (density, name)) in FIG3_DENSITIES.iter().enumerate() {
+        for (b, bar) in bars.iter().enumerate() {
+            let Some(r) = these
+                .iter()
+                .find(|r| r.density == *density && r.label() == bar.key)
+            else {
+                continue;
+            };
+            let x0 = g as f64 + 0.1 + b as f64 * width;
+            let x1 = x0 + width * 0.9;
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, y_min), (x1, r.win_rate)],
+                bar.color.filled(),
+            )))?;
+            let xm = (x0 + x1) / 2.0;
+            let (lo, hi) = (r.win_rate - r.win_rate_se, r.win_rate + r.win_rate_se);
+            chart.draw_series(std::iter::once(PathElement::new(
+                [(xm, lo), (xm, hi)],
+                BLACK.stroke_width(2),
+            )))?;
+            for y in [lo, hi] {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    [(xm - width * 0.15, y), (xm + width * 0.15, y)],
+                    BLACK.stroke_width(2),
+                )))?;
+            }
+            chart.draw_series(std::iter::once(Text::new(
+                format!("{:.3}", r.win_rate),
+                (x0, hi + 0.03),
+                ("sans-serif", 13),
+            )))?;
+        }
+        // The density's name under its group of bars, in pixels below the plotting area.
+        let (px, py) = chart.backend_coord(&(g as f64 + 0.5, y_min));
+        let (ox, oy) = root.get_base_pixel();
+        root.draw(&Text::new(
+            name.to_string(),
+            (px - ox - 4 * name.len() as i32, py - oy + 12),
             ("sans-serif", 17),
         ))?;
-    }
-    for (k, (panel, (density, name))) in panels.iter().zip(PANELS).enumerate() {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(name, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(if k == 0 { 60 } else { 40 })
-            .build_cartesian_2d((0.8f64..max_demos * 1.25).log_scale(), y_min..1.0f64)?;
-        chart
-            .configure_mesh()
-            .x_desc("demonstrations per preference")
-            .y_desc(if k == 0 { "win rate" } else { "" })
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .light_line_style(RGBColor(238, 238, 238))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()?;
-        for label in &labels {
-            let mut points: Vec<&SummaryRow> = phase_rows
-                .iter()
-                .copied()
-                .filter(|r| &r.label() == label && r.density == density)
-                .collect();
-            if points.is_empty() {
-                continue;
-            }
-            points.sort_by_key(|r| r.demos);
-            let color = method_color(label);
-            let upper: Vec<(f64, f64)> = points
-                .iter()
-                .map(|r| (r.demos as f64, r.win_rate + r.win_rate_se))
-                .collect();
-            let lower: Vec<(f64, f64)> = points
-                .iter()
-                .rev()
-                .map(|r| (r.demos as f64, r.win_rate - r.win_rate_se))
-                .collect();
-            if points.len() > 1 {
-                chart.draw_series(std::iter::once(Polygon::new(
-                    upper.into_iter().chain(lower).collect::<Vec<_>>(),
-                    color.mix(0.18).filled(),
-                )))?;
-            } else {
-                let r = points[0];
-                chart.draw_series(std::iter::once(PathElement::new(
-                    [
-                        (r.demos as f64, r.win_rate - r.win_rate_se),
-                        (r.demos as f64, r.win_rate + r.win_rate_se),
-                    ],
-                    color.stroke_width(2),
-                )))?;
-            }
-            let line: Vec<(f64, f64)> = points
-                .iter()
-                .map(|r| (r.demos as f64, r.win_rate))
-                .collect();
-            chart.draw_series(LineSeries::new(line.clone(), color.stroke_width(3)))?;
-            chart.draw_series(line.into_iter().map(|p| Circle::new(p, 4, color.filled())))?;
-        }
     }
     root.present()?;
     Ok(())
@@ -172,8 +421,16 @@ where
 
 /// What a figure file shows.
 enum Figure<'a> {
-    /// One Fig. 3 panel row: a phase against demonstrations.
-    Fig3 { phase: &'a str, title: &'a str },
+    /// The paper's Fig. 3 panel: a phase per density at one demonstration count.
+    Fig3 {
+        phase: &'a str,
+        title: &'a str,
+        demos: u64,
+    },
+    /// A phase against demonstrations, a panel per density.
+    DemosByDensity { phase: &'a str, title: &'a str },
+    /// All preferences against demonstrations, a panel per phase.
+    DemosByPhase,
     /// The mask-noise figure at one demonstration count.
     MaskNoise { demos: u64 },
     /// Fig. 4: ambiguous against disambiguated instructions at one demonstration count.
@@ -194,7 +451,13 @@ where
     DB::ErrorType: 'static,
 {
     match figure {
-        Figure::Fig3 { phase, title } => draw(root, rows, phase, title),
+        Figure::Fig3 {
+            phase,
+            title,
+            demos,
+        } => draw_fig3(root, rows, phase, title, *demos),
+        Figure::DemosByDensity { phase, title } => draw_demos_by_density(root, rows, phase, title),
+        Figure::DemosByPhase => draw_demos_by_phase(root, rows),
         Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
         Figure::Fig4 { demos } => draw_fig4(root, rows, *demos),
         Figure::Fig5 { rows, demos } => {
@@ -259,18 +522,12 @@ where
         .iter()
         .filter(|r| r.demos == demos && r.density == "all" && r.instructions != "clear")
         .collect();
-    let mut methods: Vec<String> = rows.iter().map(|r| r.method_label()).collect();
-    methods.sort_by_key(|m| {
-        let base = m.split(' ').next().unwrap_or(m);
-        (
-            mirl_learn::method::PRESETS
-                .iter()
-                .position(|p| *p == base)
-                .unwrap_or(usize::MAX),
-            m.clone(),
-        )
-    });
-    methods.dedup();
+    let names = display_names(rows.iter().copied());
+    let methods = series(
+        rows.iter().copied(),
+        |r| r.method_label(),
+        |r| names.method(&r.method, r.lambda),
+    );
     let grey = RGBColor(110, 110, 110);
     draw_legend(
         &legend,
@@ -309,12 +566,11 @@ where
             .draw()?;
         chance_line(&mut chart, n)?;
         for (i, m) in methods.iter().enumerate() {
-            let color = method_color(m);
+            let color = m.color;
             for (kind, tag, offset) in FIG4_BARS {
-                let Some(r) = rows
-                    .iter()
-                    .find(|r| r.phase == phase && r.method_label() == *m && r.instructions == kind)
-                else {
+                let Some(r) = rows.iter().find(|r| {
+                    r.phase == phase && r.method_label() == m.key && r.instructions == kind
+                }) else {
                     continue;
                 };
                 let x0 = i as f64 + offset;
@@ -349,10 +605,10 @@ where
             // The method's name under its pair of bars, in pixels below the plotting area.
             let (px, py) = chart.backend_coord(&(i as f64 + 0.5, y_min));
             let (ox, oy) = root.get_base_pixel();
-            let name = m.clone();
+            let name = m.name.clone();
             root.draw(&Text::new(
                 name.clone(),
-                (px - ox - 4 * name.len() as i32, py - oy + 12),
+                (px - ox - 4 * name.chars().count() as i32, py - oy + 12),
                 ("sans-serif", 15),
             ))?;
         }
@@ -401,9 +657,10 @@ where
         "Fig. 5: zero-shot on the test preferences ({demos} demonstrations per preference, no fine-tuning)"
     );
     let (legend, body) = frame(root, &title)?;
+    let names = display_names(rows.iter().map(|(r, _)| r));
     let entries: Vec<(String, RGBColor)> = rows
         .iter()
-        .map(|(r, _)| (r.label(), method_color(&r.label())))
+        .map(|(r, _)| (r.display(&names), method_color(&r.method)))
         .collect();
     draw_legend(&legend, &entries)?;
     let n = rows.len().max(1) as f64;
@@ -465,7 +722,7 @@ where
             let (x0, x1) = (i as f64 + 0.15, i as f64 + 0.85);
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(x0, y_min), (x1, v)],
-                method_color(&r.label()).filled(),
+                method_color(&r.method).filled(),
             )))?;
             let xm = (x0 + x1) / 2.0;
             chart.draw_series(std::iter::once(PathElement::new(
@@ -551,10 +808,18 @@ fn render(rows: &[SummaryRow], figure: &Figure, stem: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The paper's Fig. 3: (a) train preferences after pretraining, (b) test preferences after
-/// fine-tuning, into `dir/fig3a-train-pretrain.{png,svg}` and `dir/fig3b-test-finetuned.{png,svg}`.
-/// Runs with corrupted oracle masks or ambiguous instructions are left out (they have their own
-/// figures).
+/// The demonstration count the paper's Fig. 3 is drawn at.
+pub const FIG3_DEMOS: u64 = 10;
+
+/// The paper's Fig. 3 and the demonstration curves, of runs with clear instructions and
+/// uncorrupted masks (ambiguity and mask noise have their own figures):
+/// - `fig3a-train-pretrain`, `fig3b-test-finetuned`: win rate per density, a bar per method, at
+///   [`FIG3_DEMOS`] demonstrations (the largest count when the sweep has no 10);
+/// - with two or more demonstration counts, `demos.{png,svg}`: win rate on all preferences
+///   against demonstrations (train after pretraining, test zero-shot, test fine-tuned), and
+///   `demos-train-pretrain`, `demos-test-finetuned`: the same per density.
+///
+/// Panel (b) and the fine-tuned curves are left out when no run was fine-tuned.
 pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
     register_fonts()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -567,26 +832,55 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
         // Every run has its own figure (ambiguity, mask noise): no empty Fig. 3.
         return Ok(());
     }
-    render(
-        &rows,
-        &Figure::Fig3 {
+    let demos = counts(&rows);
+    let at = if demos.contains(&FIG3_DEMOS) {
+        FIG3_DEMOS
+    } else {
+        demos.last().copied().unwrap_or(FIG3_DEMOS)
+    };
+    // Zero-shot runs (no fine-tuning) would leave the fine-tuned panels empty.
+    let finetuned = rows.is_empty() || rows.iter().any(|r| r.phase == "finetuned");
+    let mut figures = vec![(
+        "fig3a-train-pretrain",
+        Figure::Fig3 {
             phase: "pretrain",
             title: "(a) Win rate on train preferences after pretraining",
+            demos: at,
         },
-        &dir.join("fig3a-train-pretrain"),
-    )?;
-    if !rows.is_empty() && !rows.iter().any(|r| r.phase == "finetuned") {
-        // Zero-shot runs (no fine-tuning): panel (b) would be empty.
-        return Ok(());
+    )];
+    if finetuned {
+        figures.push((
+            "fig3b-test-finetuned",
+            Figure::Fig3 {
+                phase: "finetuned",
+                title: "(b) Win rate on test preferences after fine-tuning",
+                demos: at,
+            },
+        ));
     }
-    render(
-        &rows,
-        &Figure::Fig3 {
-            phase: "finetuned",
-            title: "(b) Win rate on test preferences after fine-tuning",
-        },
-        &dir.join("fig3b-test-finetuned"),
-    )
+    if demos.len() > 1 {
+        figures.push(("demos", Figure::DemosByPhase));
+        figures.push((
+            "demos-train-pretrain",
+            Figure::DemosByDensity {
+                phase: "pretrain",
+                title: "Win rate on train preferences after pretraining, by density",
+            },
+        ));
+        if finetuned {
+            figures.push((
+                "demos-test-finetuned",
+                Figure::DemosByDensity {
+                    phase: "finetuned",
+                    title: "Win rate on test preferences after fine-tuning, by density",
+                },
+            ));
+        }
+    }
+    for (stem, figure) in &figures {
+        render(&rows, figure, &dir.join(stem))?;
+    }
+    Ok(())
 }
 
 /// Panels of the mask-noise figure: (phase, which rate is varied, caption).
@@ -646,13 +940,14 @@ where
         .filter(|r| r.demos == demos && r.density == "all")
         .collect();
     // Lines: the oracle-mask methods; LC-RL (no masks) as a flat reference band.
-    let mut labels: Vec<String> = rows
-        .iter()
-        .filter(|r| r.method.ends_with("-oracle"))
-        .map(|r| r.method_label())
-        .collect();
-    labels.sort();
-    labels.dedup();
+    let names = display_names(rows.iter().copied());
+    let lines = series(
+        rows.iter()
+            .copied()
+            .filter(|r| r.method.ends_with("-oracle")),
+        |r| r.method_label(),
+        |r| names.method(&r.method, r.lambda),
+    );
     let reference: Vec<&SummaryRow> = rows
         .iter()
         .copied()
@@ -669,14 +964,11 @@ where
         .filter(|v| v.is_finite())
         .fold(0.3f64, f64::min);
     let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
-    let mut entries: Vec<(String, RGBColor)> = labels
-        .iter()
-        .map(|l| (l.clone(), method_color(l)))
-        .collect();
+    let mut legend_entries = entries(&lines);
     if !reference.is_empty() {
-        entries.push(("lcrl (no masks)".into(), method_color("lcrl")));
+        legend_entries.push(("LC-RL (no masks)".into(), method_color("lcrl")));
     }
-    draw_legend(&legend, &entries)?;
+    draw_legend(&legend, &legend_entries)?;
     let panels = body.split_evenly((1, NOISE_PANELS.len()));
     for (k, (panel, (phase, rate, caption))) in panels.iter().zip(NOISE_PANELS).enumerate() {
         let x_max = max_rate * 1.05;
@@ -717,10 +1009,10 @@ where
                 color.stroke_width(2),
             ))?;
         }
-        for label in &labels {
+        for line in &lines {
             let mut points: Vec<(f64, f64, f64)> = rows
                 .iter()
-                .filter(|r| r.phase == phase && &r.method_label() == label)
+                .filter(|r| r.phase == phase && r.method_label() == line.key)
                 .filter_map(|r| {
                     let (varied, other) = rates(r, rate);
                     (other == 0.0).then_some((varied, r.win_rate, r.win_rate_se))
@@ -730,7 +1022,7 @@ where
                 continue;
             }
             points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let color = method_color(label);
+            let color = line.color;
             if points.len() > 1 {
                 let band: Vec<(f64, f64)> = points
                     .iter()

@@ -4,8 +4,10 @@
 #![warn(missing_docs)]
 
 pub mod check;
+pub mod efficiency;
 pub mod figures;
 pub mod inspect;
+pub mod labels;
 pub mod language;
 pub mod report;
 pub mod scenario;

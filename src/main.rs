@@ -497,6 +497,7 @@ fn main() -> Result<()> {
         }
         Command::Report { results } => {
             let o = masked_irl::report::report(&results)?;
+            print!("{}", masked_irl::efficiency::markdown(&o.efficiency));
             println!(
                 "{} runs in the tables, {} planned runs missing; summary in {}",
                 o.runs,

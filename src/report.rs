@@ -1,7 +1,11 @@
 //! `mirl report`: the tables (polars; Parquet and CSV), `summary.md` and the figures of a results
 //! directory, rebuilt from its result files alone.
 
+use crate::efficiency::{self, SampleEfficiency};
 use crate::figures;
+use crate::labels::{
+    DisplayNames, PHASES, label, lambda_value, method_label, method_rank, phase_description,
+};
 use crate::sweep::{PlannedRun, RunResult, load_results, write_json};
 use anyhow::{Context, Result};
 use mirl_sim::preferences::Density;
@@ -10,8 +14,6 @@ use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The phases of a run, in protocol order.
-pub const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
 /// Density classes of the summary, `all` being every preference of the phase.
 pub const DENSITIES: [&str; 4] = ["sparse", "medium", "dense", "all"];
 
@@ -21,40 +23,6 @@ fn density_name(d: Density) -> &'static str {
         Density::Medium => "medium",
         Density::Dense => "dense",
     }
-}
-
-/// A run's lambda as the tables hold it: through the decimal form, so that 0.01 (f32) is 0.01,
-/// not 0.0099999998.
-pub fn lambda_value(l: f32) -> f64 {
-    l.to_string().parse::<f64>().unwrap_or(f64::from(l))
-}
-
-/// A method's label with its lambda (`masked-oracle (lambda 10)`).
-pub fn method_label(method: &str, lambda: Option<f64>) -> String {
-    match lambda {
-        Some(l) => format!("{method} (lambda {l})"),
-        None => method.to_string(),
-    }
-}
-
-/// The label of a method x lambda x mask noise x instructions, as the summary and the CI gate
-/// name it (`lcrl AI`, `masked-oracle (lambda 10) (FP 0.1, FN 0)`).
-pub fn label(
-    method: &str,
-    lambda: Option<f64>,
-    mask_noise: Option<(f64, f64)>,
-    instructions: &str,
-) -> String {
-    let mut label = method_label(method, lambda);
-    if let Some((fp, fn_)) = mask_noise {
-        let _ = write!(label, " (FP {fp}, FN {fn_})");
-    }
-    match instructions {
-        "ambiguous" => label.push_str(" AI"),
-        "disambiguated" => label.push_str(" DI"),
-        _ => {}
-    }
-    label
 }
 
 /// One row per run x phase x preference.
@@ -263,10 +231,25 @@ impl SummaryRow {
         )
     }
 
+    /// The row's method as figures and tables show it (the paper's name).
+    pub fn display(&self, names: &DisplayNames) -> String {
+        names.full(
+            &self.method,
+            self.lambda,
+            self.mask_noise,
+            &self.instructions,
+        )
+    }
+
     /// Method label with lambda, without the mask noise (the lines of the mask-noise figure).
     pub fn method_label(&self) -> String {
         method_label(&self.method, self.lambda)
     }
+}
+
+/// The display names of the methods of `rows`.
+pub fn display_names<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> DisplayNames {
+    DisplayNames::new(rows.into_iter().map(|r| (r.method.as_str(), r.lambda)))
 }
 
 /// The summary table's rows.
@@ -347,42 +330,6 @@ fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Demonstrations LC-RL needs to reach Masked IRL's (oracle) win rate at 5 demonstrations, per
-/// phase, on all preferences: `(phase, masked win rate, Some(demos) or None if never reached)`.
-pub fn sample_efficiency(rows: &[SummaryRow]) -> Vec<(String, f64, Option<u64>)> {
-    let mut out = Vec::new();
-    for phase in ["pretrain", "finetuned"] {
-        let find = |method: &str, demos: u64| {
-            rows.iter().find(|r| {
-                r.method == method
-                    && r.mask_noise.is_none()
-                    && r.phase == phase
-                    && r.density == "all"
-                    && r.demos == demos
-            })
-        };
-        let Some(masked) = find("masked-oracle", 5) else {
-            continue;
-        };
-        let mut lcrl: Vec<&SummaryRow> = rows
-            .iter()
-            .filter(|r| {
-                r.method == "lcrl"
-                    && r.mask_noise.is_none()
-                    && r.phase == phase
-                    && r.density == "all"
-            })
-            .collect();
-        lcrl.sort_by_key(|r| r.demos);
-        let reached = lcrl
-            .iter()
-            .find(|r| r.win_rate >= masked.win_rate)
-            .map(|r| r.demos);
-        out.push((phase.to_string(), masked.win_rate, reached));
-    }
-    out
-}
-
 fn markdown(
     rows: &[SummaryRow],
     planned: &[PlannedRun],
@@ -398,24 +345,37 @@ fn markdown(
         results.len(),
         planned.len()
     );
+    let names = display_names(rows);
     for phase in PHASES {
         let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
         if phase_rows.is_empty() {
             continue;
         }
-        let _ = writeln!(md, "## {phase}\n");
+        let title = phase_description(phase);
+        let _ = writeln!(
+            md,
+            "## {}{} (`{phase}`)\n",
+            title[..1].to_uppercase(),
+            &title[1..]
+        );
         let _ = writeln!(
             md,
             "| method | demos | sparse | medium | dense | all | regret | n |\n|---|---|---|---|---|---|---|---|"
         );
-        let mut keys: Vec<(String, u64)> = phase_rows
+        let keys: Vec<(usize, String, u64, String)> = phase_rows
             .iter()
-            .map(|r| (r.label(), r.demos))
+            .map(|r| {
+                (
+                    method_rank(&r.method),
+                    r.label(),
+                    r.demos,
+                    r.display(&names),
+                )
+            })
             .collect::<std::collections::BTreeSet<_>>()
             .into_iter()
             .collect();
-        keys.sort();
-        for (label, demos) in keys {
+        for (_, label, demos, name) in keys {
             let cell = |density: &str| {
                 phase_rows
                     .iter()
@@ -429,7 +389,7 @@ fn markdown(
                 .find(|r| r.label() == label && r.demos == demos && r.density == "all");
             let _ = writeln!(
                 md,
-                "| {label} | {demos} | {} | {} | {} | {} | {} | {} |",
+                "| {name} | {demos} | {} | {} | {} | {} | {} | {} |",
                 cell("sparse"),
                 cell("medium"),
                 cell("dense"),
@@ -457,7 +417,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
             let _ = writeln!(
                 md,
                 "| {} | {} | {:.3} ± {:.3} | {} | {:.3} ± {:.3} | {} |",
-                r.label(),
+                r.display(&names),
                 r.demos,
                 r.win_rate,
                 r.win_rate_se,
@@ -472,23 +432,8 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
         }
         let _ = writeln!(md);
     }
-    let efficiency = sample_efficiency(rows);
-    if !efficiency.is_empty() {
-        let _ = writeln!(md, "## Sample efficiency\n");
-        for (phase, win, reached) in efficiency {
-            let _ = match reached {
-                Some(d) => writeln!(
-                    md,
-                    "- {phase}: LC-RL needs {d} demonstrations per preference to match Masked IRL (oracle) at 5 ({win:.3})."
-                ),
-                None => writeln!(
-                    md,
-                    "- {phase}: LC-RL does not reach Masked IRL (oracle) at 5 demonstrations ({win:.3}) at any demonstration count of the sweep."
-                ),
-            };
-        }
-        let _ = writeln!(md);
-    }
+    let efficiency = efficiency::sample_efficiency(&efficiency::curves(results));
+    md.push_str(&efficiency::markdown(&efficiency));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
         .filter_map(|p| {
@@ -547,6 +492,8 @@ pub struct ReportOutcome {
     pub missing: Vec<String>,
     /// The summary rows.
     pub rows: Vec<SummaryRow>,
+    /// Data factors and areas (sweeps with 3 or more demonstration counts).
+    pub efficiency: SampleEfficiency,
 }
 
 /// The zero-shot rows (all preferences) of runs without fine-tuning, each with its regret
@@ -627,5 +574,6 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         runs: runs.len(),
         missing,
         rows,
+        efficiency: efficiency::sample_efficiency(&efficiency::curves(&runs)),
     })
 }

@@ -164,6 +164,9 @@ pub struct SweepSection {
     pub seeds: Vec<u64>,
     /// Demonstrations per preference (paper: 1, 3, 5, 10, 20, 50).
     pub demos: Vec<usize>,
+    /// Per-method demonstration counts that replace `demos` for the methods named (e.g.
+    /// `{ "masked-llm" = [1, 5, 10, 50] }`); every method named must be in `methods`.
+    pub demos_by_method: std::collections::BTreeMap<String, Vec<usize>>,
     /// Weights of the masking loss; only methods with the implicit mask vary with it.
     pub lambdas: Vec<f32>,
     /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
@@ -202,6 +205,7 @@ impl Default for SweepSection {
                 .collect(),
             seeds: Vec::new(),
             demos: Vec::new(),
+            demos_by_method: std::collections::BTreeMap::new(),
             lambdas: Vec::new(),
             mask_noise: Vec::new(),
             instructions: Vec::new(),
@@ -474,6 +478,26 @@ impl Scenario {
                 "must be at least 1".into(),
             ));
         }
+        for (m, counts) in &w.demos_by_method {
+            if !w.methods.contains(m) {
+                return Err(bad(
+                    &format!("sweep.demos_by_method.{m}"),
+                    format!("{m:?} is not one of sweep.methods"),
+                ));
+            }
+            if counts.is_empty() {
+                return Err(bad(
+                    &format!("sweep.demos_by_method.{m}"),
+                    "must list at least one count".into(),
+                ));
+            }
+            if let Some(i) = counts.iter().position(|d| *d == 0) {
+                return Err(bad(
+                    &format!("sweep.demos_by_method.{m}[{i}]"),
+                    "must be at least 1".into(),
+                ));
+            }
+        }
         if let Some(i) = w.lambdas.iter().position(|l| !(l.is_finite() && *l >= 0.0)) {
             return Err(bad(
                 &format!("sweep.lambdas[{i}]"),
@@ -551,6 +575,7 @@ mod tests {
         for name in [
             "paper",
             "paper-rq1",
+            "paper-rq1-demos",
             "paper-rq2",
             "smoke",
             "ci",
@@ -651,6 +676,49 @@ mod tests {
             e.to_string().contains("dataset.generator.ik.damping"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn per_method_demonstration_counts_are_checked_and_named() {
+        let p = Path::new("s.toml");
+        let head =
+            "name = 'x'\nseed = 1\n[sweep]\nmethods = ['lcrl', 'masked-llm']\ndemos = [1, 5]\n";
+        let good = Scenario::parse(
+            &format!("{head}[sweep.demos_by_method]\nmasked-llm = [1, 5, 50]\n"),
+            p,
+        )
+        .unwrap();
+        assert_eq!(good.sweep.demos_by_method["masked-llm"], vec![1, 5, 50]);
+        for (table, key) in [
+            ("masked-oracle = [1]", "sweep.demos_by_method.masked-oracle"),
+            ("masked-llm = []", "sweep.demos_by_method.masked-llm"),
+            ("masked-llm = [1, 0]", "sweep.demos_by_method.masked-llm[1]"),
+        ] {
+            let e = Scenario::parse(&format!("{head}[sweep.demos_by_method]\n{table}\n"), p)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("s.toml"), "{table}: {e}");
+        }
+        let e = Scenario::parse(
+            &format!("{head}[sweep.demos_by_method]\nmasked-llm = [1.5]\n"),
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("masked-llm = [1.5]") && e.contains("s.toml"),
+            "{e}"
+        );
+        // The committed demonstration grid: the paper's counts, fewer for the GPT-4o masks.
+        let grid = Scenario::from_file(
+            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-rq1-demos.toml"),
+        )
+        .unwrap();
+        assert_eq!(grid.sweep.demos, vec![1, 3, 5, 10, 20, 50]);
+        assert_eq!(grid.sweep.demos_by_method["masked-llm"], vec![1, 5, 10, 50]);
+        assert_eq!(grid.training.lambda, 10.0);
+        let plan = crate::sweep::plan(&grid, None).unwrap();
+        assert_eq!(plan.len(), 3 * (6 + 6 + 4 + 6 + 4));
     }
 
     #[test]

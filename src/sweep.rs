@@ -211,9 +211,10 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
             .iter()
             .map(|k| instruction_files(scenario, scenario_file, *k, llm))
             .collect::<Result<Vec<_>>>()?;
+        let method_demos = w.demos_by_method.get(method).unwrap_or(&demos);
         for &seed in &seeds {
             let split = preference_split(scenario, seed)?;
-            for &d in &demos {
+            for &d in method_demos {
                 let kinds = &kinds;
                 let kind_files = &kind_files;
                 for (&lambda, &mask_noise, (&kind, files)) in method_lambdas.iter().flat_map(|l| {

@@ -166,8 +166,11 @@ seeds = [1, 2]
 fn check_zero_shot(out: &Path) {
     let md = read(&out.join("summary.md"));
     assert!(md.contains("## Zero-shot on the test preferences"), "{md}");
-    assert!(md.contains("| masked-oracle (lambda 1) | 24 |"), "{md}");
-    assert!(!md.contains("## finetuned"), "{md}");
+    assert!(md.contains("| Masked IRL (Oracle) | 24 |"), "{md}");
+    assert!(
+        md.contains("## Test, zero-shot (`zero_shot`)") && !md.contains("(`finetuned`)"),
+        "{md}"
+    );
     assert!(out.join("figures/fig5-zero-shot-demos24.png").is_file());
     assert!(out.join("figures/fig5-zero-shot-demos24.svg").is_file());
     for entry in std::fs::read_dir(out.join("runs")).unwrap() {

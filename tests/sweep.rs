@@ -85,6 +85,10 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
         "figures/fig3a-train-pretrain.svg",
         "figures/fig3b-test-finetuned.png",
         "figures/fig3b-test-finetuned.svg",
+        "figures/demos.png",
+        "figures/demos.svg",
+        "figures/demos-train-pretrain.png",
+        "figures/demos-test-finetuned.svg",
         "data/manifest.json",
     ] {
         assert!(out.join(f).exists(), "{f} missing");
@@ -110,7 +114,7 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     );
     assert!(!md.contains("## Missing"), "{md}");
     assert!(
-        md.contains("| lcrl | 2 |") && md.contains("| masked-oracle (lambda 0.01) | 4 |"),
+        md.contains("| LC-RL | 2 |") && md.contains("| Masked IRL (Oracle) | 4 |"),
         "{md}"
     );
 
@@ -156,6 +160,107 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     assert!(md.contains("## Missing"), "{md}");
 }
 
+/// A demonstration grid with per-method counts: the plan follows `demos_by_method`, `report`
+/// prints every data factor (a number or a bound) and area, and the figures carry the paper's
+/// method names on a log axis ticked at the measured counts.
+#[test]
+fn a_demonstration_grid_reports_data_factors_and_draws_the_demo_curves() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 6));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let scenario = tmp.path().join("grid.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "{head}[sweep]\nmethods = [\"lcrl\", \"explicit-oracle\", \"masked-oracle\"]\n\
+             seeds = [1, 2]\ndemos = [1, 3, 5, 10]\n\n[sweep.demos_by_method]\n\
+             explicit-oracle = [1, 5, 10]\n"
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("results");
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    // (4 + 3 + 4) counts x 2 seeds.
+    assert!(
+        stdout.contains("22 runs run, 0 reused, 0 skipped"),
+        "{stdout}"
+    );
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("## Sample efficiency"), "{md}");
+    for phase in [
+        "train, after pretraining",
+        "test, zero-shot",
+        "test, fine-tuned",
+    ] {
+        for method in ["LC-RL", "Explicit Mask (Oracle)"] {
+            let row = md
+                .lines()
+                .find(|l| l.starts_with(&format!("| {phase} | {method} | Masked IRL (Oracle) |")))
+                .unwrap_or_else(|| panic!("no data factor of {method} in {phase}:\n{md}"));
+            // A factor is a number or a stated bound, with an interval of two such ends.
+            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+            let factor = |c: &str| {
+                let c = c.trim_start_matches("<= ").trim_start_matches("> ");
+                c.strip_suffix('x')
+                    .is_some_and(|v| v.parse::<f64>().is_ok())
+            };
+            assert!(factor(cells[5]), "{row}");
+            let (lo, hi) = cells[6]
+                .trim_matches(|c| c == '[' || c == ']')
+                .split_once(", ")
+                .unwrap();
+            assert!(factor(lo) && factor(hi), "{row}");
+            assert_eq!(cells[7], "2", "{row}");
+        }
+        assert!(
+            md.lines()
+                .any(|l| l.starts_with(&format!("| {phase} | Masked IRL (Oracle) | 1-10 |"))),
+            "no area of Masked IRL in {phase}:\n{md}"
+        );
+    }
+    let stdout = ok(&mirl(&["report", s(&out)]));
+    assert!(
+        stdout.contains("## Sample efficiency")
+            && stdout.contains("| LC-RL | Masked IRL (Oracle) |"),
+        "{stdout}"
+    );
+    let svg = read(&out.join("figures/demos.svg"));
+    for text in [
+        "LC-RL",
+        "Explicit Mask (Oracle)",
+        "Masked IRL (Oracle)",
+        "Test, zero-shot",
+    ] {
+        assert!(svg.contains(text), "{text} not in demos.svg");
+    }
+    assert!(!svg.contains("masked-oracle"), "a preset id in the legend");
+    // Ticks at the measured counts only: 3 is labelled, 2 and 9 (log minor ticks) are not.
+    let labels: Vec<&str> = svg
+        .split("<text")
+        .filter_map(|t| t.split_once('>').map(|(_, rest)| rest))
+        .filter_map(|t| t.split_once("</text>").map(|(v, _)| v.trim()))
+        .collect();
+    assert!(
+        labels.contains(&"3") && labels.contains(&"10"),
+        "{labels:?}"
+    );
+    assert!(
+        !labels.contains(&"2") && !labels.contains(&"9"),
+        "{labels:?}"
+    );
+    let fig3 = read(&out.join("figures/fig3a-train-pretrain.svg"));
+    assert!(
+        fig3.contains("10 demonstrations per preference") && fig3.contains("Sparse"),
+        "Fig. 3 not at 10 demonstrations per density"
+    );
+}
+
 #[test]
 fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     let tmp = tempfile::tempdir().unwrap();
@@ -194,9 +299,9 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     }
     let md = read(&out.join("summary.md"));
     for label in [
-        "| explicit-oracle | 2 |",
-        "| explicit-oracle (FP 0.6, FN 0) | 2 |",
-        "| masked-oracle (lambda 0.01) (FP 0, FN 0.6) | 2 |",
+        "| Explicit Mask (Oracle) | 2 |",
+        "| Explicit Mask (Oracle) (FP 0.6, FN 0) | 2 |",
+        "| Masked IRL (Oracle) (FP 0, FN 0.6) | 2 |",
     ] {
         assert!(md.contains(label), "{label} not in\n{md}");
     }
@@ -219,7 +324,7 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
         "corrupted masks gave the oracle's numbers"
     );
     let svg = read(&out.join("figures/fig-mask-noise-demos2.svg"));
-    assert!(svg.contains("false-positive rate") && svg.contains("lcrl (no masks)"));
+    assert!(svg.contains("false-positive rate") && svg.contains("LC-RL (no masks)"));
 }
 
 /// The README's main command in small: LLM methods are skipped, with the reason, when no
@@ -261,7 +366,7 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
         "{md}"
     );
     assert!(
-        !md.contains("| explicit-llm |"),
+        !md.contains("| Explicit Mask (LLM) |"),
         "skipped runs appear as numbers:\n{md}"
     );
     let long = read(&without.join("tables/runs_long.csv"));
@@ -281,7 +386,7 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     );
     let md = read(&with.join("summary.md"));
     assert!(
-        md.contains("| explicit-llm | 2 |") && !md.contains("## Skipped"),
+        md.contains("| Explicit Mask (LLM) | 2 |") && !md.contains("## Skipped"),
         "{md}"
     );
     assert!(read(&with.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
@@ -470,7 +575,7 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
     assert!(!long.contains(",clear,"), "{long}");
     let md = read(&out.join("summary.md"));
     assert!(
-        md.contains("| lcrl AI | 2 |") && md.contains("| lcrl DI | 2 |"),
+        md.contains("| LC-RL AI | 2 |") && md.contains("| LC-RL DI | 2 |"),
         "{md}"
     );
     let figures = out.join("figures");
@@ -525,5 +630,5 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
     assert!(long.contains(",masked-llm,llm,disambiguated,"), "{long}");
     assert!(long.contains(",explicit-llm,llm,ambiguous,"), "{long}");
     let md = read(&out.join("summary.md"));
-    assert!(md.contains("masked-llm (lambda 0.01) DI"), "{md}");
+    assert!(md.contains("| Masked IRL (LLM) DI | 2 |"), "{md}");
 }

@@ -1,0 +1,573 @@
+//! Sample efficiency of a demonstration sweep, the paper's way: the data factor of a baseline
+//! (the demonstrations per preference at which its win-rate curve reaches Masked IRL's win rate
+//! at 5 demonstrations, divided by 5) and the area under each method's win rate against
+//! log-demonstrations curve, each with a bootstrap interval over seeds.
+//!
+//! A curve is one method (label) in one phase on all preferences: per seed, the win rate at
+//! each demonstration count. Between measured counts a curve is linear in log demonstrations.
+//! Only seeds measured at every count of a curve enter it; a comparison of two curves uses the
+//! seeds both have, resampled jointly (paired), so that a seed's draw moves both curves.
+
+use crate::labels::{DisplayNames, PHASES, label, lambda_value, method_rank, phase_description};
+use crate::sweep::RunResult;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// The demonstration count the target method is read at (the paper: 5).
+pub const TARGET_DEMOS: u64 = 5;
+/// Two-sided coverage of the bootstrap intervals.
+pub const COVERAGE: f64 = 0.90;
+/// Resamples drawn when the seeds are too many to enumerate every resample.
+pub const BOOTSTRAP_DRAWS: usize = 4000;
+/// Seed of the sampled bootstrap (more than [`MAX_ENUMERATED_SEEDS`] seeds).
+pub const BOOTSTRAP_SEED: u64 = 0x5eed_eff1;
+/// Up to this many seeds every one of the n^n resamples is evaluated (the exact bootstrap).
+pub const MAX_ENUMERATED_SEEDS: usize = 6;
+/// Fewest demonstration counts a curve needs for sample efficiency to be computed.
+pub const MIN_COUNTS: usize = 3;
+
+/// One method's win rate against demonstrations in one phase: `win[s][k]` is seed `seeds[s]` at
+/// `demos[k]` (ascending).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    /// The method's identity label (as the CI gate names it).
+    pub label: String,
+    /// Its name in figures and tables (the paper's).
+    pub name: String,
+    /// The method preset.
+    pub method: String,
+    /// Instructions of its demonstrations (clear, ambiguous, disambiguated).
+    pub instructions: String,
+    /// Phase: pretrain, zero_shot or finetuned.
+    pub phase: String,
+    /// Demonstration counts, ascending.
+    pub demos: Vec<u64>,
+    /// Seeds measured at every count.
+    pub seeds: Vec<u64>,
+    /// Win rate on all preferences per seed and count.
+    pub win: Vec<Vec<f64>>,
+}
+
+impl Curve {
+    fn seed_row(&self, seed: u64) -> Option<&[f64]> {
+        self.seeds
+            .iter()
+            .position(|s| *s == seed)
+            .map(|i| self.win[i].as_slice())
+    }
+}
+
+/// The curves of `results` (runs without mask noise), one per label and phase, with at least
+/// [`MIN_COUNTS`] demonstration counts measured on a common set of seeds.
+pub fn curves(results: &[RunResult]) -> Vec<Curve> {
+    // (phase, label) -> (method, instructions, demos -> seed -> win rate)
+    type Points = BTreeMap<u64, BTreeMap<u64, f64>>;
+    let mut points: BTreeMap<(String, String), (String, String, String, Points)> = BTreeMap::new();
+    let names = DisplayNames::new(
+        results
+            .iter()
+            .map(|r| (r.spec.method.as_str(), r.spec.lambda.map(lambda_value))),
+    );
+    for r in results {
+        if r.spec.mask_noise.is_some() {
+            continue;
+        }
+        let instructions = r.spec.instructions().name().to_string();
+        let lambda = r.spec.lambda.map(lambda_value);
+        let label = label(&r.spec.method, lambda, None, &instructions);
+        let name = names.full(&r.spec.method, lambda, None, &instructions);
+        for report in &r.reports {
+            let entry = points
+                .entry((report.phase.clone(), label.clone()))
+                .or_insert_with(|| {
+                    (
+                        name.clone(),
+                        r.spec.method.clone(),
+                        instructions.clone(),
+                        BTreeMap::new(),
+                    )
+                });
+            entry
+                .3
+                .entry(r.spec.demos as u64)
+                .or_default()
+                .insert(r.spec.seed, report.overall.win_rate);
+        }
+    }
+    let mut out = Vec::new();
+    for ((phase, label), (name, method, instructions, by_demos)) in points {
+        let demos: Vec<u64> = by_demos.keys().copied().collect();
+        let seeds: Vec<u64> = by_demos
+            .values()
+            .next()
+            .map(|s| s.keys().copied().collect::<Vec<_>>())
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|s| by_demos.values().all(|m| m.contains_key(s)))
+            .collect();
+        if demos.len() < MIN_COUNTS || seeds.is_empty() {
+            continue;
+        }
+        let win = seeds
+            .iter()
+            .map(|s| demos.iter().map(|d| by_demos[d][s]).collect())
+            .collect();
+        out.push(Curve {
+            label,
+            name,
+            method,
+            instructions,
+            phase,
+            demos,
+            seeds,
+            win,
+        });
+    }
+    out.sort_by_key(|c| {
+        (
+            PHASES.iter().position(|p| *p == c.phase),
+            method_rank(&c.method),
+            c.label.clone(),
+        )
+    });
+    out
+}
+
+/// Where a curve reaches a win rate, as a multiple of [`TARGET_DEMOS`] demonstrations.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DataFactor {
+    /// Reached between two measured counts (or at one), at this multiple.
+    Reached(f64),
+    /// Already reached at the smallest measured count: the factor is at most this.
+    AtMost(f64),
+    /// Never reached up to the largest measured count: the factor is more than this.
+    MoreThan(f64),
+}
+
+impl DataFactor {
+    /// A sort key: bounds sort at their bound, "more than" after every number.
+    fn key(&self) -> f64 {
+        match self {
+            DataFactor::Reached(x) | DataFactor::AtMost(x) => *x,
+            DataFactor::MoreThan(_) => f64::INFINITY,
+        }
+    }
+}
+
+impl fmt::Display for DataFactor {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DataFactor::Reached(x) => write!(f, "{x:.2}x"),
+            DataFactor::AtMost(x) => write!(f, "<= {x:.2}x"),
+            DataFactor::MoreThan(x) => write!(f, "> {x:.2}x"),
+        }
+    }
+}
+
+/// The demonstration count at which the curve `win` (over `demos`, linear in log demonstrations)
+/// first reaches `target`, divided by [`TARGET_DEMOS`].
+pub fn data_factor(demos: &[u64], win: &[f64], target: f64) -> DataFactor {
+    let scale = TARGET_DEMOS as f64;
+    if win[0] >= target {
+        return DataFactor::AtMost(demos[0] as f64 / scale);
+    }
+    for k in 1..demos.len() {
+        if win[k] >= target {
+            let (l0, l1) = ((demos[k - 1] as f64).ln(), (demos[k] as f64).ln());
+            if win[k] == target {
+                return DataFactor::Reached(demos[k] as f64 / scale);
+            }
+            let t = (target - win[k - 1]) / (win[k] - win[k - 1]);
+            return DataFactor::Reached((l0 + t * (l1 - l0)).exp() / scale);
+        }
+    }
+    DataFactor::MoreThan(demos[demos.len() - 1] as f64 / scale)
+}
+
+/// The area under `win` against log10 demonstrations (trapezoids between measured counts),
+/// divided by the log10 range: the curve's mean win rate over log demonstrations.
+pub fn log_area(demos: &[u64], win: &[f64]) -> f64 {
+    let x: Vec<f64> = demos.iter().map(|d| (*d as f64).log10()).collect();
+    let area: f64 = (1..x.len())
+        .map(|k| 0.5 * (win[k] + win[k - 1]) * (x[k] - x[k - 1]))
+        .sum();
+    area / (x[x.len() - 1] - x[0])
+}
+
+/// The win rate of `curve` at `demos`, mean over the seeds in `rows`.
+fn mean_curve(rows: &[&[f64]]) -> Vec<f64> {
+    let n = rows.len() as f64;
+    (0..rows[0].len())
+        .map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / n)
+        .collect()
+}
+
+/// Every bootstrap resample of `n` seeds, as index lists: all n^n when n is at most
+/// [`MAX_ENUMERATED_SEEDS`], otherwise [`BOOTSTRAP_DRAWS`] seeded draws.
+pub fn resamples(n: usize) -> Vec<Vec<usize>> {
+    if n <= MAX_ENUMERATED_SEEDS {
+        let total = n.pow(n as u32);
+        (0..total)
+            .map(|mut code| {
+                (0..n)
+                    .map(|_| {
+                        let i = code % n;
+                        code /= n;
+                        i
+                    })
+                    .collect()
+            })
+            .collect()
+    } else {
+        let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
+        (0..BOOTSTRAP_DRAWS)
+            .map(|_| (0..n).map(|_| rng.random_range(0..n)).collect())
+            .collect()
+    }
+}
+
+/// The (1 - COVERAGE)/2 and (1 + COVERAGE)/2 order statistics of `values` sorted by `key`
+/// (nearest rank).
+fn interval<T: Copy>(mut values: Vec<T>, key: impl Fn(&T) -> f64) -> (T, T) {
+    values.sort_by(|a, b| key(a).total_cmp(&key(b)));
+    let last = (values.len() - 1) as f64;
+    let lo = (0.5 * (1.0 - COVERAGE) * last).floor() as usize;
+    let hi = (0.5 * (1.0 + COVERAGE) * last).ceil() as usize;
+    (values[lo], values[hi])
+}
+
+/// A baseline's data factor against a target method in one phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FactorRow {
+    /// Phase.
+    pub phase: String,
+    /// The target (implicit-mask) method's name.
+    pub target: String,
+    /// The baseline's name.
+    pub baseline: String,
+    /// Seeds of the paired bootstrap.
+    pub seeds: usize,
+    /// The target's mean win rate at [`TARGET_DEMOS`].
+    pub target_win_rate: f64,
+    /// The factor of the seed means.
+    pub factor: DataFactor,
+    /// The bootstrap interval's ends.
+    pub interval: (DataFactor, DataFactor),
+}
+
+/// A method's area under the win rate against log-demonstrations curve in one phase.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AreaRow {
+    /// Phase.
+    pub phase: String,
+    /// The method's name.
+    pub name: String,
+    /// Demonstration range of the curve.
+    pub demos: (u64, u64),
+    /// Seeds.
+    pub seeds: usize,
+    /// The area of the seed-mean curve, over the log10 range (a mean win rate).
+    pub area: f64,
+    /// Its bootstrap interval.
+    pub interval: (f64, f64),
+    /// The target (Masked IRL, same instructions and mask source family) this area is compared
+    /// with, and the paired difference target - this with its bootstrap interval, when both
+    /// curves span the same demonstration range.
+    pub against: Option<(String, f64, (f64, f64))>,
+}
+
+/// Sample efficiency of a results set: data factors and areas.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SampleEfficiency {
+    /// Every baseline against every target with a measurement at [`TARGET_DEMOS`].
+    pub factors: Vec<FactorRow>,
+    /// Every curve's area.
+    pub areas: Vec<AreaRow>,
+}
+
+/// Targets are the implicit-mask methods (Masked IRL) with a measurement at [`TARGET_DEMOS`].
+fn is_target(c: &Curve) -> bool {
+    c.method.starts_with("masked-") && c.demos.contains(&TARGET_DEMOS)
+}
+
+/// Seeds two curves share.
+fn common_seeds(a: &Curve, b: &Curve) -> Vec<u64> {
+    a.seeds
+        .iter()
+        .copied()
+        .filter(|s| b.seeds.contains(s))
+        .collect()
+}
+
+/// Data factors of every other curve against each Masked IRL curve of the same phase and
+/// instructions, and areas of every curve (compared with the Masked IRL curve of the same mask
+/// source, oracle or LLM; LC-RL with the oracle one).
+pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
+    let mut out = SampleEfficiency::default();
+    for target in curves.iter().filter(|c| is_target(c)) {
+        let k5 = target
+            .demos
+            .iter()
+            .position(|d| *d == TARGET_DEMOS)
+            .expect("targets have 5");
+        for base in curves.iter().filter(|c| {
+            c.label != target.label
+                && c.phase == target.phase
+                && c.instructions == target.instructions
+        }) {
+            let seeds = common_seeds(target, base);
+            if seeds.is_empty() {
+                continue;
+            }
+            let t_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| target.seed_row(*s)).collect();
+            let b_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| base.seed_row(*s)).collect();
+            let factor_of = |idx: &[usize]| {
+                let t: Vec<&[f64]> = idx.iter().map(|i| t_rows[*i]).collect();
+                let b: Vec<&[f64]> = idx.iter().map(|i| b_rows[*i]).collect();
+                let goal = mean_curve(&t)[k5];
+                (goal, data_factor(&base.demos, &mean_curve(&b), goal))
+            };
+            let all: Vec<usize> = (0..seeds.len()).collect();
+            let (goal, factor) = factor_of(&all);
+            let draws: Vec<DataFactor> = resamples(seeds.len())
+                .iter()
+                .map(|idx| factor_of(idx).1)
+                .collect();
+            out.factors.push(FactorRow {
+                phase: target.phase.clone(),
+                target: target.name.clone(),
+                baseline: base.name.clone(),
+                seeds: seeds.len(),
+                target_win_rate: goal,
+                factor,
+                interval: interval(draws, DataFactor::key),
+            });
+        }
+    }
+    for c in curves {
+        let rows: Vec<&[f64]> = c.win.iter().map(|r| r.as_slice()).collect();
+        let area_of = |idx: &[usize]| {
+            let pick: Vec<&[f64]> = idx.iter().map(|i| rows[*i]).collect();
+            log_area(&c.demos, &mean_curve(&pick))
+        };
+        let all: Vec<usize> = (0..rows.len()).collect();
+        let draws: Vec<f64> = resamples(rows.len()).iter().map(|i| area_of(i)).collect();
+        let llm = c.method.ends_with("-llm");
+        let against = curves
+            .iter()
+            .find(|t| {
+                t.label != c.label
+                    && t.method.starts_with("masked-")
+                    && t.method.ends_with("-llm") == llm
+                    && t.phase == c.phase
+                    && t.instructions == c.instructions
+                    && t.demos.first() == c.demos.first()
+                    && t.demos.last() == c.demos.last()
+            })
+            .and_then(|t| {
+                let seeds = common_seeds(t, c);
+                if seeds.is_empty() {
+                    return None;
+                }
+                let t_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| t.seed_row(*s)).collect();
+                let c_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| c.seed_row(*s)).collect();
+                let diff = |idx: &[usize]| {
+                    let a: Vec<&[f64]> = idx.iter().map(|i| t_rows[*i]).collect();
+                    let b: Vec<&[f64]> = idx.iter().map(|i| c_rows[*i]).collect();
+                    log_area(&t.demos, &mean_curve(&a)) - log_area(&c.demos, &mean_curve(&b))
+                };
+                let all: Vec<usize> = (0..seeds.len()).collect();
+                let d: Vec<f64> = resamples(seeds.len()).iter().map(|i| diff(i)).collect();
+                Some((t.name.clone(), diff(&all), interval(d, |x| *x)))
+            });
+        out.areas.push(AreaRow {
+            phase: c.phase.clone(),
+            name: c.name.clone(),
+            demos: (c.demos[0], c.demos[c.demos.len() - 1]),
+            seeds: rows.len(),
+            area: area_of(&all),
+            interval: interval(draws, |x| *x),
+            against,
+        });
+    }
+    out
+}
+
+/// The sample-efficiency section of `summary.md` (empty without a curve of 3 or more counts).
+pub fn markdown(e: &SampleEfficiency) -> String {
+    use std::fmt::Write as _;
+    let mut md = String::new();
+    if e.factors.is_empty() && e.areas.is_empty() {
+        return md;
+    }
+    let _ = writeln!(md, "## Sample efficiency\n");
+    if !e.factors.is_empty() {
+        let _ = writeln!(
+            md,
+            "Data factor of a method: the demonstrations per preference at which its win rate \
+             (all preferences of the phase; linear in log demonstrations between measured \
+             counts) reaches Masked IRL's win rate at {TARGET_DEMOS} demonstrations, divided by \
+             {TARGET_DEMOS} (the paper, train: LC-RL 4.7x, Explicit Mask 1.33x). \"> x\": not \
+             reached at the largest count measured; \"<= x\": reached already at the smallest. \
+             Interval: {:.0}% bootstrap over seeds, paired (one resample of the seeds for both \
+             methods; every one of the n^n resamples for n <= {MAX_ENUMERATED_SEEDS}).\n",
+            100.0 * COVERAGE
+        );
+        let _ = writeln!(
+            md,
+            "| phase | method | against | its win rate at {TARGET_DEMOS} | data factor | {:.0}% interval | seeds |\n|---|---|---|---|---|---|---|",
+            100.0 * COVERAGE
+        );
+        for r in &e.factors {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.3} | {} | [{}, {}] | {} |",
+                phase_description(&r.phase),
+                r.baseline,
+                r.target,
+                r.target_win_rate,
+                r.factor,
+                r.interval.0,
+                r.interval.1,
+                r.seeds
+            );
+        }
+        let _ = writeln!(md);
+    }
+    let _ = writeln!(
+        md,
+        "Area: the area under the win rate against log10 demonstrations (trapezoids between \
+         measured counts) divided by the log10 range, i.e. the mean win rate over log \
+         demonstrations; the difference is Masked IRL (same mask source) minus the method, \
+         paired over seeds, where both curves span the same range (LC-RL against the oracle one).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| phase | method | demos | area | {c:.0}% interval | Masked IRL minus it | {c:.0}% interval | seeds |\n|---|---|---|---|---|---|---|---|",
+        c = 100.0 * COVERAGE
+    );
+    for a in &e.areas {
+        let (diff, diff_ci) = match &a.against {
+            Some((_, d, (lo, hi))) => (format!("{d:+.3}"), format!("[{lo:+.3}, {hi:+.3}]")),
+            None => ("-".into(), "-".into()),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {}-{} | {:.3} | [{:.3}, {:.3}] | {diff} | {diff_ci} | {} |",
+            phase_description(&a.phase),
+            a.name,
+            a.demos.0,
+            a.demos.1,
+            a.area,
+            a.interval.0,
+            a.interval.1,
+            a.seeds
+        );
+    }
+    let _ = writeln!(md);
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_factor_interpolates_in_log_demonstrations() {
+        let demos = [1, 5, 10, 50];
+        // 0.6 at 5, 0.7 at 10: 0.65 is reached at sqrt(50) demonstrations.
+        let f = data_factor(&demos, &[0.5, 0.6, 0.7, 0.8], 0.65);
+        let DataFactor::Reached(x) = f else {
+            panic!("{f:?}")
+        };
+        assert!((x - 50f64.sqrt() / 5.0).abs() < 1e-12, "{x}");
+        assert_eq!(
+            data_factor(&demos, &[0.5, 0.6, 0.7, 0.8], 0.6),
+            DataFactor::Reached(1.0)
+        );
+        assert_eq!(
+            data_factor(&demos, &[0.5, 0.6, 0.7, 0.8], 0.9),
+            DataFactor::MoreThan(10.0)
+        );
+        assert_eq!(
+            data_factor(&demos, &[0.7, 0.6, 0.7, 0.8], 0.65),
+            DataFactor::AtMost(0.2)
+        );
+        assert_eq!(DataFactor::MoreThan(10.0).to_string(), "> 10.00x");
+    }
+
+    #[test]
+    fn the_area_is_a_mean_win_rate_over_log_demonstrations() {
+        assert!((log_area(&[1, 10, 100], &[0.6, 0.6, 0.6]) - 0.6).abs() < 1e-12);
+        // Linear in log10: 0.5 at 1, 0.7 at 100 -> mean 0.6; the middle point's spacing counts.
+        assert!((log_area(&[1, 10, 100], &[0.5, 0.6, 0.7]) - 0.6).abs() < 1e-12);
+        assert!((log_area(&[1, 10, 100], &[0.5, 0.7, 0.7]) - 0.65).abs() < 1e-12);
+    }
+
+    #[test]
+    fn small_seed_sets_enumerate_every_resample() {
+        let r = resamples(3);
+        assert_eq!(r.len(), 27);
+        assert!(r.contains(&vec![0, 0, 0]) && r.contains(&vec![2, 1, 0]));
+        let big = resamples(8);
+        assert_eq!(big.len(), BOOTSTRAP_DRAWS);
+        assert_eq!(big, resamples(8));
+    }
+
+    fn curve(method: &str, phase: &str, demos: &[u64], win: Vec<Vec<f64>>) -> Curve {
+        Curve {
+            label: method.into(),
+            name: method.into(),
+            method: method.into(),
+            instructions: "clear".into(),
+            phase: phase.into(),
+            demos: demos.to_vec(),
+            seeds: (0..win.len() as u64).collect(),
+            win,
+        }
+    }
+
+    #[test]
+    fn factors_are_paired_over_seeds_and_bounded_when_never_reached() {
+        let demos = [1, 5, 10];
+        let masked = curve(
+            "masked-oracle",
+            "pretrain",
+            &demos,
+            vec![
+                vec![0.6, 0.70, 0.72],
+                vec![0.6, 0.74, 0.75],
+                vec![0.6, 0.72, 0.73],
+            ],
+        );
+        // Reaches 0.72 only at 10 in two seeds; never in the third.
+        let lcrl = curve(
+            "lcrl",
+            "pretrain",
+            &demos,
+            vec![
+                vec![0.5, 0.6, 0.75],
+                vec![0.5, 0.6, 0.7],
+                vec![0.5, 0.6, 0.73],
+            ],
+        );
+        let e = sample_efficiency(&[masked, lcrl]);
+        let row = e
+            .factors
+            .iter()
+            .find(|r| r.baseline == "lcrl")
+            .expect("lcrl against masked");
+        assert_eq!(row.seeds, 3);
+        assert!((row.target_win_rate - 0.72).abs() < 1e-12);
+        // Mean LC-RL curve: 0.5, 0.6, 0.7267: 0.72 reached between 5 and 10.
+        assert!(matches!(row.factor, DataFactor::Reached(x) if x > 1.0 && x < 2.0));
+        // Some resamples (e.g. seed 1 thrice: target 0.74, LC-RL 0.7 at 10) never reach it.
+        assert!(matches!(row.interval.1, DataFactor::MoreThan(x) if x == 2.0));
+        let area = e.areas.iter().find(|a| a.name == "lcrl").expect("an area");
+        let (t, d, (lo, hi)) = area.against.clone().expect("against masked");
+        assert_eq!(t, "masked-oracle");
+        assert!(d > 0.0 && lo <= d && d <= hi, "{d} in [{lo}, {hi}]");
+    }
+}

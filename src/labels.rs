@@ -1,0 +1,128 @@
+//! Names of phases and methods: the identity labels the CI gate and the summary tables key on
+//! (`masked-oracle (lambda 10) AI`), and the paper's names figures and tables show
+//! (`Masked IRL (Oracle)`).
+
+use std::collections::{BTreeMap, HashSet};
+use std::fmt::Write as _;
+
+/// The phases of a run, in protocol order.
+pub const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
+
+/// A phase as figures and tables describe it (`train, after pretraining`).
+pub fn phase_description(phase: &str) -> &str {
+    match phase {
+        "pretrain" => "train, after pretraining",
+        "zero_shot" => "test, zero-shot",
+        "finetuned" => "test, fine-tuned",
+        other => other,
+    }
+}
+
+/// A run's lambda as the tables hold it: through the decimal form, so that 0.01 (f32) is 0.01,
+/// not 0.0099999998.
+pub fn lambda_value(l: f32) -> f64 {
+    l.to_string().parse::<f64>().unwrap_or(f64::from(l))
+}
+
+/// A method's label with its lambda (`masked-oracle (lambda 10)`).
+pub fn method_label(method: &str, lambda: Option<f64>) -> String {
+    match lambda {
+        Some(l) => format!("{method} (lambda {l})"),
+        None => method.to_string(),
+    }
+}
+
+/// The label of a method x lambda x mask noise x instructions, as the summary and the CI gate
+/// name it (`lcrl AI`, `masked-oracle (lambda 10) (FP 0.1, FN 0)`).
+pub fn label(
+    method: &str,
+    lambda: Option<f64>,
+    mask_noise: Option<(f64, f64)>,
+    instructions: &str,
+) -> String {
+    method_label(method, lambda) + &variant(mask_noise, instructions)
+}
+
+/// What follows a method's name in every label: the mask noise, then AI or DI.
+fn variant(mask_noise: Option<(f64, f64)>, instructions: &str) -> String {
+    let mut s = String::new();
+    if let Some((fp, fn_)) = mask_noise {
+        let _ = write!(s, " (FP {fp}, FN {fn_})");
+    }
+    match instructions {
+        "ambiguous" => s.push_str(" AI"),
+        "disambiguated" => s.push_str(" DI"),
+        _ => {}
+    }
+    s
+}
+
+/// The paper's name of a method preset (`LC-RL`, `Masked IRL (Oracle)`); other names as given.
+pub fn paper_name(method: &str) -> &str {
+    match method {
+        "lcrl" => "LC-RL",
+        "explicit-oracle" => "Explicit Mask (Oracle)",
+        "explicit-llm" => "Explicit Mask (LLM)",
+        "masked-oracle" => "Masked IRL (Oracle)",
+        "masked-llm" => "Masked IRL (LLM)",
+        other => other,
+    }
+}
+
+/// A method's place in the paper's order (LC-RL, explicit, Masked IRL; oracle before LLM);
+/// methods outside the presets after them.
+pub fn method_rank(method: &str) -> usize {
+    mirl_learn::method::PRESETS
+        .iter()
+        .position(|p| *p == method)
+        .unwrap_or(mirl_learn::method::PRESETS.len())
+}
+
+/// Method names as figures and tables show them: the paper's name, its lambda only where the
+/// results hold more than one lambda for that method, then mask noise and AI/DI. (The CI gate
+/// and the tables' `method` column keep the preset ids.)
+#[derive(Clone, Debug, Default)]
+pub struct DisplayNames {
+    varied_lambda: HashSet<String>,
+}
+
+impl DisplayNames {
+    /// The names for a results set holding these (preset, lambda) pairs.
+    pub fn new<'a>(methods: impl IntoIterator<Item = (&'a str, Option<f64>)>) -> Self {
+        let mut lambdas: BTreeMap<&str, Vec<Option<f64>>> = BTreeMap::new();
+        for (m, l) in methods {
+            let seen = lambdas.entry(m).or_default();
+            if !seen.contains(&l) {
+                seen.push(l);
+            }
+        }
+        DisplayNames {
+            varied_lambda: lambdas
+                .into_iter()
+                .filter(|(_, l)| l.len() > 1)
+                .map(|(m, _)| m.to_string())
+                .collect(),
+        }
+    }
+
+    /// The name of a method with its lambda (when varied), without mask noise or instructions.
+    pub fn method(&self, method: &str, lambda: Option<f64>) -> String {
+        match lambda {
+            Some(l) if self.varied_lambda.contains(method) => {
+                format!("{} (λ = {l})", paper_name(method))
+            }
+            _ => paper_name(method).to_string(),
+        }
+    }
+
+    /// The full name of a method x lambda x mask noise x instructions (AI/DI).
+    pub fn full(
+        &self,
+        method: &str,
+        lambda: Option<f64>,
+        mask_noise: Option<(f64, f64)>,
+        instructions: &str,
+    ) -> String {
+        self.method(method, lambda) + &variant(mask_noise, instructions)
+    }
+}
