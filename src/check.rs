@@ -21,8 +21,8 @@
 //!   run's numbers are compared bit for bit with the baseline's digests; a change that alters
 //!   numbers without rewriting the baseline is reported.
 
+use crate::results::RunResult;
 use crate::stats;
-use crate::sweep::RunResult;
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -177,7 +177,7 @@ pub fn method_label(r: &RunResult) -> String {
 
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
 pub fn run_digest(r: &RunResult) -> String {
-    crate::sweep::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
+    crate::results::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
 }
 
 /// This machine kind: architecture, OS and CPU model.

@@ -9,7 +9,7 @@
 //! seeds both have, resampled jointly (paired), so that a seed's draw moves both curves.
 
 use crate::labels::{DisplayNames, PHASES, label, lambda_value, method_rank, phase_description};
-use crate::sweep::RunResult;
+use crate::results::RunResult;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;

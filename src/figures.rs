@@ -5,7 +5,7 @@
 
 use crate::inspect::register_fonts;
 use crate::labels::{DisplayNames, method_rank, phase_description};
-use crate::report::{SummaryRow, display_names};
+use crate::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -175,6 +175,7 @@ where
         .x_desc("demonstrations per preference")
         .y_desc(y_desc)
         .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_max_light_lines(1)
         .light_line_style(RGBColor(238, 238, 238))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
@@ -368,6 +369,7 @@ where
         .disable_x_mesh()
         .disable_x_axis()
         .y_desc("win rate")
+        .y_max_light_lines(1)
         .light_line_style(RGBColor(238, 238, 238))
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 15))

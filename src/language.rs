@@ -2,8 +2,8 @@
 //! instructions from an LLM (live, or offline from the cache), from the release's recorded
 //! outputs and from the geometric disambiguator, scored against the oracle as in Table I.
 
+use crate::results::write_json;
 use crate::scenario::{LlmSection, Scenario};
-use crate::sweep::write_json;
 use crate::training::{load_dataset, progress_bar, reference_data};
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
@@ -426,14 +426,13 @@ pub struct DisambiguationRow {
     pub failures: usize,
 }
 
+/// Mean of `values` and its standard error (none from a single value).
 fn mean_se(values: &[f64]) -> (f64, Option<f64>) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, None);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, Some((var / n).sqrt()))
+    let mean = crate::stats::mean(values);
+    (
+        mean,
+        (values.len() >= 2).then(|| crate::stats::std_err(values)),
+    )
 }
 
 fn mask_row(

@@ -10,6 +10,7 @@ pub mod inspect;
 pub mod labels;
 pub mod language;
 pub mod report;
+pub mod results;
 pub mod scenario;
 pub mod stats;
 pub mod sweep;

@@ -191,17 +191,13 @@ enum LlmCommand {
     },
 }
 
-fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
-    Ok(Scenario::from_file_or_builtin(path.as_deref())?)
-}
-
 fn generate(
     scenario: Option<PathBuf>,
     out: PathBuf,
     seed: Option<u64>,
     urdf: Option<PathBuf>,
 ) -> Result<()> {
-    let mut scenario = load_scenario(&scenario)?;
+    let mut scenario = masked_irl::training::load_scenario(&scenario)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }
@@ -331,7 +327,7 @@ fn write_baseline(
             )?;
         }
     }
-    masked_irl::sweep::write_json(&staged.join("baseline.json"), baseline)?;
+    masked_irl::results::write_json(&staged.join("baseline.json"), baseline)?;
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
     if baseline_dir.exists() {
         std::fs::rename(baseline_dir, &old)
@@ -352,7 +348,7 @@ fn check(
 ) -> Result<()> {
     use masked_irl::check;
     let name = Scenario::from_file(scenario)?.name;
-    let scenario_sha256 = masked_irl::sweep::file_sha256(scenario)?;
+    let scenario_sha256 = masked_irl::results::file_sha256(scenario)?;
     let dir = match results {
         Some(dir) => dir,
         None => {
@@ -378,7 +374,7 @@ fn check(
             out
         }
     };
-    let (runs, unreadable) = masked_irl::sweep::load_results(&dir)?;
+    let (runs, unreadable) = masked_irl::results::load_results(&dir)?;
     if let Some((path, why)) = unreadable.first() {
         bail!(
             "{} result files in {} are unreadable, e.g. {}: {why}",

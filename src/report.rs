@@ -3,10 +3,8 @@
 
 use crate::efficiency::{self, SampleEfficiency};
 use crate::figures;
-use crate::labels::{
-    DisplayNames, PHASES, label, lambda_value, method_label, method_rank, phase_description,
-};
-use crate::sweep::{PlannedRun, RunResult, load_results, write_json};
+use crate::labels::{PHASES, lambda_value, method_rank, phase_description};
+use crate::results::{PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json};
 use anyhow::{Context, Result};
 use mirl_sim::preferences::Density;
 use polars::prelude::*;
@@ -185,71 +183,6 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
         summary.with_column(Column::new(se_col.into(), se))?;
     }
     Ok(summary)
-}
-
-/// One row of the summary table, read back into Rust for the figures and the Markdown.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SummaryRow {
-    /// Method preset.
-    pub method: String,
-    /// Instructions of the demonstrations: clear, ambiguous or disambiguated.
-    pub instructions: String,
-    /// Lambda (implicit-mask methods).
-    pub lambda: Option<f64>,
-    /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
-    pub mask_noise: Option<(f64, f64)>,
-    /// Demonstrations per preference.
-    pub demos: u64,
-    /// Phase.
-    pub phase: String,
-    /// Density class or `all`.
-    pub density: String,
-    /// Mean win rate over seeds.
-    pub win_rate: f64,
-    /// Its standard error.
-    pub win_rate_se: f64,
-    /// Seeds averaged.
-    pub seeds: u64,
-    /// Mean regret.
-    pub regret: f64,
-    /// Its standard error.
-    pub regret_se: f64,
-    /// Mean reward variance (when computed).
-    pub reward_variance: Option<f64>,
-    /// Its standard error.
-    pub reward_variance_se: f64,
-}
-
-impl SummaryRow {
-    /// Method label with lambda and mask noise when the method has them.
-    pub fn label(&self) -> String {
-        label(
-            &self.method,
-            self.lambda,
-            self.mask_noise,
-            &self.instructions,
-        )
-    }
-
-    /// The row's method as figures and tables show it (the paper's name).
-    pub fn display(&self, names: &DisplayNames) -> String {
-        names.full(
-            &self.method,
-            self.lambda,
-            self.mask_noise,
-            &self.instructions,
-        )
-    }
-
-    /// Method label with lambda, without the mask noise (the lines of the mask-noise figure).
-    pub fn method_label(&self) -> String {
-        method_label(&self.method, self.lambda)
-    }
-}
-
-/// The display names of the methods of `rows`.
-pub fn display_names<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> DisplayNames {
-    DisplayNames::new(rows.into_iter().map(|r| (r.method.as_str(), r.lambda)))
 }
 
 /// The summary table's rows.

@@ -2,7 +2,10 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
-use crate::scenario::{DisambiguatorChoice, EncoderChoice, MaskNoise, Scenario, TrainingSection};
+use crate::results::{
+    PlannedRun, RunResult, RunSpec, Unreadable, file_sha256, load_result, load_results, write_json,
+};
+use crate::scenario::{DisambiguatorChoice, EncoderChoice, MaskNoise, Scenario};
 use crate::training::{
     llm_mask_file, load_dataset, make_encoder, make_method, preference_split, progress_bar,
     table_path, training_file,
@@ -15,8 +18,8 @@ use mirl_learn::instructions::{
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::MaskUse;
 use mirl_learn::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
-use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport};
-use mirl_sim::dataset::{Dataset, DatasetSpec, Manifest};
+use mirl_learn::train::{Learner, LogEvent, Observer};
+use mirl_sim::dataset::{Dataset, Manifest};
 use mirl_sim::robot::PandaModel;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -24,116 +27,6 @@ use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
-
-/// Everything that determines one run's numbers; its hash is the run's id.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunSpec {
-    /// Scenario name.
-    pub scenario: String,
-    /// Method preset.
-    pub method: String,
-    /// Training seed.
-    pub seed: u64,
-    /// Demonstrations per preference.
-    pub demos: usize,
-    /// Weight of the masking loss (methods with the implicit mask only).
-    pub lambda: Option<f32>,
-    /// The dataset's specification and seed.
-    pub dataset: DatasetSpec,
-    /// Seed the dataset was generated with.
-    pub dataset_seed: u64,
-    /// The scenario's training section (seed, demos and lambda of this run filled in).
-    pub training: TrainingSection,
-    /// Train preference keys of the resolved split.
-    pub train_preferences: Vec<String>,
-    /// Test preference keys of the resolved split.
-    pub test_preferences: Vec<String>,
-    /// SHA-256 of the recorded LLM mask file (the `-llm` methods).
-    pub llm_masks_sha256: Option<String>,
-    /// Corruption of the oracle masks (oracle-mask methods of a mask-noise sweep). Absent from
-    /// the JSON when there is none, so that plain runs keep their ids.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mask_noise: Option<MaskNoise>,
-    /// SHA-256 of the imported dataset's source files (scenarios with `[import]`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub imported: Option<String>,
-    /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
-    /// disambiguations); absent for clear instructions.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub instructions_sha256: Option<String>,
-}
-
-impl RunSpec {
-    /// The instructions the run's demonstrations carry.
-    pub fn instructions(&self) -> InstructionKind {
-        self.training.instructions
-    }
-
-    /// Stable id: the first 16 hex digits of the SHA-256 of the spec's JSON.
-    pub fn id(&self) -> String {
-        let json = serde_json::to_vec(self).expect("run specs serialise");
-        Sha256::digest(&json)
-            .iter()
-            .take(8)
-            .map(|b| format!("{b:02x}"))
-            .collect()
-    }
-
-    /// The mask source column of the tables: none, oracle, noisy_oracle or llm.
-    pub fn mask_source(&self) -> &'static str {
-        if self.method == "lcrl" {
-            "none"
-        } else if self.method.ends_with("-llm") {
-            "llm"
-        } else if self.mask_noise.is_some() {
-            "noisy_oracle"
-        } else {
-            "oracle"
-        }
-    }
-}
-
-/// One run of a plan: what it is, and why it is skipped if it cannot run here.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PlannedRun {
-    /// The run's id.
-    pub id: String,
-    /// The run.
-    pub spec: RunSpec,
-    /// Why the run is not executed (e.g. no recorded LLM masks), if so.
-    pub skipped: Option<String>,
-}
-
-/// A finished run, as stored in `RESULTS/runs/<id>.json`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunResult {
-    /// The run's id.
-    pub id: String,
-    /// The run.
-    pub spec: RunSpec,
-    /// Evaluations: pretrain, zero_shot, finetuned.
-    pub reports: Vec<PhaseReport>,
-    /// Wall-clock training and evaluation time.
-    pub seconds: f64,
-    /// Version of the harness that produced it.
-    pub crate_version: String,
-}
-
-/// SHA-256 of `bytes`, as hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// SHA-256 of a file's bytes, as hex.
-pub fn file_sha256(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(sha256_hex(&bytes))
-}
 
 /// Expands `scenario` into its runs. LLM methods without a readable mask file are planned as
 /// skipped, with the reason.
@@ -387,54 +280,6 @@ fn labelling<'a>(
     })
 }
 
-/// Reads a result file; errors name the file.
-pub fn load_result(path: &Path) -> Result<RunResult> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let result: RunResult = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a run result", path.display()))?;
-    if result.id != result.spec.id() {
-        bail!(
-            "{}: id {} does not match its spec (hash {})",
-            path.display(),
-            result.id,
-            result.spec.id()
-        );
-    }
-    Ok(result)
-}
-
-/// Result files that could not be read, with why.
-pub type Unreadable = Vec<(PathBuf, String)>;
-
-/// Every readable result under `RESULTS/runs`, and the files that could not be read.
-pub fn load_results(results: &Path) -> Result<(Vec<RunResult>, Unreadable)> {
-    let dir = results.join("runs");
-    let mut good = Vec::new();
-    let mut bad = Vec::new();
-    if !dir.exists() {
-        return Ok((good, bad));
-    }
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .with_context(|| format!("listing {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension().is_some_and(|e| e == "json")
-                && !p
-                    .file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
-        })
-        .collect();
-    paths.sort();
-    for p in paths {
-        match load_result(&p) {
-            Ok(r) => good.push(r),
-            Err(e) => bad.push((p, format!("{e:#}"))),
-        }
-    }
-    Ok((good, bad))
-}
-
 struct Quiet;
 impl Observer for Quiet {
     fn log(&mut self, _: &LogEvent) -> mirl_learn::Result<()> {
@@ -575,13 +420,6 @@ pub fn generate_with_progress(model: &PandaModel, scenario: &Scenario) -> Result
         .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
     bar.finish_and_clear();
     Ok(dataset)
-}
-
-/// Writes `value` as pretty JSON through a temporary file and a rename.
-pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
-    let text = serde_json::to_string_pretty(value)? + "\n";
-    mirl_learn::write_atomically(path, text.as_bytes())
-        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// A results directory made ready for running: its plan written, its dataset there.

@@ -219,7 +219,8 @@ pub struct TrainOptions {
     pub out: PathBuf,
 }
 
-fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
+/// The scenario of a `--scenario` option: the file, or the built-in paper scenario.
+pub fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
     Ok(Scenario::from_file_or_builtin(path.as_deref())?)
 }
 

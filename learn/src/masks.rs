@@ -4,8 +4,7 @@
 use crate::error::{LearnError, Result};
 use mirl_sim::preferences::{Preference, StateMask};
 use mirl_sim::state::StateLayout;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -141,8 +140,7 @@ impl MaskSource {
                 }
                 for p in preferences {
                     // One stream per preference, so a preference's mask does not depend on the others.
-                    let mut rng = ChaCha8Rng::seed_from_u64(*seed);
-                    rng.set_stream(p.code() as u64);
+                    let mut rng = mirl_sim::rng::stream(*seed, p.code() as u64);
                     let mut m = p.oracle_mask();
                     for v in m.iter_mut() {
                         let flip = if *v == 1 {

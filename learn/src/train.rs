@@ -330,9 +330,7 @@ fn weighted_metrics(mut parts: Vec<(PreferenceMetrics, f64)>) -> PreferenceMetri
     }
 }
 
-fn stream(seed: u64, id: u64) -> ChaCha8Rng {
-    SeededDraws::stream(seed, id)
-}
+use mirl_sim::rng::stream;
 
 const STREAM_BATCHES: u64 = 1 << 20;
 const STREAM_FINETUNE: u64 = 2 << 20;

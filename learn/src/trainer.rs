@@ -25,8 +25,8 @@ use dfdx::optim::{Adam, AdamConfig, Optimizer};
 use dfdx::prelude::*;
 use mirl_sim::preferences::{Preference, StateMask};
 use mirl_sim::state::{StateLayout, WAYPOINTS};
+use rand::Rng;
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -147,11 +147,9 @@ impl SeededDraws {
         })
     }
 
-    /// A seeded stream `id` of `seed`.
+    /// A seeded stream `id` of `seed` ([`mirl_sim::rng::stream`]).
     pub fn stream(seed: u64, id: u64) -> ChaCha8Rng {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(id);
-        rng
+        mirl_sim::rng::stream(seed, id)
     }
 
     fn pair(&self, k: usize) -> Demo {

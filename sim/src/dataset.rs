@@ -14,15 +14,14 @@ use crate::features::{
 };
 use crate::npy::{self, NdArray};
 use crate::preferences::Preference;
+use crate::rng::stream;
 use crate::robot::{NUM_JOINTS, PandaModel};
 use crate::scene::{ObjectConfig, ObjectRanges, Scene};
 use crate::state::{StateLayout, WAYPOINTS};
 use crate::trajectory::{
     DeformationProfiles, GeneratedPair, GenerationStats, GeneratorConfig, PairGenerator,
 };
-use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -167,12 +166,6 @@ const STREAM_SPLIT: u64 = 3;
 const STREAM_DEMOS: u64 = 4;
 const STREAM_TRAIN_PAIRS: u64 = 1 << 32;
 const STREAM_TEST_PAIRS: u64 = 2 << 32;
-
-fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(stream);
-    rng
-}
 
 /// One start-goal pair as recorded in the manifest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -612,7 +605,8 @@ fn features_array(features: &[FeatureVector]) -> NdArray<f64> {
     }
 }
 
-fn sha256_hex(bytes: &[u8]) -> String {
+/// SHA-256 of `bytes`, as lowercase hex (the manifest's checksums; results files use it too).
+pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
         .iter()
         .map(|b| format!("{b:02x}"))

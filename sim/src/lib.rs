@@ -15,6 +15,7 @@ pub mod import;
 pub mod npy;
 pub mod preferences;
 pub mod real;
+pub mod rng;
 pub mod robot;
 pub mod scene;
 pub mod state;

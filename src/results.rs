@@ -1,0 +1,239 @@
+//! The records of a results directory and their files: what a run is (`RunSpec`, its id the
+//! hash of its JSON), a plan's entries (`PlannedRun`), a finished run (`RunResult`, one file
+//! `RESULTS/runs/<id>.json`), a summary row read back (`SummaryRow`), and the JSON and SHA-256
+//! helpers every writer of results uses. Sweeps, reports, figures, the gate and the language
+//! commands depend on this module; it depends on none of them.
+
+use crate::labels::{DisplayNames, label, method_label};
+use crate::scenario::{MaskNoise, TrainingSection};
+use anyhow::{Context, Result, bail};
+use mirl_learn::instructions::InstructionKind;
+use mirl_learn::train::PhaseReport;
+use mirl_sim::dataset::DatasetSpec;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+/// Everything that determines one run's numbers; its hash is the run's id.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Scenario name.
+    pub scenario: String,
+    /// Method preset.
+    pub method: String,
+    /// Training seed.
+    pub seed: u64,
+    /// Demonstrations per preference.
+    pub demos: usize,
+    /// Weight of the masking loss (methods with the implicit mask only).
+    pub lambda: Option<f32>,
+    /// The dataset's specification and seed.
+    pub dataset: DatasetSpec,
+    /// Seed the dataset was generated with.
+    pub dataset_seed: u64,
+    /// The scenario's training section (seed, demos and lambda of this run filled in).
+    pub training: TrainingSection,
+    /// Train preference keys of the resolved split.
+    pub train_preferences: Vec<String>,
+    /// Test preference keys of the resolved split.
+    pub test_preferences: Vec<String>,
+    /// SHA-256 of the recorded LLM mask file (the `-llm` methods).
+    pub llm_masks_sha256: Option<String>,
+    /// Corruption of the oracle masks (oracle-mask methods of a mask-noise sweep). Absent from
+    /// the JSON when there is none, so that plain runs keep their ids.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_noise: Option<MaskNoise>,
+    /// SHA-256 of the imported dataset's source files (scenarios with `[import]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imported: Option<String>,
+    /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
+    /// disambiguations); absent for clear instructions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instructions_sha256: Option<String>,
+}
+
+impl RunSpec {
+    /// The instructions the run's demonstrations carry.
+    pub fn instructions(&self) -> InstructionKind {
+        self.training.instructions
+    }
+
+    /// Stable id: the first 16 hex digits of the SHA-256 of the spec's JSON.
+    pub fn id(&self) -> String {
+        let json = serde_json::to_vec(self).expect("run specs serialise");
+        Sha256::digest(&json)
+            .iter()
+            .take(8)
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
+    /// The mask source column of the tables: none, oracle, noisy_oracle or llm.
+    pub fn mask_source(&self) -> &'static str {
+        if self.method == "lcrl" {
+            "none"
+        } else if self.method.ends_with("-llm") {
+            "llm"
+        } else if self.mask_noise.is_some() {
+            "noisy_oracle"
+        } else {
+            "oracle"
+        }
+    }
+}
+
+/// One run of a plan: what it is, and why it is skipped if it cannot run here.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedRun {
+    /// The run's id.
+    pub id: String,
+    /// The run.
+    pub spec: RunSpec,
+    /// Why the run is not executed (e.g. no recorded LLM masks), if so.
+    pub skipped: Option<String>,
+}
+
+/// A finished run, as stored in `RESULTS/runs/<id>.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunResult {
+    /// The run's id.
+    pub id: String,
+    /// The run.
+    pub spec: RunSpec,
+    /// Evaluations: pretrain, zero_shot, finetuned.
+    pub reports: Vec<PhaseReport>,
+    /// Wall-clock training and evaluation time.
+    pub seconds: f64,
+    /// Version of the harness that produced it.
+    pub crate_version: String,
+}
+
+pub use mirl_sim::dataset::sha256_hex;
+
+/// SHA-256 of a file's bytes, as hex.
+pub fn file_sha256(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// Reads a result file; errors name the file.
+pub fn load_result(path: &Path) -> Result<RunResult> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let result: RunResult = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a run result", path.display()))?;
+    if result.id != result.spec.id() {
+        bail!(
+            "{}: id {} does not match its spec (hash {})",
+            path.display(),
+            result.id,
+            result.spec.id()
+        );
+    }
+    Ok(result)
+}
+
+/// Result files that could not be read, with why.
+pub type Unreadable = Vec<(PathBuf, String)>;
+
+/// Every readable result under `RESULTS/runs`, and the files that could not be read.
+pub fn load_results(results: &Path) -> Result<(Vec<RunResult>, Unreadable)> {
+    let dir = results.join("runs");
+    let mut good = Vec::new();
+    let mut bad = Vec::new();
+    if !dir.exists() {
+        return Ok((good, bad));
+    }
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("listing {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|e| e == "json")
+                && !p
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with('.'))
+        })
+        .collect();
+    paths.sort();
+    for p in paths {
+        match load_result(&p) {
+            Ok(r) => good.push(r),
+            Err(e) => bad.push((p, format!("{e:#}"))),
+        }
+    }
+    Ok((good, bad))
+}
+
+/// Writes `value` as pretty JSON through a temporary file and a rename.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    mirl_learn::write_atomically(path, text.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// One row of the summary table, read back into Rust for the figures and the Markdown.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Method preset.
+    pub method: String,
+    /// Instructions of the demonstrations: clear, ambiguous or disambiguated.
+    pub instructions: String,
+    /// Lambda (implicit-mask methods).
+    pub lambda: Option<f64>,
+    /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
+    pub mask_noise: Option<(f64, f64)>,
+    /// Demonstrations per preference.
+    pub demos: u64,
+    /// Phase.
+    pub phase: String,
+    /// Density class or `all`.
+    pub density: String,
+    /// Mean win rate over seeds.
+    pub win_rate: f64,
+    /// Its standard error.
+    pub win_rate_se: f64,
+    /// Seeds averaged.
+    pub seeds: u64,
+    /// Mean regret.
+    pub regret: f64,
+    /// Its standard error.
+    pub regret_se: f64,
+    /// Mean reward variance (when computed).
+    pub reward_variance: Option<f64>,
+    /// Its standard error.
+    pub reward_variance_se: f64,
+}
+
+impl SummaryRow {
+    /// Method label with lambda and mask noise when the method has them.
+    pub fn label(&self) -> String {
+        label(
+            &self.method,
+            self.lambda,
+            self.mask_noise,
+            &self.instructions,
+        )
+    }
+
+    /// The row's method as figures and tables show it (the paper's name).
+    pub fn display(&self, names: &DisplayNames) -> String {
+        names.full(
+            &self.method,
+            self.lambda,
+            self.mask_noise,
+            &self.instructions,
+        )
+    }
+
+    /// Method label with lambda, without the mask noise (the lines of the mask-noise figure).
+    pub fn method_label(&self) -> String {
+        method_label(&self.method, self.lambda)
+    }
+}
+
+/// The display names of the methods of `rows`.
+pub fn display_names<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> DisplayNames {
+    DisplayNames::new(rows.into_iter().map(|r| (r.method.as_str(), r.lambda)))
+}
