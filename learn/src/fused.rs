@@ -5,7 +5,7 @@
 //! (condition, FiLM, losses, Adam) stays ordinary dfdx; a test checks this operation's
 //! gradients against the plain dfdx layers.
 
-use crate::model::{Network, StateDim};
+use crate::network::{Network, StateDim};
 use dfdx::prelude::*;
 use rayon::prelude::*;
 

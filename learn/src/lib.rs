@@ -18,6 +18,7 @@ pub mod metrics;
 #[cfg(feature = "minilm")]
 pub mod minilm;
 pub mod model;
+pub mod network;
 pub mod prompts;
 pub mod recorded;
 pub mod replies;
