@@ -263,6 +263,15 @@ fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A mean with its standard error over seeds; the mean alone from one seed (no error to give).
+fn mean_se(mean: f64, se: f64, seeds: u64) -> String {
+    if seeds < 2 {
+        format!("{mean:.3}")
+    } else {
+        format!("{mean:.3} ± {se:.3}")
+    }
+}
+
 fn markdown(
     rows: &[SummaryRow],
     planned: &[PlannedRun],
@@ -274,7 +283,7 @@ fn markdown(
     let _ = writeln!(md, "# Sweep summary\n");
     let _ = writeln!(
         md,
-        "{} runs finished, {} planned. Win rate: mean ± standard error over seeds (n = seeds).\n",
+        "{} runs finished, {} planned. Win rate: mean ± standard error over seeds (n = seeds; the mean alone when n = 1).\n",
         results.len(),
         planned.len()
     );
@@ -314,7 +323,7 @@ fn markdown(
                     .iter()
                     .find(|r| r.label() == label && r.demos == demos && r.density == density)
                     .map_or("-".to_string(), |r| {
-                        format!("{:.3} ± {:.3}", r.win_rate, r.win_rate_se)
+                        mean_se(r.win_rate, r.win_rate_se, r.seeds)
                     })
             };
             let all = phase_rows
@@ -349,17 +358,16 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
         for (r, reduction) in reductions {
             let _ = writeln!(
                 md,
-                "| {} | {} | {:.3} ± {:.3} | {} | {:.3} ± {:.3} | {} |",
+                "| {} | {} | {} | {} | {} | {} |",
                 r.display(&names),
                 r.demos,
-                r.win_rate,
-                r.win_rate_se,
-                r.reward_variance.map_or("-".into(), |v| format!(
-                    "{v:.2e} ± {:.1e}",
-                    r.reward_variance_se
-                )),
-                r.regret,
-                r.regret_se,
+                mean_se(r.win_rate, r.win_rate_se, r.seeds),
+                r.reward_variance.map_or("-".into(), |v| if r.seeds < 2 {
+                    format!("{v:.2e}")
+                } else {
+                    format!("{v:.2e} ± {:.1e}", r.reward_variance_se)
+                }),
+                mean_se(r.regret, r.regret_se, r.seeds),
                 reduction.map_or("-".into(), |x| format!("{:+.1}%", -100.0 * x))
             );
         }
