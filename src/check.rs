@@ -24,6 +24,7 @@
 use crate::results::RunResult;
 use crate::stats;
 use anyhow::{Context, Result, bail};
+use mirl_learn::method::Preset;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -220,21 +221,32 @@ fn per_seed(results: &[RunResult]) -> BTreeMap<CellKey, BTreeMap<u64, (f64, Opti
     out
 }
 
-/// The paper's claims at CI scale, for the methods and demo counts the results have.
-fn claims(cells: &[BaselineCell]) -> Vec<OrderingClaim> {
-    let mut out = Vec::new();
-    for worse in cells
+/// The paper's claims at CI scale, for the methods and demo counts the results have: each
+/// oracle-mask method (clear instructions, uncorrupted masks) above the unmasked baseline
+/// (LC-RL) on the train preferences after pretraining. Cells are told apart by their runs'
+/// methods, never by their labels' spelling.
+fn claims(cells: &[BaselineCell], results: &[RunResult]) -> Vec<OrderingClaim> {
+    // What each cell label stands for: (method, plain = clear instructions and no mask noise).
+    let kinds: BTreeMap<String, (&'static Preset, bool)> = results
         .iter()
-        .filter(|c| c.method == "lcrl" && c.phase == "pretrain")
-    {
-        for better in cells.iter().filter(|c| {
-            c.phase == "pretrain"
-                && c.demos == worse.demos
-                && (c.method == "explicit-oracle" || c.method.starts_with("masked-oracle (lambda"))
-                && !c.method.contains("(FP")
-                && !c.method.ends_with(" AI")
-                && !c.method.ends_with(" DI")
-        }) {
+        .map(|r| {
+            let plain = r.spec.mask_noise.is_none()
+                && r.spec.instructions() == mirl_learn::instructions::InstructionKind::Clear;
+            (method_label(r), (r.spec.preset(), plain))
+        })
+        .collect();
+    let plain_with = |c: &BaselineCell, test: fn(&Preset) -> bool| {
+        c.phase == "pretrain"
+            && kinds
+                .get(&c.method)
+                .is_some_and(|(p, plain)| *plain && test(p))
+    };
+    let mut out = Vec::new();
+    for worse in cells.iter().filter(|c| plain_with(c, Preset::is_unmasked)) {
+        for better in cells
+            .iter()
+            .filter(|c| c.demos == worse.demos && plain_with(c, Preset::uses_oracle_masks))
+        {
             out.push(OrderingClaim {
                 better: better.method.clone(),
                 worse: worse.method.clone(),
@@ -290,7 +302,7 @@ pub fn build_baseline(
         reason: provenance.reason,
         platform: provenance.platform,
         rule,
-        orderings: claims(&cells),
+        orderings: claims(&cells, results),
         cells,
         runs,
     };

@@ -10,6 +10,7 @@
 
 use crate::labels::{DisplayNames, PHASES, label, lambda_value, method_rank, phase_description};
 use crate::results::RunResult;
+use mirl_learn::method::{MaskOrigin, Preset};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -287,9 +288,14 @@ pub struct SampleEfficiency {
     pub areas: Vec<AreaRow>,
 }
 
+/// The registered method of a curve.
+fn preset(c: &Curve) -> Option<&'static Preset> {
+    Preset::named(&c.method)
+}
+
 /// Targets are the implicit-mask methods (Masked IRL) with a measurement at [`TARGET_DEMOS`].
 fn is_target(c: &Curve) -> bool {
-    c.method.starts_with("masked-") && c.demos.contains(&TARGET_DEMOS)
+    preset(c).is_some_and(|p| p.has_lambda()) && c.demos.contains(&TARGET_DEMOS)
 }
 
 /// Seeds two curves share.
@@ -354,13 +360,14 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
         };
         let all: Vec<usize> = (0..rows.len()).collect();
         let draws: Vec<f64> = resamples(rows.len()).iter().map(|i| area_of(i)).collect();
-        let llm = c.method.ends_with("-llm");
+        let origin = preset(c).map(|p| p.origin);
         let against = curves
             .iter()
             .find(|t| {
                 t.label != c.label
-                    && t.method.starts_with("masked-")
-                    && t.method.ends_with("-llm") == llm
+                    && preset(t).is_some_and(|p| {
+                        p.has_lambda() && (p.reads_llm_masks() == (origin == Some(MaskOrigin::Llm)))
+                    })
                     && t.phase == c.phase
                     && t.instructions == c.instructions
                     && t.demos.first() == c.demos.first()

@@ -7,6 +7,7 @@ use crate::inspect::register_fonts;
 use crate::labels::{DisplayNames, method_rank, phase_description};
 use crate::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
+use mirl_learn::method::Preset;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -19,15 +20,12 @@ const PANELS: [(&str, &str); 4] = [
     ("all", "All preferences"),
 ];
 
-/// Line and bar colours by method preset, fixed so every figure uses the same.
+/// Line and bar colours by method (the registry's), fixed so every figure uses the same; an
+/// unregistered name gets a colour of its own from its spelling.
 fn method_color(method: &str) -> RGBColor {
-    match method {
-        "lcrl" => RGBColor(110, 110, 110),
-        "explicit-oracle" => RGBColor(230, 140, 30),
-        "explicit-llm" => RGBColor(240, 200, 60),
-        "masked-oracle" => RGBColor(30, 90, 200),
-        "masked-llm" => RGBColor(90, 180, 230),
-        _ => {
+    match Preset::named(method) {
+        Some(p) => RGBColor(p.color.0, p.color.1, p.color.2),
+        None => {
             let h = method
                 .bytes()
                 .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
@@ -946,14 +944,14 @@ where
     let lines = series(
         rows.iter()
             .copied()
-            .filter(|r| r.method.ends_with("-oracle")),
+            .filter(|r| r.preset().is_some_and(|p| p.uses_oracle_masks())),
         |r| r.method_label(),
         |r| names.method(&r.method, r.lambda),
     );
     let reference: Vec<&SummaryRow> = rows
         .iter()
         .copied()
-        .filter(|r| r.method == "lcrl")
+        .filter(|r| r.preset().is_some_and(|p| p.is_unmasked()))
         .collect();
     let max_rate = rows
         .iter()
@@ -967,8 +965,11 @@ where
         .fold(0.3f64, f64::min);
     let y_min = ((lowest - 0.02) * 10.0).floor().max(0.0) / 10.0;
     let mut legend_entries = entries(&lines);
-    if !reference.is_empty() {
-        legend_entries.push(("LC-RL (no masks)".into(), method_color("lcrl")));
+    if let Some(r) = reference.first() {
+        legend_entries.push((
+            format!("{} (no masks)", names.method(&r.method, r.lambda)),
+            method_color(&r.method),
+        ));
     }
     draw_legend(&legend, &legend_entries)?;
     let panels = body.split_evenly((1, NOISE_PANELS.len()));
@@ -996,7 +997,7 @@ where
             .axis_desc_style(("sans-serif", 15))
             .draw()?;
         if let Some(r) = reference.iter().find(|r| r.phase == phase) {
-            let color = method_color("lcrl");
+            let color = method_color(&r.method);
             chart.draw_series(std::iter::once(Rectangle::new(
                 [
                     (-0.02, r.win_rate - r.win_rate_se),

@@ -2,6 +2,7 @@
 //! (`masked-oracle (lambda 10) AI`), and the paper's names figures and tables show
 //! (`Masked IRL (Oracle)`).
 
+use mirl_learn::method::{Preset, REGISTRY};
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 
@@ -57,25 +58,16 @@ fn variant(mask_noise: Option<(f64, f64)>, instructions: &str) -> String {
     s
 }
 
-/// The paper's name of a method preset (`LC-RL`, `Masked IRL (Oracle)`); other names as given.
+/// The paper's name of a method (`LC-RL`, `Masked IRL (Oracle)`, from the registry); other
+/// names as given.
 pub fn paper_name(method: &str) -> &str {
-    match method {
-        "lcrl" => "LC-RL",
-        "explicit-oracle" => "Explicit Mask (Oracle)",
-        "explicit-llm" => "Explicit Mask (LLM)",
-        "masked-oracle" => "Masked IRL (Oracle)",
-        "masked-llm" => "Masked IRL (LLM)",
-        other => other,
-    }
+    Preset::named(method).map_or(method, |p| p.paper_name)
 }
 
-/// A method's place in the paper's order (LC-RL, explicit, Masked IRL; oracle before LLM);
-/// methods outside the presets after them.
+/// A method's place in the registry (the paper's order: LC-RL, explicit, Masked IRL; oracle
+/// before LLM); unregistered names after them.
 pub fn method_rank(method: &str) -> usize {
-    mirl_learn::method::PRESETS
-        .iter()
-        .position(|p| *p == method)
-        .unwrap_or(mirl_learn::method::PRESETS.len())
+    Preset::named(method).map_or(REGISTRY.len(), |p| p.rank())
 }
 
 /// Method names as figures and tables show them: the paper's name, its lambda only where the

@@ -450,23 +450,16 @@ pub fn regret_reductions(rows: &[SummaryRow]) -> Vec<(SummaryRow, Option<f64>)> 
         .iter()
         .filter(|r| r.phase == "zero_shot" && r.density == "all" && zero_shot_only(r))
         .collect();
-    out.sort_by_key(|r| {
-        (
-            r.demos,
-            mirl_learn::method::PRESETS
-                .iter()
-                .position(|p| *p == r.method)
-                .unwrap_or(usize::MAX),
-            r.label(),
-        )
-    });
+    out.sort_by_key(|r| (r.demos, method_rank(&r.method), r.label()));
     out.iter()
         .map(|r| {
             let lcrl = out.iter().find(|o| {
-                o.method == "lcrl" && o.demos == r.demos && o.instructions == r.instructions
+                o.preset().is_some_and(|p| p.is_unmasked())
+                    && o.demos == r.demos
+                    && o.instructions == r.instructions
             });
             let reduction = lcrl
-                .filter(|l| r.method != "lcrl" && l.regret > 0.0)
+                .filter(|l| l.method != r.method && l.regret > 0.0)
                 .map(|l| (l.regret - r.regret) / l.regret);
             ((*r).clone(), reduction)
         })

@@ -8,6 +8,7 @@ use crate::labels::{DisplayNames, label, method_label};
 use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
+use mirl_learn::method::{MaskOrigin, Preset};
 use mirl_learn::train::PhaseReport;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
@@ -69,16 +70,18 @@ impl RunSpec {
             .collect()
     }
 
+    /// The registered method of the run (specs are checked when planned and when read).
+    pub fn preset(&self) -> &'static Preset {
+        Preset::named(&self.method).expect("run specs name registered methods")
+    }
+
     /// The mask source column of the tables: none, oracle, noisy_oracle or llm.
     pub fn mask_source(&self) -> &'static str {
-        if self.method == "lcrl" {
-            "none"
-        } else if self.method.ends_with("-llm") {
-            "llm"
-        } else if self.mask_noise.is_some() {
-            "noisy_oracle"
-        } else {
-            "oracle"
+        match self.preset().origin {
+            MaskOrigin::None => "none",
+            MaskOrigin::Llm => "llm",
+            MaskOrigin::Oracle if self.mask_noise.is_some() => "noisy_oracle",
+            MaskOrigin::Oracle => "oracle",
         }
     }
 }
@@ -124,6 +127,14 @@ pub fn load_result(path: &Path) -> Result<RunResult> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let result: RunResult = serde_json::from_str(&text)
         .with_context(|| format!("{} is not a run result", path.display()))?;
+    if Preset::named(&result.spec.method).is_none() {
+        bail!(
+            "{}: unknown method {:?} (known: {})",
+            path.display(),
+            result.spec.method,
+            mirl_learn::method::preset_ids().join(", ")
+        );
+    }
     if result.id != result.spec.id() {
         bail!(
             "{}: id {} does not match its spec (hash {})",
@@ -215,6 +226,11 @@ impl SummaryRow {
             self.mask_noise,
             &self.instructions,
         )
+    }
+
+    /// The registered method of the row, if its name is one.
+    pub fn preset(&self) -> Option<&'static Preset> {
+        Preset::named(&self.method)
     }
 
     /// The row's method as figures and tables show it (the paper's name).

@@ -199,7 +199,7 @@ impl MaskNoise {
 impl Default for SweepSection {
     fn default() -> Self {
         SweepSection {
-            methods: mirl_learn::method::PRESETS
+            methods: mirl_learn::method::preset_ids()
                 .iter()
                 .map(|m| m.to_string())
                 .collect(),
@@ -462,12 +462,12 @@ impl Scenario {
             return Err(bad("sweep.methods", "must name at least one method".into()));
         }
         for (i, m) in w.methods.iter().enumerate() {
-            if !mirl_learn::method::PRESETS.contains(&m.as_str()) {
+            if mirl_learn::method::Preset::named(m).is_none() {
                 return Err(bad(
                     &format!("sweep.methods[{i}]"),
                     format!(
                         "unknown method {m:?} (known: {})",
-                        mirl_learn::method::PRESETS.join(", ")
+                        mirl_learn::method::preset_ids().join(", ")
                     ),
                 ));
             }

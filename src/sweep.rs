@@ -16,7 +16,7 @@ use mirl_learn::instructions::{
     GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
 };
 use mirl_learn::masks::MaskSource;
-use mirl_learn::method::MaskUse;
+use mirl_learn::method::{MaskUse, Preset};
 use mirl_learn::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::train::{Learner, LogEvent, Observer};
 use mirl_sim::dataset::{Dataset, Manifest};
@@ -87,14 +87,15 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
     };
     let mut runs = Vec::new();
     for method in &w.methods {
-        let implicit = method.starts_with("masked-");
-        let llm = method.ends_with("-llm");
-        let method_lambdas: Vec<Option<f32>> = if implicit {
+        let preset = Preset::named(method)
+            .with_context(|| format!("unknown method {method:?} in sweep.methods"))?;
+        let llm = preset.reads_llm_masks();
+        let method_lambdas: Vec<Option<f32>> = if preset.has_lambda() {
             lambdas.iter().map(|l| Some(*l)).collect()
         } else {
             vec![None]
         };
-        let method_noise: &[Option<MaskNoise>] = if method.ends_with("-oracle") {
+        let method_noise: &[Option<MaskNoise>] = if preset.uses_oracle_masks() {
             &noise_levels
         } else {
             &[None]
@@ -243,7 +244,7 @@ fn labelling<'a>(
         scenario,
         scenario_file,
         t.instructions,
-        spec.method.ends_with("-llm"),
+        spec.preset().reads_llm_masks(),
     )?;
     if let Some(why) = missing {
         bail!("{why}");
@@ -298,7 +299,7 @@ pub fn execute(
     let mut run_scenario = scenario.clone();
     run_scenario.training = spec.training.clone();
     let masks = llm_mask_file(scenario, scenario_file, None);
-    if spec.method.ends_with("-llm") {
+    if spec.preset().reads_llm_masks() {
         let path = masks.as_deref().context("no recorded LLM masks")?;
         if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
             bail!(
@@ -634,6 +635,14 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
     })?;
     let task: TaskLine = serde_json::from_str(line)
         .with_context(|| format!("{} line {}: not a task", manifest.display(), index + 1))?;
+    if Preset::named(&task.spec.method).is_none() {
+        bail!(
+            "{} line {}: unknown method {:?}",
+            manifest.display(),
+            index + 1,
+            task.spec.method
+        );
+    }
     if task.index != index || task.id != task.spec.id() {
         bail!(
             "{} line {}: index or id does not match",
@@ -699,7 +708,8 @@ mod tests {
         assert!(
             corrupted
                 .iter()
-                .all(|r| r.spec.method != "lcrl" && r.spec.mask_source() == "noisy_oracle")
+                .all(|r| r.spec.preset().uses_oracle_masks()
+                    && r.spec.mask_source() == "noisy_oracle")
         );
         let ids: std::collections::HashSet<&str> = noisy.iter().map(|r| r.id.as_str()).collect();
         assert_eq!(ids.len(), noisy.len(), "ids are unique");

@@ -261,6 +261,57 @@ fn a_demonstration_grid_reports_data_factors_and_draws_the_demo_curves() {
     );
 }
 
+/// Every method of the registry reaches the tables and figures under its paper name and
+/// colour, so a method added to `mirl_learn::method::REGISTRY` is run, tabled and drawn with no
+/// other change (the LLM-mask methods need `MIRL_REFERENCE_DATA`; without it they are skipped,
+/// with the reason, and the others checked).
+#[test]
+fn every_registered_method_reaches_the_tables_and_figures() {
+    use mirl_learn::method::REGISTRY;
+    let tmp = tempfile::tempdir().unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 3));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let head = head.replace("llm_masks = \"no-such-masks.json\"\n", "");
+    let ids: Vec<String> = REGISTRY.iter().map(|p| format!("{:?}", p.id)).collect();
+    let scenario = tmp.path().join("all.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "{head}[sweep]\nmethods = [{}]\nseeds = [1, 2]\ndemos = [2, 4]\n",
+            ids.join(", ")
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("results");
+    ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&scenario),
+        "--out",
+        s(&out),
+    ]));
+    let md = read(&out.join("summary.md"));
+    let svg = read(&out.join("figures/demos.svg"));
+    let with_masks = std::env::var("MIRL_REFERENCE_DATA").is_ok();
+    for p in REGISTRY {
+        if p.reads_llm_masks() && !with_masks {
+            assert!(md.contains(&format!("- {}: 4 runs skipped", p.id)), "{md}");
+            continue;
+        }
+        assert!(
+            md.contains(&format!("| {} | 2 |", p.paper_name)),
+            "{} not in the summary:\n{md}",
+            p.paper_name
+        );
+        let colour = format!("#{:02X}{:02X}{:02X}", p.color.0, p.color.1, p.color.2);
+        assert!(
+            svg.contains(p.paper_name) && svg.contains(&colour),
+            "{} or its colour {colour} not in demos.svg",
+            p.paper_name
+        );
+    }
+}
+
 #[test]
 fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     let tmp = tempfile::tempdir().unwrap();

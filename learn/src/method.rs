@@ -90,14 +90,124 @@ pub struct Method {
     pub masks: MaskUse,
 }
 
-/// The paper's five presets, by name.
-pub const PRESETS: [&str; 5] = [
-    "lcrl",
-    "explicit-oracle",
-    "explicit-llm",
-    "masked-oracle",
-    "masked-llm",
+/// How a method sees masks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MaskRole {
+    /// No mask information (LC-RL).
+    None,
+    /// States multiplied by the mask.
+    Explicit,
+    /// The implicit masking loss, weighted by lambda.
+    Implicit,
+}
+
+/// Where a method's masks come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MaskOrigin {
+    /// No masks.
+    None,
+    /// The oracle masks of the preferences (corruptible by a mask-noise sweep).
+    Oracle,
+    /// Recorded LLM masks (a mask file).
+    Llm,
+}
+
+/// A registered method: its id (scenario files, run records, the tables' `method` column), the
+/// name figures and tables show, how it uses masks and where they come from, and its colour.
+/// Every consumer (sweep planning, tables, figures, the gate) decides by these fields, never by
+/// the id's spelling. Adding a method is one entry of [`REGISTRY`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Preset {
+    /// Id, e.g. `masked-oracle`.
+    pub id: &'static str,
+    /// The paper's name, e.g. `Masked IRL (Oracle)`.
+    pub paper_name: &'static str,
+    /// How masks are used.
+    pub role: MaskRole,
+    /// Where masks come from.
+    pub origin: MaskOrigin,
+    /// Line and bar colour (RGB) in every figure.
+    pub color: (u8, u8, u8),
+}
+
+impl Preset {
+    /// The registered method with this id.
+    pub fn named(id: &str) -> Option<&'static Preset> {
+        REGISTRY.iter().find(|p| p.id == id)
+    }
+
+    /// Its place in [`REGISTRY`] (the paper's order of methods).
+    pub fn rank(&self) -> usize {
+        REGISTRY
+            .iter()
+            .position(|p| p == self)
+            .unwrap_or(REGISTRY.len())
+    }
+
+    /// True for the implicit masking loss (the methods a sweep's lambdas vary).
+    pub fn has_lambda(&self) -> bool {
+        self.role == MaskRole::Implicit
+    }
+
+    /// True when the method reads recorded LLM masks.
+    pub fn reads_llm_masks(&self) -> bool {
+        self.origin == MaskOrigin::Llm
+    }
+
+    /// True when the method uses the oracle masks (the methods a mask-noise sweep corrupts).
+    pub fn uses_oracle_masks(&self) -> bool {
+        self.origin == MaskOrigin::Oracle
+    }
+
+    /// True for the method without masks (LC-RL), the paper's baseline.
+    pub fn is_unmasked(&self) -> bool {
+        self.role == MaskRole::None
+    }
+}
+
+/// Every method the harness runs, in the paper's order.
+pub const REGISTRY: [Preset; 5] = [
+    Preset {
+        id: "lcrl",
+        paper_name: "LC-RL",
+        role: MaskRole::None,
+        origin: MaskOrigin::None,
+        color: (110, 110, 110),
+    },
+    Preset {
+        id: "explicit-oracle",
+        paper_name: "Explicit Mask (Oracle)",
+        role: MaskRole::Explicit,
+        origin: MaskOrigin::Oracle,
+        color: (230, 140, 30),
+    },
+    Preset {
+        id: "explicit-llm",
+        paper_name: "Explicit Mask (LLM)",
+        role: MaskRole::Explicit,
+        origin: MaskOrigin::Llm,
+        color: (240, 200, 60),
+    },
+    Preset {
+        id: "masked-oracle",
+        paper_name: "Masked IRL (Oracle)",
+        role: MaskRole::Implicit,
+        origin: MaskOrigin::Oracle,
+        color: (30, 90, 200),
+    },
+    Preset {
+        id: "masked-llm",
+        paper_name: "Masked IRL (LLM)",
+        role: MaskRole::Implicit,
+        origin: MaskOrigin::Llm,
+        color: (90, 180, 230),
+    },
 ];
+
+/// The ids of [`REGISTRY`], in order.
+pub fn preset_ids() -> Vec<&'static str> {
+    REGISTRY.iter().map(|p| p.id).collect()
+}
 
 /// The release's recorded GPT-4o masks for clear instructions, relative to the reference data.
 pub const GPT4O_CLEAR_MASKS: &str = "llm/gpt4o_masks_clear.json";
@@ -123,23 +233,24 @@ impl Method {
             form: MaskLossForm::default(),
             repeats: 10,
         };
-        let masks = match name {
-            "lcrl" => MaskUse::None,
-            "explicit-oracle" => MaskUse::Explicit {
-                source: MaskSource::Oracle,
-            },
-            "explicit-llm" => MaskUse::Explicit { source: llm()? },
-            "masked-oracle" => implicit(MaskSource::Oracle),
-            "masked-llm" => implicit(llm()?),
-            other => {
-                return Err(LearnError::invalid(
-                    "method",
-                    format!(
-                        "unknown method {other:?}; presets are {}",
-                        PRESETS.join(", ")
-                    ),
-                ));
-            }
+        let Some(preset) = Preset::named(name) else {
+            return Err(LearnError::invalid(
+                "method",
+                format!(
+                    "unknown method {name:?}; presets are {}",
+                    preset_ids().join(", ")
+                ),
+            ));
+        };
+        let source = match preset.origin {
+            MaskOrigin::None => None,
+            MaskOrigin::Oracle => Some(MaskSource::Oracle),
+            MaskOrigin::Llm => Some(llm()?),
+        };
+        let masks = match (preset.role, source) {
+            (MaskRole::Explicit, Some(source)) => MaskUse::Explicit { source },
+            (MaskRole::Implicit, Some(source)) => implicit(source),
+            _ => MaskUse::None,
         };
         Ok(Method {
             name: name.to_string(),
