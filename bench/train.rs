@@ -6,7 +6,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use masked_irl::scenario::Scenario;
-use mirl_learn::encoder::HashEncoder;
+use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, Phase, PreferenceSplit};

@@ -7,15 +7,15 @@ use crate::scenario::{LlmSection, Scenario};
 use crate::training::{load_dataset, progress_bar, reference_data};
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
-use mirl_learn::disambiguate::{
+use mirl_lang::disambiguate::{
     AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric, is_correct,
     rq2_preferences, template_mask,
 };
-use mirl_learn::llm::{LlmClient, LlmMode};
+use mirl_lang::llm::{LlmClient, LlmMode};
+use mirl_lang::prompts::{PromptTemplate, trajectory_table};
+use mirl_lang::recorded;
+use mirl_lang::replies::{Command, parse_commands_reply, parse_mask_reply};
 use mirl_learn::masks::MaskScores;
-use mirl_learn::prompts::{PromptTemplate, trajectory_table};
-use mirl_learn::recorded;
-use mirl_learn::replies::{Command, parse_commands_reply, parse_mask_reply};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::robot::{NUM_JOINTS, PandaModel};

@@ -112,7 +112,7 @@ pub struct LlmSection {
     /// The chat-completions endpoint (`[llm.endpoint]`: base_url, model, api_key_env,
     /// temperature, max_tokens, timeout_seconds, max_retries, backoff_seconds,
     /// invalid_reply_retries).
-    pub endpoint: mirl_learn::llm::LlmConfig,
+    pub endpoint: mirl_lang::llm::LlmConfig,
     /// Model for disambiguation, if not the endpoint's (the paper: GPT-5, masks by GPT-4o).
     pub disambiguation_model: Option<String>,
     /// Independent query rounds (the paper: 5).
@@ -136,7 +136,7 @@ pub struct LlmSection {
 impl Default for LlmSection {
     fn default() -> Self {
         LlmSection {
-            endpoint: mirl_learn::llm::LlmConfig {
+            endpoint: mirl_lang::llm::LlmConfig {
                 temperature: 1.0,
                 ..Default::default()
             },

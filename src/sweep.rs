@@ -11,13 +11,13 @@ use crate::training::{
     table_path, training_file,
 };
 use anyhow::{Context, Result, bail};
-use mirl_learn::disambiguate::GeometricSettings;
+use mirl_lang::disambiguate::GeometricSettings;
+use mirl_lang::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::instructions::{
     GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
 };
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::{MaskUse, Preset};
-use mirl_learn::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::train::{Learner, LogEvent, Observer};
 use mirl_sim::dataset::{Dataset, Manifest};
 use mirl_sim::robot::PandaModel;

@@ -4,7 +4,7 @@
 use crate::scenario::{EncoderChoice, Scenario, SplitChoice};
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
-use mirl_learn::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
+use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
 use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method};
 use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, PhaseReport, PreferenceSplit, TrainSettings};
@@ -419,7 +419,7 @@ fn table_encoder(
 
 #[cfg(feature = "minilm")]
 fn minilm_encoder(model: Option<&Path>) -> Result<(Box<dyn LanguageEncoder>, String)> {
-    use mirl_learn::minilm::{MODEL_ENV, MiniLm};
+    use mirl_lang::minilm::{MODEL_ENV, MiniLm};
     let dir = match model {
         Some(dir) => dir.to_path_buf(),
         None => std::env::var_os(MODEL_ENV).map(PathBuf::from).with_context(|| {

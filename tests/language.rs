@@ -2,7 +2,7 @@
 //! chat-completions server on 127.0.0.1 that answers like an LLM would (and sometimes badly).
 
 mod common;
-#[path = "../learn/tests/support/http.rs"]
+#[path = "../lang/tests/support/http.rs"]
 mod http;
 use common::{fails, mirl, ok, s, smoke_data};
 use std::io::Write;

@@ -2,7 +2,7 @@
 
 mod common;
 use common::{fails, mirl, ok, s, smoke_data};
-use mirl_learn::encoder::{EmbeddingTable, LanguageEncoder};
+use mirl_lang::encoder::{EmbeddingTable, LanguageEncoder};
 use std::path::Path;
 
 #[test]

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-/// Everything that can go wrong while encoding language, reading masks, training or evaluating.
+/// Everything that can go wrong while reading masks, training or evaluating.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
     /// A configuration value is missing or out of range.
@@ -12,18 +12,6 @@ pub enum LearnError {
         key: String,
         /// Why it is rejected.
         message: String,
-    },
-    /// An instruction has no embedding in the table in use.
-    #[error(
-        "instruction {text:?} is not in the embedding table {table}; add it with `mirl embed --encoder {encoder} --table {table} --add {text:?}`"
-    )]
-    MissingEmbedding {
-        /// The instruction.
-        text: String,
-        /// The table file.
-        table: String,
-        /// The encoder that made the table.
-        encoder: String,
     },
     /// A file is malformed or inconsistent.
     #[error("{path}: {message}")]
@@ -54,6 +42,9 @@ pub enum LearnError {
     /// An error from the simulator crate (dataset loading, ...).
     #[error(transparent)]
     Sim(#[from] mirl_sim::SimError),
+    /// An error from the language crate (encoders, recorded LLM outputs).
+    #[error(transparent)]
+    Lang(#[from] mirl_lang::LangError),
 }
 
 impl LearnError {

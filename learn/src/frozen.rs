@@ -2,9 +2,9 @@
 //! network once; the condition and FiLM per instruction, then the MLP through the fused
 //! operation's forward path (no tape, no kept activations). A test checks it against dfdx.
 
-use crate::encoder::EMBED_DIM;
 use crate::fused::Weights;
 use crate::model::RewardModel;
+use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 
 const D: usize = StateLayout::DIM;

@@ -3,13 +3,13 @@
 //! demonstration and its ambiguous instruction (RQ2's "DI"; several candidates become several
 //! demonstration-instruction pairs). Also the mask a method reads from each such instruction.
 
-use crate::disambiguate::{
-    AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric,
-};
 use crate::error::{LearnError, Result};
 use crate::masks::MaskSource;
-use crate::recorded::read_per_preference;
-use crate::replies::Command;
+use mirl_lang::disambiguate::{
+    AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric,
+};
+use mirl_lang::recorded::read_per_preference;
+use mirl_lang::replies::Command;
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::robot::{NUM_JOINTS, PandaModel};

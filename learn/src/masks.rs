@@ -110,7 +110,7 @@ impl MaskSource {
                 }
             }
             MaskSource::AmbiguousFile { path, style } => {
-                let all = crate::recorded::read_ambiguous_masks(path)?;
+                let all = mirl_lang::recorded::read_ambiguous_masks(path)?;
                 for p in preferences {
                     let m = all
                         .iter()

@@ -3,9 +3,9 @@
 //! state, and an MLP 19 -> 128 ReLU -> 256 Tanh -> 128 Tanh -> 1 gives the per-state cost. A
 //! trajectory's cost is the sum over its 21 waypoints; its reward is minus that.
 
-use crate::encoder::EMBED_DIM;
 use crate::error::{LearnError, Result};
 use dfdx::prelude::*;
+use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 use std::path::Path;
 

@@ -2,8 +2,8 @@
 //! FiLM gamma and beta, cost MLP) and the dimensions of states and embeddings. The model
 //! (`model.rs`) and the fused cost MLP (`fused.rs`) both build on it.
 
-use crate::encoder::EMBED_DIM;
 use dfdx::prelude::*;
+use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 
 /// Waypoints per trajectory, as a dfdx dimension.

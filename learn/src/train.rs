@@ -2,7 +2,6 @@
 //! preferences, evaluate (train preferences; test preferences zero-shot), fine-tune on the test
 //! preferences at a tenth of the learning rate, evaluate again.
 
-use crate::encoder::{EMBED_DIM, LanguageEncoder};
 use crate::error::{LearnError, Result};
 use crate::frozen::FrozenModel;
 use crate::instructions::{InstructionKind, LabelMasks, Labelling};
@@ -13,6 +12,7 @@ use crate::metrics::{
 use crate::model::RewardModel;
 use crate::trainer::{ContrastPlan, SeededDraws, Trainer};
 pub use crate::trainer::{ContrastSet, Demo, Instruction, apply_mask};
+use mirl_lang::encoder::{EMBED_DIM, LanguageEncoder};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::demos::sample_demonstrations;
 use mirl_sim::features::{FeatureVector, cost};

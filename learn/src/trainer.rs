@@ -16,13 +16,13 @@
 //! The output bias's gradient is set to its exact value, 0 (every loss is invariant to a
 //! constant added to all state costs), so that f32 rounding does not make Adam walk it.
 
-use crate::encoder::EMBED_DIM;
 use crate::error::{LearnError, Result};
 use crate::loss::{BatchLoss, IrlSpec, MaskTerm, Proposal, batch_loss, loss_op};
 use crate::method::{MaskLossForm, MaskUse, Method};
 use crate::model::{Network, RewardModel};
 use dfdx::optim::{Adam, AdamConfig, Optimizer};
 use dfdx::prelude::*;
+use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::preferences::{Preference, StateMask};
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 use rand::Rng;

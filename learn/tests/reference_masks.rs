@@ -34,10 +34,10 @@ fn gpt4o_clear_masks_score_as_reported() {
 /// accuracy and 1.125 candidates per query (the paper reports 76.4% and 1.12 over its rounds).
 #[test]
 fn recorded_ambiguous_masks_and_disambiguations_load() {
-    use mirl_learn::disambiguate::is_correct;
+    use mirl_lang::disambiguate::is_correct;
+    use mirl_lang::recorded::{read_ambiguous_masks, read_per_demo, read_per_preference};
+    use mirl_lang::replies::Command;
     use mirl_learn::masks::MaskScores;
-    use mirl_learn::recorded::{read_ambiguous_masks, read_per_demo, read_per_preference};
-    use mirl_learn::replies::Command;
     let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
         eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
         return;
@@ -107,7 +107,7 @@ fn recorded_ambiguous_masks_and_disambiguations_load() {
 
 #[test]
 fn malformed_recorded_files_are_named() {
-    use mirl_learn::recorded::{read_ambiguous_masks, read_per_demo};
+    use mirl_lang::recorded::{read_ambiguous_masks, read_per_demo};
     let dir = tempfile::tempdir().unwrap();
     let write = |name: &str, text: &str| {
         let p = dir.path().join(name);
@@ -159,7 +159,7 @@ fn malformed_recorded_files_are_named() {
 /// is answered with all three objects; a candidate naming no object is refused, naming the file.
 #[test]
 fn recorded_disambiguations_answer_every_rq2_query() {
-    use mirl_learn::disambiguate::{AMBIGUOUS_STYLES, rq2_preferences};
+    use mirl_lang::disambiguate::{AMBIGUOUS_STYLES, rq2_preferences};
     use mirl_learn::instructions::{Disambiguator, RecordedDisambiguations};
     use mirl_sim::preferences::InstructionStyle;
     let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {

@@ -2,7 +2,7 @@
 //! behaviour, determinism, checkpoints, and learning on a small dataset.
 
 use dfdx::prelude::*;
-use mirl_learn::encoder::HashEncoder;
+use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
 use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
@@ -50,7 +50,7 @@ fn batch(model: &RewardModel, n: usize) -> (Vec<f32>, Vec<f32>) {
     let states = data.train.states.data[..n * 21 * 19].to_vec();
     let emb: Vec<f32> = (0..n)
         .flat_map(|i| {
-            use mirl_learn::encoder::LanguageEncoder;
+            use mirl_lang::encoder::LanguageEncoder;
             HashEncoder.encode(&format!("instruction {i}")).unwrap()
         })
         .collect();
@@ -128,7 +128,7 @@ fn frozen_forward_matches_dfdx() {
     let data = smoke_dataset();
     let states = data.test.states.data.clone();
     let n = data.test.len();
-    use mirl_learn::encoder::LanguageEncoder;
+    use mirl_lang::encoder::LanguageEncoder;
     let e = HashEncoder.encode("Stay away from the laptop.").unwrap();
     let emb: Vec<f32> = (0..n).flat_map(|_| e.clone()).collect();
     let dfdx_costs = model.trajectory_costs(&model.states(states.clone()), model.embeddings(emb));
@@ -429,7 +429,7 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
     let stay_away = ambiguous.instruction(a[0].instruction).mask;
     assert_eq!(
         stay_away,
-        mirl_learn::disambiguate::ambiguous_template_mask("Stay away.").unwrap()
+        mirl_lang::disambiguate::ambiguous_template_mask("Stay away.").unwrap()
     );
     assert_eq!(
         disambiguated.instruction(d[1].instruction).mask,

@@ -6,8 +6,8 @@
 
 #![cfg(feature = "minilm")]
 
-use mirl_learn::encoder::{EMBED_DIM, EmbeddingTable, LanguageEncoder};
-use mirl_learn::minilm::{MODEL_ENV, MiniLm};
+use mirl_lang::encoder::{EMBED_DIM, EmbeddingTable, LanguageEncoder};
+use mirl_lang::minilm::{MODEL_ENV, MiniLm};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 

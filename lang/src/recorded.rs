@@ -2,7 +2,7 @@
 //! GPT disambiguations (candidate commands and the masks GPT-4o predicted from them), keyed by
 //! the release's own trajectory indices (usable for statistics, not as demonstrations here).
 
-use crate::error::{LearnError, Result};
+use crate::error::{LangError, Result};
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::state::StateLayout;
 use serde_json::Value;
@@ -42,14 +42,14 @@ pub struct RecordedQuery {
 }
 
 fn read_json(path: &Path) -> Result<serde_json::Map<String, Value>> {
-    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| LearnError::File {
+    let text = std::fs::read_to_string(path).map_err(|e| LangError::io(path, e))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| LangError::File {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
     match v {
         Value::Object(m) => Ok(m),
-        _ => Err(LearnError::File {
+        _ => Err(LangError::File {
             path: path.to_path_buf(),
             message: "expected a JSON object keyed by preference".into(),
         }),
@@ -61,8 +61,8 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn bad(&self, at: &str, message: impl std::fmt::Display) -> LearnError {
-        LearnError::File {
+    fn bad(&self, at: &str, message: impl std::fmt::Display) -> LangError {
+        LangError::File {
             path: self.path.to_path_buf(),
             message: format!("{at}: {message}"),
         }

@@ -3,8 +3,8 @@
 
 #[path = "support/http.rs"]
 mod http;
-use mirl_learn::llm::{LlmClient, LlmConfig, LlmError, LlmMode, Message};
-use mirl_learn::replies::parse_mask_reply;
+use mirl_lang::llm::{LlmClient, LlmConfig, LlmError, LlmMode, Message};
+use mirl_lang::replies::parse_mask_reply;
 use std::io::Write;
 use std::net::{TcpListener, TcpStream};
 use std::sync::{Arc, Mutex};

@@ -1,7 +1,7 @@
 //! Language encoders behind one trait: a bag-of-words hashing encoder for quick runs, and
 //! embedding tables (text -> frozen vector) such as the committed all-MiniLM-L6-v2 table.
 
-use crate::error::{LearnError, Result};
+use crate::error::{LangError, Result};
 use mirl_sim::npy::{self, NdArray};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -128,8 +128,8 @@ impl EmbeddingTable {
     /// Loads `<stem>.json` and `<stem>.npy` (`stem` given without extension).
     pub fn load(stem: &Path) -> Result<Self> {
         let json = stem.with_extension("json");
-        let text = std::fs::read_to_string(&json).map_err(|e| LearnError::io(&json, e))?;
-        let index: TableIndex = serde_json::from_str(&text).map_err(|e| LearnError::File {
+        let text = std::fs::read_to_string(&json).map_err(|e| LangError::io(&json, e))?;
+        let index: TableIndex = serde_json::from_str(&text).map_err(|e| LangError::File {
             path: json.clone(),
             message: e.to_string(),
         })?;
@@ -137,7 +137,7 @@ impl EmbeddingTable {
         let array =
             npy::read_shaped::<f32>(&npy_path, &[Some(index.texts.len()), Some(EMBED_DIM)])?;
         if let Some(i) = array.data.iter().position(|v| !v.is_finite()) {
-            return Err(LearnError::File {
+            return Err(LangError::File {
                 path: npy_path,
                 message: format!("row {} holds a non-finite value", i / EMBED_DIM),
             });
@@ -182,7 +182,7 @@ impl LanguageEncoder for EmbeddingTable {
         let row = *self
             .rows
             .get(text)
-            .ok_or_else(|| LearnError::MissingEmbedding {
+            .ok_or_else(|| LangError::MissingEmbedding {
                 text: text.to_string(),
                 table: self.path.display().to_string(),
                 encoder: self.index.encoder.clone(),

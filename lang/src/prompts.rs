@@ -1,7 +1,7 @@
 //! Prompt templates: versioned text files (`scenarios/prompts/*.txt`) with a system and a user
 //! message and `{{name}}` template variables; and the compact table a trajectory is rendered as.
 
-use crate::error::{LearnError, Result};
+use crate::error::{LangError, Result};
 use crate::llm::Message;
 use mirl_sim::state::StateLayout;
 use std::fmt::Write as _;
@@ -35,13 +35,13 @@ impl PromptTemplate {
     /// Reads a template: comment lines (`#`) are dropped; `=== system ===` and `=== user ===`
     /// each start a message and must appear once, in that order.
     pub fn load(path: &Path) -> Result<PromptTemplate> {
-        let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| LangError::io(path, e))?;
         Self::parse(&text, path)
     }
 
     /// Parses template text (`path` names it in errors).
     pub fn parse(text: &str, path: &Path) -> Result<PromptTemplate> {
-        let bad = |message: String| LearnError::File {
+        let bad = |message: String| LangError::File {
             path: path.to_path_buf(),
             message,
         };
@@ -87,7 +87,7 @@ impl PromptTemplate {
     /// value, or a value the template does not use, is an error naming it.
     pub fn render(&self, values: &[(&str, &str)]) -> Result<Vec<Message>> {
         let used = self.variables();
-        let bad = |message: String| LearnError::File {
+        let bad = |message: String| LangError::File {
             path: self.path.clone(),
             message,
         };
