@@ -9,7 +9,7 @@ use masked_irl::scenario::Scenario;
 use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
-use mirl_learn::train::{Learner, LogEvent, Observer, Phase, PreferenceSplit};
+use mirl_learn::protocol::{Learner, LogEvent, Observer, Phase, PreferenceSplit};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::robot::PandaModel;
 

@@ -21,7 +21,7 @@
 //!   run's numbers are compared bit for bit with the baseline's digests; a change that alters
 //!   numbers without rewriting the baseline is reported.
 
-use crate::results::RunResult;
+use crate::results::{PlannedRun, RunResult, RunSpec};
 use crate::stats;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
@@ -166,13 +166,17 @@ pub struct Provenance {
 
 /// The label of a run's method, as the summary tables write it.
 pub fn method_label(r: &RunResult) -> String {
+    spec_label(&r.spec)
+}
+
+/// The label of a planned run's method, as the summary tables write it.
+pub fn spec_label(spec: &RunSpec) -> String {
     crate::labels::label(
-        &r.spec.method,
-        r.spec.lambda.map(crate::labels::lambda_value),
-        r.spec
-            .mask_noise
+        &spec.method,
+        spec.lambda().map(crate::labels::lambda_value),
+        spec.mask_noise
             .map(|n| (n.false_positive, n.false_negative)),
-        r.spec.instructions().name(),
+        spec.instructions().name(),
     )
 }
 
@@ -213,9 +217,9 @@ fn per_seed(results: &[RunResult]) -> BTreeMap<CellKey, BTreeMap<u64, (f64, Opti
                     0.5 * (v[n / 2 - 1] + v[n / 2])
                 }
             });
-            out.entry((label.clone(), r.spec.demos as u64, rep.phase.clone()))
+            out.entry((label.clone(), r.spec.demos() as u64, rep.phase.clone()))
                 .or_default()
-                .insert(r.spec.seed, (rep.overall.win_rate, median));
+                .insert(r.spec.seed(), (rep.overall.win_rate, median));
         }
     }
     out
@@ -289,8 +293,8 @@ pub fn build_baseline(
         .iter()
         .map(|r| RunDigest {
             method: method_label(r),
-            seed: r.spec.seed,
-            demos: r.spec.demos as u64,
+            seed: r.spec.seed(),
+            demos: r.spec.demos() as u64,
             sha256: run_digest(r),
         })
         .collect();
@@ -468,6 +472,39 @@ impl Exactness {
     }
 }
 
+/// Planned runs of the scenario that have no result: the gate fails on any.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MissingRuns {
+    /// Runs the scenario plans (skipped ones excluded).
+    pub planned: usize,
+    /// Per method label and demonstration count, the seeds without a result.
+    pub cells: BTreeMap<(String, u64), Vec<u64>>,
+}
+
+impl MissingRuns {
+    /// The planned runs absent from `results` (matched by run id).
+    pub fn find(planned: &[PlannedRun], results: &[RunResult]) -> Self {
+        let have: std::collections::HashSet<&str> = results.iter().map(|r| r.id.as_str()).collect();
+        let mut missing = MissingRuns::default();
+        for run in planned.iter().filter(|r| r.skipped.is_none()) {
+            missing.planned += 1;
+            if !have.contains(run.id.as_str()) {
+                missing
+                    .cells
+                    .entry((spec_label(&run.spec), run.spec.demos() as u64))
+                    .or_default()
+                    .push(run.spec.seed());
+            }
+        }
+        missing
+    }
+
+    /// How many planned runs are absent.
+    pub fn count(&self) -> usize {
+        self.cells.values().map(Vec::len).sum()
+    }
+}
+
 /// Everything `mirl check` reports.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GateReport {
@@ -485,6 +522,8 @@ pub struct GateReport {
     pub near_constant: Vec<NearConstant>,
     /// Run x phase pairs without recorded cost spreads (not checked).
     pub spreads_unrecorded: usize,
+    /// Planned runs without a result.
+    pub missing_runs: MissingRuns,
     /// Bit-for-bit comparison.
     pub exactness: Exactness,
     /// The baseline's provenance, for the report.
@@ -494,9 +533,11 @@ pub struct GateReport {
 }
 
 impl GateReport {
-    /// No cell regressed or is missing, every claim holds, no reward is near-constant.
+    /// Every planned run has a result, no cell regressed or is missing, every claim holds, no
+    /// reward is near-constant.
     pub fn passed(&self) -> bool {
-        !self.cells.iter().any(|c| c.regression || c.missing)
+        self.missing_runs.count() == 0
+            && !self.cells.iter().any(|c| c.regression || c.missing)
             && !self.orderings.iter().any(|o| o.failed)
             && self.near_constant.is_empty()
     }
@@ -581,6 +622,26 @@ impl GateReport {
                  reward)",
                 self.spreads_unrecorded
             );
+        }
+        let m = &self.missing_runs;
+        if m.count() > 0 {
+            let _ = writeln!(
+                t,
+                "MISSING RUNS: {} of {} planned runs have no result, in {} cell{}:",
+                m.count(),
+                m.planned,
+                m.cells.len(),
+                if m.cells.len() == 1 { "" } else { "s" }
+            );
+            for ((method, demos), seeds) in &m.cells {
+                let seeds: Vec<String> = seeds.iter().map(u64::to_string).collect();
+                let _ = writeln!(
+                    t,
+                    "  {method} at {demos} demos: seed{} {}",
+                    if seeds.len() == 1 { "" } else { "s" },
+                    seeds.join(", ")
+                );
+            }
         }
         let e = &self.exactness;
         if e.exact() {
@@ -670,9 +731,11 @@ pub fn drop_test(base: &[f64], now: &[f64], critical: &mut CriticalValues) -> (f
     (diff, se, t_alarm * se, (t_alarm + t_power) * se)
 }
 
-/// Runs the gate's tests on `results` against `baseline`.
+/// Runs the gate's tests on `results` against `baseline`; `planned` is the scenario's plan, whose
+/// runs must all have a result.
 pub fn evaluate(
     baseline: &Baseline,
+    planned: &[PlannedRun],
     results: &[RunResult],
     scenario_sha256: &str,
     platform: &str,
@@ -800,7 +863,7 @@ pub fn evaluate(
         .iter()
         .map(|r| {
             (
-                (method_label(r), r.spec.demos as u64, r.spec.seed),
+                (method_label(r), r.spec.demos() as u64, r.spec.seed()),
                 run_digest(r),
             )
         })
@@ -830,6 +893,7 @@ pub fn evaluate(
         orderings,
         near_constant,
         spreads_unrecorded,
+        missing_runs: MissingRuns::find(planned, results),
         exactness: Exactness {
             compared,
             differing,

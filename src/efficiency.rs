@@ -69,14 +69,14 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
     let names = DisplayNames::new(
         results
             .iter()
-            .map(|r| (r.spec.method.as_str(), r.spec.lambda.map(lambda_value))),
+            .map(|r| (r.spec.method.as_str(), r.spec.lambda().map(lambda_value))),
     );
     for r in results {
         if r.spec.mask_noise.is_some() {
             continue;
         }
         let instructions = r.spec.instructions().name().to_string();
-        let lambda = r.spec.lambda.map(lambda_value);
+        let lambda = r.spec.lambda().map(lambda_value);
         let label = label(&r.spec.method, lambda, None, &instructions);
         let name = names.full(&r.spec.method, lambda, None, &instructions);
         for report in &r.reports {
@@ -92,9 +92,9 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
                 });
             entry
                 .3
-                .entry(r.spec.demos as u64)
+                .entry(r.spec.demos() as u64)
                 .or_default()
-                .insert(r.spec.seed, report.overall.win_rate);
+                .insert(r.spec.seed(), report.overall.win_rate);
         }
     }
     let mut out = Vec::new();

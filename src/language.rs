@@ -2,11 +2,11 @@
 //! instructions from an LLM (live, or offline from the cache), from the release's recorded
 //! outputs and from the geometric disambiguator, scored against the oracle as in Table I.
 
+use crate::assemble::{load_dataset, reference_data};
+use crate::progress::Progress;
 use crate::results::write_json;
 use crate::scenario::{LlmSection, Scenario};
-use crate::training::{load_dataset, progress_bar, reference_data};
 use anyhow::{Context, Result, bail};
-use indicatif::ProgressBar;
 use mirl_lang::disambiguate::{
     AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric, is_correct,
     rq2_preferences, template_mask,
@@ -205,10 +205,8 @@ impl mirl_learn::instructions::Disambiguator for LlmDisambiguator<'_> {
     }
 }
 
-fn bar(len: usize, what: &str) -> ProgressBar {
-    let b = progress_bar(len as u64, "questions");
-    b.set_message(what.to_string());
-    b
+fn bar(len: usize, what: &str) -> Progress {
+    Progress::new(what, len as u64, "questions")
 }
 
 fn style_name(style: InstructionStyle) -> &'static str {
@@ -261,7 +259,7 @@ pub fn llm_masks(o: &LlmOptions, style: &str, out: &Path) -> Result<()> {
             &masks,
         )?;
     }
-    b.finish_and_clear();
+    b.finish();
     write_json(&out.join("failures.json"), &failures)?;
     println!(
         "{} masks in {} round(s) written to {}; {} invalid replies recorded in failures.json",
@@ -369,7 +367,7 @@ pub fn llm_disambiguate(o: &LlmOptions, data: &Path, out: &Path) -> Result<()> {
             &file,
         )?;
     }
-    b.finish_and_clear();
+    b.finish();
     println!(
         "{} queries x {rounds} round(s) written to {}; {failed} failed (recorded in the files)",
         qs.len(),
@@ -696,7 +694,7 @@ fn llm_rows(setup: &LlmSetup, qs: &[Query], t: &mut Table1) -> Result<()> {
         dis.push(d);
         answers.push(ans);
     }
-    b.finish_and_clear();
+    b.finish();
     t.masks.extend(mask_row(
         &src,
         "clear, RQ2 preferences",

@@ -3,15 +3,17 @@
 
 #![warn(missing_docs)]
 
+pub mod assemble;
 pub mod check;
+pub mod commands;
 pub mod efficiency;
 pub mod figures;
 pub mod inspect;
 pub mod labels;
 pub mod language;
+pub mod progress;
 pub mod report;
 pub mod results;
 pub mod scenario;
 pub mod stats;
 pub mod sweep;
-pub mod training;

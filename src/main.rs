@@ -1,17 +1,17 @@
-//! `mirl`: the command-line interface of the masked-irl harness.
+//! `mirl`: the command-line interface of the masked-irl harness. Argument definitions and dispatch only: every command's work is in the library
+//! (`masked_irl::commands` and the modules it calls).
 
-use anyhow::{Context, Result, bail};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
-use masked_irl::scenario::Scenario;
-use masked_irl::{inspect, training};
-use mirl_sim::dataset::{Dataset, check_output_dir};
-use mirl_sim::robot::PandaModel;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use masked_irl::commands;
+use std::path::PathBuf;
 
 #[derive(Parser)]
 #[command(name = "mirl", version, about = "Masked IRL benchmark harness")]
 struct Cli {
+    /// Print no progress (a bar on a terminal, plain lines at a bounded rate otherwise).
+    #[arg(long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -34,7 +34,7 @@ enum Command {
         urdf: Option<PathBuf>,
     },
     /// Train one method with the scenario's protocol (pretrain, evaluate, fine-tune, evaluate).
-    Train(training::TrainOptions),
+    Train(commands::TrainOptions),
     /// Import trajectories recorded elsewhere into a dataset directory (`real-robot`: the
     /// release's real-robot files; `states19`: states.npy (N,21,19), optional joints.npy,
     /// description.json with train, test_pairs, demos, table_height).
@@ -191,262 +191,20 @@ enum LlmCommand {
     },
 }
 
-fn generate(
-    scenario: Option<PathBuf>,
-    out: PathBuf,
-    seed: Option<u64>,
-    urdf: Option<PathBuf>,
-) -> Result<()> {
-    let mut scenario = masked_irl::training::load_scenario(&scenario)?;
-    if let Some(seed) = seed {
-        scenario.seed = seed;
-    }
-    check_output_dir(&out)?;
-    let model = match &urdf {
-        Some(p) => PandaModel::from_urdf_file(p)?,
-        None => PandaModel::new()?,
-    };
-    let start = Instant::now();
-    let dataset = masked_irl::sweep::generate_with_progress(&model, &scenario)?;
-    let elapsed = start.elapsed();
-    let scenario_json = serde_json::to_value(&scenario).context("recording the scenario")?;
-    dataset.write(&out, &scenario_json)?;
-    let n = dataset.train.len() + dataset.test.len();
-    println!(
-        "wrote {} ({} training + {} test trajectories) in {:.2} s ({:.3} ms per trajectory); IK success rate {:.1}%",
-        out.display(),
-        dataset.train.len(),
-        dataset.test.len(),
-        elapsed.as_secs_f64(),
-        1e3 * elapsed.as_secs_f64() / n as f64,
-        100.0 * {
-            let mut s = dataset.train.stats;
-            s.merge(&dataset.test.stats);
-            s.ik_success_rate()
-        }
-    );
-    Ok(())
-}
-
-fn import(layout: mirl_sim::import::Layout, dir: &Path, out: &Path) -> Result<()> {
-    check_output_dir(out)?;
-    let dataset = mirl_sim::import::import(layout, dir)
-        .with_context(|| format!("importing {} as {}", dir.display(), layout.name()))?;
-    let record = serde_json::json!({ "import": { "layout": layout.name(), "dir": dir } });
-    dataset.write(out, &record)?;
-    let demos: usize = dataset
-        .demos
-        .preferences
-        .iter()
-        .map(|p| dataset.demos.of(p).len())
-        .sum();
-    println!(
-        "wrote {}: {} trajectories ({} train, {} held out), {} test pairs, {} recorded demonstrations of {} preferences",
-        out.display(),
-        dataset.train.len(),
-        dataset.split.train.len(),
-        dataset.split.validation.len(),
-        dataset.test.len() / 2,
-        demos,
-        dataset.demos.preferences.len()
-    );
-    Ok(())
-}
-
-fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Result<()> {
-    let (dataset, manifest) = Dataset::load(&dir)?;
-    print!("{}", inspect::statistics_text(&dir, &dataset, &manifest));
-    let png = png.unwrap_or_else(|| dir.join(format!("topview-config-{config}.png")));
-    inspect::top_view(&dataset, config, &png)?;
-    println!("top view of configuration {config}: {}", png.display());
-    Ok(())
-}
-
-/// The commit of the working directory's checkout (`-dirty` with uncommitted changes to tracked
-/// files), or why it is unknown.
-fn git_commit() -> String {
-    let git = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    match git(&["rev-parse", "HEAD"]) {
-        Some(head) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
-            Some(changes) if changes.is_empty() => head,
-            _ => format!("{head}-dirty"),
-        },
-        None => "unknown (not a git checkout)".into(),
-    }
-}
-
-/// Copies a results directory's record (plan, run files, summary) into a new baseline
-/// directory and swaps it in for `baseline`, so that a failure leaves the old one whole.
-fn write_baseline(
-    baseline_dir: &Path,
-    results: &Path,
-    baseline: &masked_irl::check::Baseline,
-) -> Result<()> {
-    let parent = baseline_dir
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = baseline_dir
-        .file_name()
-        .context("the baseline directory needs a name")?
-        .to_string_lossy()
-        .to_string();
-    let staged = parent.join(format!(".{name}.new-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&staged);
-    std::fs::create_dir_all(staged.join("runs"))
-        .with_context(|| format!("creating {}", staged.display()))?;
-    let copy = |from: &Path, to: &Path| -> Result<()> {
-        std::fs::copy(from, to)
-            .map(|_| ())
-            .with_context(|| format!("copying {} to {}", from.display(), to.display()))
-    };
-    copy(&results.join("plan.json"), &staged.join("plan.json"))?;
-    copy(&results.join("summary.md"), &staged.join("summary.md"))?;
-    std::fs::create_dir_all(staged.join("tables"))?;
-    copy(
-        &results.join("tables/summary.csv"),
-        &staged.join("tables/summary.csv"),
-    )?;
-    let runs = results.join("runs");
-    for e in std::fs::read_dir(&runs).with_context(|| format!("listing {}", runs.display()))? {
-        let p = e?.path();
-        if p.extension().is_some_and(|x| x == "json") {
-            copy(
-                &p,
-                &staged
-                    .join("runs")
-                    .join(p.file_name().context("a file name")?),
-            )?;
-        }
-    }
-    masked_irl::results::write_json(&staged.join("baseline.json"), baseline)?;
-    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-    if baseline_dir.exists() {
-        std::fs::rename(baseline_dir, &old)
-            .with_context(|| format!("moving the old baseline {} aside", baseline_dir.display()))?;
-    }
-    std::fs::rename(&staged, baseline_dir)
-        .with_context(|| format!("moving the new baseline to {}", baseline_dir.display()))?;
-    let _ = std::fs::remove_dir_all(&old);
-    Ok(())
-}
-
-fn check(
-    scenario: &Path,
-    baseline: &Path,
-    out: Option<PathBuf>,
-    results: Option<PathBuf>,
-    reason: Option<String>,
-) -> Result<()> {
-    use masked_irl::check;
-    let name = Scenario::from_file(scenario)?.name;
-    let scenario_sha256 = masked_irl::results::file_sha256(scenario)?;
-    let dir = match results {
-        Some(dir) => dir,
-        None => {
-            // The default directory is the check's own scratch: emptied first, so that a rerun
-            // after a code change does not reuse the runs of the code before it.
-            let out = match out {
-                Some(out) => out,
-                None => {
-                    let out = PathBuf::from(format!("target/mirl-check-{name}"));
-                    if out.exists() {
-                        std::fs::remove_dir_all(&out)
-                            .with_context(|| format!("emptying {}", out.display()))?;
-                    }
-                    out
-                }
-            };
-            let started = Instant::now();
-            masked_irl::sweep::sweep(Some(scenario), &out)?;
-            eprintln!(
-                "sweep of {name} finished in {:.0} s",
-                started.elapsed().as_secs_f64()
-            );
-            out
-        }
-    };
-    let (runs, unreadable) = masked_irl::results::load_results(&dir)?;
-    if let Some((path, why)) = unreadable.first() {
-        bail!(
-            "{} result files in {} are unreadable, e.g. {}: {why}",
-            unreadable.len(),
-            dir.display(),
-            path.display()
-        );
-    }
-    if runs.is_empty() {
-        bail!("no result files in {}", dir.join("runs").display());
-    }
-    if let Some(r) = runs.iter().find(|r| r.spec.scenario != name) {
-        bail!(
-            "{} holds runs of scenario {:?} (run {}), not {name:?}",
-            dir.display(),
-            r.spec.scenario,
-            r.id
-        );
-    }
-    if let Some(reason) = reason {
-        if reason.trim().is_empty() {
-            bail!("--reason must say why the baseline is rewritten");
-        }
-        masked_irl::report::report(&dir)?;
-        let provenance = check::Provenance {
-            scenario: name,
-            scenario_sha256,
-            commit: git_commit(),
-            reason,
-            platform: check::platform(),
-        };
-        let b = check::build_baseline(provenance, check::GateRule::default(), &runs)?;
-        let report = check::evaluate(&b, &runs, &b.scenario_sha256, &b.platform);
-        print!("{}", report.render());
-        write_baseline(baseline, &dir, &b)?;
-        println!(
-            "baseline of {} cells, {} orderings and {} runs written to {} (commit {})",
-            b.cells.len(),
-            b.orderings.len(),
-            b.runs.len(),
-            baseline.display(),
-            b.commit
-        );
-        return Ok(());
-    }
-    let b = check::load_baseline(baseline)?;
-    if b.scenario != name {
-        bail!(
-            "the baseline was measured with scenario {:?}, not {name:?}",
-            b.scenario
-        );
-    }
-    let report = check::evaluate(&b, &runs, &scenario_sha256, &check::platform());
-    print!("{}", report.render());
-    if !report.passed() {
-        bail!("win-rate regression against {}", baseline.display());
-    }
-    Ok(())
-}
-
 fn main() -> Result<()> {
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    masked_irl::progress::set_quiet(cli.quiet);
+    match cli.command {
         Command::Generate {
             scenario,
             out,
             seed,
             urdf,
-        } => generate(scenario, out, seed, urdf),
-        Command::Inspect { dir, config, png } => inspect_dataset(dir, config, png),
-        Command::Train(options) => training::train(options),
-        Command::Import { layout, dir, out } => import(layout, &dir, &out),
-        Command::Eval { model, data, out } => training::eval(&model, &data, out.as_deref()),
+        } => commands::generate(scenario, out, seed, urdf),
+        Command::Inspect { dir, config, png } => commands::inspect_dataset(dir, config, png),
+        Command::Train(options) => commands::train(options),
+        Command::Import { layout, dir, out } => commands::import(layout, &dir, &out),
+        Command::Eval { model, data, out } => commands::eval(&model, &data, out.as_deref()),
         Command::Sweep {
             scenario,
             out,
@@ -469,7 +227,7 @@ fn main() -> Result<()> {
             results,
             write_baseline,
             reason,
-        } => check(
+        } => commands::check(
             &scenario,
             &baseline,
             out,
@@ -524,6 +282,6 @@ fn main() -> Result<()> {
             model,
             table,
             add,
-        } => training::embed(&encoder, model.as_deref(), &table, &add),
+        } => commands::embed(&encoder, model.as_deref(), &table, &add),
     }
 }

@@ -47,11 +47,11 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                 method.push(r.spec.method.clone());
                 mask_source.push(r.spec.mask_source().to_string());
                 instructions.push(r.spec.instructions().name().to_string());
-                lambda.push(r.spec.lambda.map(lambda_value));
+                lambda.push(r.spec.lambda().map(lambda_value));
                 false_positive.push(r.spec.mask_noise.map(|n| n.false_positive));
                 false_negative.push(r.spec.mask_noise.map(|n| n.false_negative));
-                seed.push(r.spec.seed);
-                demos.push(r.spec.demos as u64);
+                seed.push(r.spec.seed());
+                demos.push(r.spec.demos() as u64);
                 phase.push(report.phase.clone());
                 preference.push(p.preference.clone());
                 density.push(density_name(p.density).to_string());
@@ -405,10 +405,10 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
                 "- {} ({} seed {} demos {}{}{})",
                 p.id,
                 p.spec.method,
-                p.spec.seed,
-                p.spec.demos,
+                p.spec.seed(),
+                p.spec.demos(),
                 p.spec
-                    .lambda
+                    .lambda()
                     .map_or(String::new(), |l| format!(" lambda {l}")),
                 p.spec.mask_noise.map_or(String::new(), |n| format!(
                     " mask noise FP {} FN {}",

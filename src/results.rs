@@ -9,31 +9,31 @@ use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::{MaskOrigin, Preset};
-use mirl_learn::train::PhaseReport;
+use mirl_learn::protocol::PhaseReport;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// Everything that determines one run's numbers; its hash is the run's id.
+///
+/// Each value is held once: the seed, the demonstrations per preference and lambda live in
+/// `training` (where the learner reads them) and are read through [`RunSpec::seed`],
+/// [`RunSpec::demos`] and [`RunSpec::lambda`]. The run file also names the three at its top level
+/// (its layout, and so every committed run id, is unchanged); reading a file checks that those
+/// copies agree with `training` and that the method is registered.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "RunSpecFile", into = "RunSpecFile")]
 pub struct RunSpec {
     /// Scenario name.
     pub scenario: String,
-    /// Method preset.
+    /// Method preset (a registered id).
     pub method: String,
-    /// Training seed.
-    pub seed: u64,
-    /// Demonstrations per preference.
-    pub demos: usize,
-    /// Weight of the masking loss (methods with the implicit mask only).
-    pub lambda: Option<f32>,
     /// The dataset's specification and seed.
     pub dataset: DatasetSpec,
     /// Seed the dataset was generated with.
     pub dataset_seed: u64,
-    /// The scenario's training section (seed, demos and lambda of this run filled in).
+    /// The scenario's training section with this run's seed, demonstrations and lambda.
     pub training: TrainingSection,
     /// Train preference keys of the resolved split.
     pub train_preferences: Vec<String>,
@@ -41,20 +41,124 @@ pub struct RunSpec {
     pub test_preferences: Vec<String>,
     /// SHA-256 of the recorded LLM mask file (the `-llm` methods).
     pub llm_masks_sha256: Option<String>,
-    /// Corruption of the oracle masks (oracle-mask methods of a mask-noise sweep). Absent from
-    /// the JSON when there is none, so that plain runs keep their ids.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Corruption of the oracle masks (oracle-mask methods of a mask-noise sweep).
     pub mask_noise: Option<MaskNoise>,
     /// SHA-256 of the imported dataset's source files (scenarios with `[import]`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imported: Option<String>,
     /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
     /// disambiguations); absent for clear instructions.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub instructions_sha256: Option<String>,
 }
 
+/// A run spec as its file writes it: the field order the ids hash, with the seed, demonstration
+/// count and lambda also at the top level. Optional fields that a plain run lacks are absent, so
+/// that runs planned before they existed keep their ids.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunSpecFile {
+    scenario: String,
+    method: String,
+    seed: u64,
+    demos: usize,
+    lambda: Option<f32>,
+    dataset: DatasetSpec,
+    dataset_seed: u64,
+    training: TrainingSection,
+    train_preferences: Vec<String>,
+    test_preferences: Vec<String>,
+    llm_masks_sha256: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    mask_noise: Option<MaskNoise>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    imported: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    instructions_sha256: Option<String>,
+}
+
+impl From<RunSpec> for RunSpecFile {
+    fn from(s: RunSpec) -> Self {
+        RunSpecFile {
+            seed: s.seed(),
+            demos: s.demos(),
+            lambda: s.lambda(),
+            scenario: s.scenario,
+            method: s.method,
+            dataset: s.dataset,
+            dataset_seed: s.dataset_seed,
+            training: s.training,
+            train_preferences: s.train_preferences,
+            test_preferences: s.test_preferences,
+            llm_masks_sha256: s.llm_masks_sha256,
+            mask_noise: s.mask_noise,
+            imported: s.imported,
+            instructions_sha256: s.instructions_sha256,
+        }
+    }
+}
+
+impl TryFrom<RunSpecFile> for RunSpec {
+    type Error = String;
+
+    fn try_from(f: RunSpecFile) -> std::result::Result<Self, String> {
+        let preset = Preset::named(&f.method).ok_or_else(|| {
+            format!(
+                "unknown method {:?} (registered: {})",
+                f.method,
+                mirl_learn::method::preset_ids().join(", ")
+            )
+        })?;
+        let settings = &f.training.settings;
+        if f.seed != settings.seed {
+            return Err(format!(
+                "seed {} disagrees with training.settings.seed {}",
+                f.seed, settings.seed
+            ));
+        }
+        if f.demos != settings.demos_per_preference {
+            return Err(format!(
+                "demos {} disagrees with training.settings.demos_per_preference {}",
+                f.demos, settings.demos_per_preference
+            ));
+        }
+        let lambda = preset.has_lambda().then_some(f.training.lambda);
+        if f.lambda != lambda {
+            return Err(format!(
+                "lambda {:?} disagrees with {} (training.lambda {})",
+                f.lambda, f.method, f.training.lambda
+            ));
+        }
+        Ok(RunSpec {
+            scenario: f.scenario,
+            method: f.method,
+            dataset: f.dataset,
+            dataset_seed: f.dataset_seed,
+            training: f.training,
+            train_preferences: f.train_preferences,
+            test_preferences: f.test_preferences,
+            llm_masks_sha256: f.llm_masks_sha256,
+            mask_noise: f.mask_noise,
+            imported: f.imported,
+            instructions_sha256: f.instructions_sha256,
+        })
+    }
+}
+
 impl RunSpec {
+    /// Training seed.
+    pub fn seed(&self) -> u64 {
+        self.training.settings.seed
+    }
+
+    /// Demonstrations per preference.
+    pub fn demos(&self) -> usize {
+        self.training.settings.demos_per_preference
+    }
+
+    /// Weight of the masking loss (methods with the implicit mask only).
+    pub fn lambda(&self) -> Option<f32> {
+        self.preset().has_lambda().then_some(self.training.lambda)
+    }
+
     /// The instructions the run's demonstrations carry.
     pub fn instructions(&self) -> InstructionKind {
         self.training.instructions
@@ -68,6 +172,30 @@ impl RunSpec {
             .take(8)
             .map(|b| format!("{b:02x}"))
             .collect()
+    }
+
+    /// The run in a few words for progress lines: `masked-oracle seed 2 demos 3` (and its
+    /// lambda, mask noise and instructions where they are set).
+    pub fn describe(&self) -> String {
+        let mut s = format!(
+            "{} seed {} demos {}",
+            self.method,
+            self.seed(),
+            self.demos()
+        );
+        if let Some(l) = self.lambda() {
+            s.push_str(&format!(" lambda {l}"));
+        }
+        if let Some(n) = &self.mask_noise {
+            s.push_str(&format!(
+                " noise FP {} FN {}",
+                n.false_positive, n.false_negative
+            ));
+        }
+        if self.instructions() != InstructionKind::Clear {
+            s.push_str(&format!(" {} instructions", self.instructions().name()));
+        }
+        s
     }
 
     /// The registered method of the run (specs are checked when planned and when read).

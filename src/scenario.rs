@@ -3,7 +3,7 @@
 
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm};
-use mirl_learn::train::TrainSettings;
+use mirl_learn::protocol::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -272,7 +272,8 @@ pub struct TrainingSection {
     #[serde(skip_serializing_if = "is_executed")]
     pub irl_form: IrlForm,
     /// Learning-curve points (win rate, regret, cost spread) every this many epochs into each
-    /// run's `log.jsonl` (0: none); copied into `settings.eval_every`.
+    /// run's `log.jsonl` (0: none). The scenario key's one spelling; `settings.eval_every` is the
+    /// learner's copy, filled from it (a scenario that writes it there gets an error).
     #[serde(skip_serializing_if = "is_zero")]
     pub eval_every: usize,
     /// Source of the preference split.
@@ -354,22 +355,24 @@ impl Scenario {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        let t = &mut scenario.training;
-        if t.eval_every != 0 {
-            if t.settings.eval_every != 0 && t.settings.eval_every != t.eval_every {
-                return Err(ScenarioError::Invalid {
-                    path: path.to_path_buf(),
-                    source: mirl_sim::SimError::InvalidConfig {
-                        key: "training.eval_every".into(),
-                        message: format!(
-                            "{} disagrees with training.settings.eval_every = {}",
-                            t.eval_every, t.settings.eval_every
-                        ),
-                    },
-                });
-            }
-            t.settings.eval_every = t.eval_every;
+        // `eval_every` is a key of [training]; the learner reads its copy in the settings.
+        let settings_eval_every = text.parse::<toml::Table>().ok().and_then(|v| {
+            v.get("training")?
+                .get("settings")?
+                .get("eval_every")
+                .cloned()
+        });
+        if settings_eval_every.is_some() {
+            return Err(ScenarioError::Invalid {
+                path: path.to_path_buf(),
+                source: mirl_sim::SimError::InvalidConfig {
+                    key: "training.settings.eval_every".into(),
+                    message: "is spelled `eval_every` in [training] (training.eval_every)".into(),
+                },
+            });
         }
+        let t = &mut scenario.training;
+        t.settings.eval_every = t.eval_every;
         if scenario.name.trim().is_empty() {
             return Err(ScenarioError::Invalid {
                 path: path.to_path_buf(),
@@ -589,7 +592,7 @@ mod tests {
 
     #[test]
     fn learner_keys_reach_the_settings_and_conflicts_are_named() {
-        use mirl_learn::train::ContrastSet;
+        use mirl_learn::protocol::ContrastSet;
         let p = Path::new("s.toml");
         let s = Scenario::parse(
             "name = 'x'\nseed = 1\n[training]\neval_every = 25\nirl_form = 'elementwise'\n\
@@ -604,16 +607,20 @@ mod tests {
         assert_eq!(d.training.irl_form, IrlForm::Executed);
         assert_eq!(d.training.settings.contrast, ContrastSet::Release);
         assert_eq!(d.training.settings.eval_every, 0);
-        let e = Scenario::parse(
+        // One spelling: in [training]. Written in [training.settings], even alone or agreeing,
+        // it is an error naming the key's home.
+        for text in [
             "name = 'x'\nseed = 1\n[training]\neval_every = 5\n[training.settings]\neval_every = 7\n",
-            p,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("training.eval_every") && e.contains("s.toml"),
-            "{e}"
-        );
+            "name = 'x'\nseed = 1\n[training.settings]\neval_every = 5\n",
+        ] {
+            let e = Scenario::parse(text, p).unwrap_err().to_string();
+            assert!(
+                e.contains("training.settings.eval_every")
+                    && e.contains("training.eval_every")
+                    && e.contains("s.toml"),
+                "{e}"
+            );
+        }
         let e = Scenario::parse(
             "name = 'x'\nseed = 1\n[training]\nirl_form = 'broadcast'\n",
             p,

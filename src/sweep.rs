@@ -2,14 +2,15 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
+use crate::assemble::{
+    llm_mask_file, load_dataset, make_encoder, make_method, preference_split, table_path,
+    training_file,
+};
+use crate::progress::Progress;
 use crate::results::{
     PlannedRun, RunResult, RunSpec, Unreadable, file_sha256, load_result, load_results, write_json,
 };
 use crate::scenario::{DisambiguatorChoice, EncoderChoice, MaskNoise, Scenario};
-use crate::training::{
-    llm_mask_file, load_dataset, make_encoder, make_method, preference_split, progress_bar,
-    table_path, training_file,
-};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::GeometricSettings;
 use mirl_lang::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
@@ -18,7 +19,7 @@ use mirl_learn::instructions::{
 };
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::{MaskUse, Preset};
-use mirl_learn::train::{Learner, LogEvent, Observer};
+use mirl_learn::protocol::{Learner, LogEvent, Observer};
 use mirl_sim::dataset::{Dataset, Manifest};
 use mirl_sim::robot::PandaModel;
 use rayon::prelude::*;
@@ -128,9 +129,6 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                     let spec = RunSpec {
                         scenario: scenario.name.clone(),
                         method: method.clone(),
-                        seed,
-                        demos: d,
-                        lambda,
                         dataset: scenario.dataset,
                         dataset_seed: scenario.seed,
                         training,
@@ -281,7 +279,8 @@ fn labelling<'a>(
     })
 }
 
-struct Quiet;
+/// An observer that records nothing (a sweep's runs report only when they finish).
+pub struct Quiet;
 impl Observer for Quiet {
     fn log(&mut self, _: &LogEvent) -> mirl_learn::Result<()> {
         Ok(())
@@ -294,6 +293,7 @@ pub fn execute(
     scenario: &Scenario,
     scenario_file: Option<&Path>,
     dataset: &Dataset,
+    observer: &mut dyn Observer,
 ) -> Result<RunResult> {
     let start = Instant::now();
     let mut run_scenario = scenario.clone();
@@ -317,7 +317,7 @@ pub fn execute(
                 *source = MaskSource::NoisyOracle {
                     false_positive: noise.false_positive,
                     false_negative: noise.false_negative,
-                    seed: spec.seed,
+                    seed: spec.seed(),
                 };
             }
             _ => bail!(
@@ -329,7 +329,7 @@ pub fn execute(
     let table = (spec.training.encoder == EncoderChoice::Minilm)
         .then(|| table_path(scenario, scenario_file));
     let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
-    let split = preference_split(&run_scenario, spec.seed)?;
+    let split = preference_split(&run_scenario, spec.seed())?;
     let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
     if keys != spec.train_preferences {
         bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
@@ -343,13 +343,13 @@ pub fn execute(
         spec.training.settings,
         &labelling,
     )?;
-    let outcome = learner.run(&mut Quiet).with_context(|| {
+    let outcome = learner.run(observer).with_context(|| {
         format!(
             "run {} ({} seed {} demos {})",
             spec.id(),
             spec.method,
-            spec.seed,
-            spec.demos
+            spec.seed(),
+            spec.demos()
         )
     })?;
     Ok(RunResult {
@@ -415,11 +415,14 @@ pub fn generate_with_progress(model: &PandaModel, scenario: &Scenario) -> Result
     let spec = &scenario.dataset;
     let total = spec.configs * spec.pairs_per_config * spec.trajectories_per_pair
         + spec.test_configs * spec.test_pairs_per_config * 2;
-    let bar = progress_bar(total as u64, "trajectories");
-    bar.set_message(format!("generating {}", scenario.name));
-    let dataset = Dataset::generate(model, spec, scenario.seed, &|n| bar.inc(n))
+    let progress = Progress::new(
+        format!("generating {}", scenario.name),
+        total as u64,
+        "trajectories",
+    );
+    let dataset = Dataset::generate(model, spec, scenario.seed, &|n| progress.inc(n))
         .with_context(|| format!("generating the dataset of scenario {}", scenario.name))?;
-    bar.finish_and_clear();
+    progress.finish();
     Ok(dataset)
 }
 
@@ -492,21 +495,29 @@ pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcom
             todo.push(run);
         }
     }
-    let bar = progress_bar(todo.len() as u64, "runs");
-    bar.set_message(format!("sweep {}", scenario.name));
+    let progress = Progress::new(
+        format!("sweep {}", scenario.name),
+        todo.len() as u64,
+        "runs",
+    );
     let failures = Mutex::new(Vec::new());
     todo.par_iter().for_each(|run| {
-        let result = execute(&run.spec, &scenario, scenario_file, &dataset)
+        let started = Instant::now();
+        let result = execute(&run.spec, &scenario, scenario_file, &dataset, &mut Quiet)
             .and_then(|r| write_json(&results.join("runs").join(format!("{}.json", r.id)), &r));
-        if let Err(e) = result {
-            failures
-                .lock()
-                .expect("no panics while holding the lock")
-                .push(format!("{} ({}): {e:#}", run.id, run.spec.method));
+        let what = run.spec.describe();
+        match result {
+            Ok(()) => progress.item_done(&what, started.elapsed()),
+            Err(e) => {
+                progress.item_done(&format!("{what} FAILED"), started.elapsed());
+                failures
+                    .lock()
+                    .expect("no panics while holding the lock")
+                    .push(format!("{} ({}): {e:#}", run.id, run.spec.method));
+            }
         }
-        bar.inc(1);
     });
-    bar.finish_and_clear();
+    progress.finish();
     let failures = failures
         .into_inner()
         .expect("no panics while holding the lock");
@@ -655,16 +666,28 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
         return Ok(format!("run {} already finished", task.id));
     }
     let dataset = load_dataset(&task.results.join("data"))?;
+    let settings = &task.spec.training.settings;
+    let mut observer = crate::progress::TrainingProgress::new(
+        format!("task {index}: {}", task.spec.describe()),
+        settings.epochs + settings.finetune_epochs,
+        None,
+    );
     let result = execute(
         &task.spec,
         &task.scenario,
         task.scenario_file.as_deref(),
         &dataset,
+        &mut observer,
     )?;
+    observer.finish()?;
     write_json(&out, &result)?;
     Ok(format!(
         "run {} ({} seed {} demos {}) finished in {:.1} s",
-        task.id, task.spec.method, task.spec.seed, task.spec.demos, result.seconds
+        task.id,
+        task.spec.method,
+        task.spec.seed(),
+        task.spec.demos(),
+        result.seconds
     ))
 }
 

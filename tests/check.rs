@@ -1,10 +1,11 @@
-//! End-to-end tests of `mirl check`, the CI regression gate, on committed result files (no
-//! training): the fixed learner's own CI results pass bit for bit; one method's win rates
+//! End-to-end tests of `mirl check`, the CI regression gate, on committed result files: two of
+//! the baseline's runs trained again reproduce their digests and pass; planned runs without a
+//! result fail; one method's win rates
 //! lowered by the printed minimum detectable drop fail and lowered by half of it pass; the CI
 //! results of the learner before the conformance fixes fail in the Masked IRL checks.
 
 use masked_irl::check::{self, Baseline};
-use masked_irl::results::{RunResult, load_results};
+use masked_irl::results::{PlannedRun, RunResult, load_results};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -61,19 +62,84 @@ fn cell_lines<'a>(text: &'a str, method: &str) -> Vec<&'a str> {
         .collect()
 }
 
+/// The plan of the committed baseline's sweep.
+fn planned() -> Vec<PlannedRun> {
+    let text = std::fs::read_to_string(baseline_dir().join("plan.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+/// A results directory holding the baseline's plan and its run files except those `drop`
+/// rejects.
+fn baseline_copy(dir: &Path, drop: impl Fn(&RunResult) -> bool) -> usize {
+    let (_, runs) = baseline();
+    std::fs::create_dir_all(dir.join("runs")).unwrap();
+    std::fs::copy(baseline_dir().join("plan.json"), dir.join("plan.json")).unwrap();
+    let mut dropped = 0;
+    for r in &runs {
+        if drop(r) {
+            dropped += 1;
+            continue;
+        }
+        let text = serde_json::to_string_pretty(r).unwrap();
+        std::fs::write(dir.join("runs").join(format!("{}.json", r.id)), text).unwrap();
+    }
+    dropped
+}
+
+/// Two of the baseline's runs are trained again by the gate's own sweep (the other 46 are
+/// reused): on the baseline's machine kind their numbers must equal the baseline's bit for bit,
+/// and the gate must pass with every cell and ordering printed as ok.
 #[test]
-fn the_fixed_learners_ci_results_pass_bit_for_bit() {
+fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
     let (b, runs) = baseline();
     assert_eq!(runs.len(), b.runs.len());
-    let (passed, text) = gate(&baseline_dir());
+    let rerun = |r: &RunResult| r.spec.seed() == 16 && r.spec.method != "explicit-oracle";
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("check");
+    assert_eq!(baseline_copy(&out, rerun), 2);
+    let baseline = baseline_dir();
+    let (passed, text) = mirl_check(&[
+        "--baseline".as_ref(),
+        baseline.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
     assert!(passed, "{text}");
-    assert!(
-        text.contains(&format!(
-            "Exactness: all {} runs equal the baseline's bit for bit",
-            b.runs.len()
-        )),
-        "{text}"
-    );
+    let (again, _) = load_results(&out).unwrap();
+    assert_eq!(again.len(), 48);
+    let same_kind = check::platform() == b.platform;
+    for r in runs.iter().filter(|r| rerun(r)) {
+        let new = again
+            .iter()
+            .find(|n| n.id == r.id)
+            .expect("rerun run written");
+        let same = check::run_digest(new) == check::run_digest(r);
+        if same_kind {
+            assert!(
+                same,
+                "{} seed {} differs from the baseline",
+                r.spec.method,
+                r.spec.seed()
+            );
+        } else if !same {
+            eprintln!(
+                "note: {} seed {} differs from the baseline written on {:?} (this machine: {:?})",
+                r.spec.method,
+                r.spec.seed(),
+                b.platform,
+                check::platform()
+            );
+        }
+    }
+    if same_kind {
+        assert!(
+            text.contains(&format!(
+                "Exactness: all {} runs equal the baseline's bit for bit",
+                b.runs.len()
+            )),
+            "{text}"
+        );
+    }
     // Every gated cell is printed with its standard error, threshold and detectable drop, and
     // meets the stated power: SE over seeds <= 0.01.
     for c in &b.cells {
@@ -96,6 +162,37 @@ fn the_fixed_learners_ci_results_pass_bit_for_bit() {
     assert!(text.contains("Gate: passed"), "{text}");
 }
 
+/// A results directory that lost half its runs fails the gate, which names how many and where.
+#[test]
+fn planned_runs_without_a_result_fail_the_gate_by_cell_and_seed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let lost = |r: &RunResult| r.spec.seed() > 8;
+    assert_eq!(baseline_copy(tmp.path(), lost), 24);
+    let (passed, text) = gate(tmp.path());
+    assert!(!passed, "{text}");
+    assert!(
+        text.contains("MISSING RUNS: 24 of 48 planned runs have no result, in 3 cells:"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "  masked-oracle (lambda 10) at 5 demos: seeds 9, 10, 11, 12, 13, 14, 15, 16"
+        ),
+        "{text}"
+    );
+    // One run lost is named as such too.
+    let tmp = tempfile::tempdir().unwrap();
+    let one = |r: &RunResult| r.spec.seed() == 4 && r.spec.method == "lcrl";
+    assert_eq!(baseline_copy(tmp.path(), one), 1);
+    let (passed, text) = gate(tmp.path());
+    assert!(!passed, "{text}");
+    assert!(
+        text.contains("MISSING RUNS: 1 of 48 planned runs have no result, in 1 cell:")
+            && text.contains("  lcrl at 5 demos: seed 4\n"),
+        "{text}"
+    );
+}
+
 /// Writes `runs` with `method`'s win rates lowered, per phase, by `fraction` of its cell's
 /// minimum detectable drop, into a new results directory.
 fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, f64)]) {
@@ -106,7 +203,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, 
             for rep in &mut r.reports {
                 let drop = drops
                     .iter()
-                    .find(|(p, d, _)| *p == rep.phase && *d == r.spec.demos as u64)
+                    .find(|(p, d, _)| *p == rep.phase && *d == r.spec.demos() as u64)
                     .map(|x| x.2)
                     .unwrap();
                 for p in &mut rep.preferences {
@@ -126,7 +223,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, 
 #[test]
 fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
     let (b, runs) = baseline();
-    let own = check::evaluate(&b, &runs, &b.scenario_sha256, &b.platform);
+    let own = check::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
     assert!(own.passed());
     let tmp = tempfile::tempdir().unwrap();
     let mut methods: Vec<String> = b.cells.iter().map(|c| c.method.clone()).collect();
@@ -191,7 +288,7 @@ fn a_near_constant_reward_fails_as_such() {
     std::fs::create_dir_all(tmp.path().join("runs")).unwrap();
     for r in &runs {
         let mut r = r.clone();
-        if check::method_label(&r) == masked && r.spec.seed == 3 {
+        if check::method_label(&r) == masked && r.spec.seed() == 3 {
             // The learned test costs of every train preference barely vary: win rates untouched.
             for p in &mut r.reports[0].preferences {
                 p.cost_spread = Some(0.01);

@@ -169,8 +169,34 @@ fn same_scenario_and_seed_give_identical_files() {
         tmp.path().join("b"),
         tmp.path().join("c"),
     );
-    generate_smoke(&a, &[]);
-    generate_smoke(&b, &[]);
+    // stderr is a pipe: progress as plain lines; `--quiet` silences it and changes no file.
+    let loud = mirl(&[
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    ok(&loud);
+    let stderr = String::from_utf8_lossy(&loud.stderr);
+    assert!(
+        stderr.contains("generating smoke: ") && stderr.contains("trajectories done in"),
+        "{stderr}"
+    );
+    let quiet = mirl(&[
+        "--quiet",
+        "generate",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    ok(&quiet);
+    assert!(
+        quiet.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
     assert_eq!(files(&a), files(&b));
     generate_smoke(&c, &["--seed", "8"]);
     let (fa, fc) = (files(&a), files(&c));

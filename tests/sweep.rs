@@ -63,17 +63,40 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = tiny_scenario(tmp.path(), 8);
     let out = tmp.path().join("results");
-    let stdout = ok(&mirl(&[
-        "sweep",
-        "--scenario",
-        s(&scenario),
-        "--out",
-        s(&out),
-    ]));
+    let output = mirl(&["sweep", "--scenario", s(&scenario), "--out", s(&out)]);
+    let stdout = ok(&output);
     assert!(
         stdout.contains("8 runs run, 0 reused, 4 skipped"),
         "{stdout}"
     );
+    // stderr is a pipe here, not a terminal: progress comes as plain lines, one per finished
+    // run with what remains, and a closing line.
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let run_lines: Vec<&str> = stderr.lines().filter(|l| l.starts_with("run ")).collect();
+    assert_eq!(run_lines.len(), 8, "{stderr}");
+    for i in 1..=8 {
+        assert!(
+            run_lines
+                .iter()
+                .any(|l| l.starts_with(&format!("run {i}/8 done: "))),
+            "{stderr}"
+        );
+    }
+    assert!(
+        run_lines
+            .iter()
+            .any(|l| l.contains("lcrl seed 1 demos 2 in ")),
+        "{stderr}"
+    );
+    assert!(
+        run_lines.iter().filter(|l| l.contains(" left")).count() >= 7,
+        "every run but the last estimates what remains:\n{stderr}"
+    );
+    assert!(
+        stderr.contains("generating tiny: ") && stderr.contains("sweep tiny: 8 of 8 runs done in"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains('\r'), "no bar drawn into a pipe: {stderr}");
     for f in [
         "plan.json",
         "summary.md",

@@ -186,7 +186,7 @@ fn the_committed_minilm_table_holds_every_scenario_instruction() {
     let table = EmbeddingTable::load(&stem).unwrap();
     assert_eq!(table.index().encoder, "minilm-l6-v2");
     assert_eq!(table.index().model_sha256.len(), 64);
-    for text in masked_irl::training::scenario_instructions() {
+    for text in masked_irl::commands::scenario_instructions() {
         let e = table.encode(&text).unwrap_or_else(|e| panic!("{e}"));
         let norm = e.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-5, "{text:?} has norm {norm}");

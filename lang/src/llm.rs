@@ -258,9 +258,20 @@ impl LlmClient {
         } else {
             None
         };
+        // rustls with the ring provider (ring builds in seconds; aws-lc-sys, ureq's default,
+        // is a C library of minutes). rustls 0.23.48 deprecated ring's provider for lacking
+        // post-quantum key exchange, which a chat-completions client does not need: its
+        // X25519 and ECDSA/RSA suites are the ones every TLS 1.3 endpoint offers.
+        #[allow(deprecated)]
+        let provider = rustls::crypto::ring::default_provider();
+        let tls = ureq::tls::TlsConfig::builder()
+            .provider(ureq::tls::TlsProvider::Rustls)
+            .unversioned_rustls_crypto_provider(std::sync::Arc::new(provider))
+            .build();
         let agent: ureq::Agent = ureq::Agent::config_builder()
             .timeout_global(Some(Duration::from_secs_f64(config.timeout_seconds)))
             .http_status_as_error(false)
+            .tls_config(tls)
             .build()
             .into();
         Ok(LlmClient {

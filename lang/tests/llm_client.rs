@@ -244,3 +244,40 @@ fn invalid_replies_are_new_attempts_then_a_recorded_failure() {
     assert!(why.contains("2 values"), "{why}");
     assert_eq!(a.replies.len(), 3, "1 + invalid_reply_retries attempts");
 }
+
+/// An `https` endpoint is reached through rustls (its ClientHello, a TLS handshake record, is
+/// what arrives) with the crypto provider the client configures, and a server that answers in
+/// plain text is a transport error after the retries, not a panic.
+#[test]
+fn https_speaks_tls_with_the_configured_provider() {
+    use std::io::Read;
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let first_bytes = Arc::new(Mutex::new(Vec::new()));
+    let seen = first_bytes.clone();
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(mut stream) = stream else { continue };
+            let mut byte = [0u8; 1];
+            if stream.read_exact(&mut byte).is_ok() {
+                seen.lock().unwrap().push(byte[0]);
+            }
+            respond(&mut stream, 200, "", &completion(MASK));
+        }
+    });
+    let cache = tempfile::tempdir().unwrap();
+    let c = LlmClient::new(
+        config(&format!("https://127.0.0.1:{port}/v1")),
+        cache.path(),
+        LlmMode::Live,
+    )
+    .unwrap();
+    let e = c.complete(&messages(), 0, 0, "x").unwrap_err();
+    assert!(matches!(e, LlmError::Transport { attempts: 4, .. }), "{e}");
+    let bytes = first_bytes.lock().unwrap().clone();
+    assert_eq!(
+        bytes,
+        vec![0x16; 4],
+        "a TLS handshake record on every attempt"
+    );
+}

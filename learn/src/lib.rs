@@ -14,7 +14,7 @@ pub mod method;
 pub mod metrics;
 pub mod model;
 pub mod network;
-pub mod train;
+pub mod protocol;
 pub mod trainer;
 
 pub use error::{LearnError, Result};

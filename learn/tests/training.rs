@@ -5,7 +5,7 @@ use dfdx::prelude::*;
 use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
-use mirl_learn::train::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
+use mirl_learn::protocol::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
 use mirl_learn::trainer::{ContrastPlan, Demo, Instruction, SeededDraws, Trainer};
 use mirl_sim::dataset::{Dataset, DatasetSpec};
 use mirl_sim::preferences::Preference;
@@ -403,12 +403,12 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
     assert_eq!(a.len(), 20, "both ambiguous forms of each demonstration");
     assert_eq!(d.len(), 40, "two candidates for each of two forms");
     // The same trajectories, in the same order, under every labelling.
-    let trajs = |v: &[mirl_learn::train::Demo], k: usize| -> Vec<usize> {
+    let trajs = |v: &[mirl_learn::protocol::Demo], k: usize| -> Vec<usize> {
         v.iter().step_by(k).map(|d| d.trajectory).collect()
     };
     assert_eq!(trajs(&c, 1), trajs(&a, 2));
     assert_eq!(trajs(&c, 1), trajs(&d, 4));
-    let texts = |l: &Learner, v: &[mirl_learn::train::Demo]| -> Vec<String> {
+    let texts = |l: &Learner, v: &[mirl_learn::protocol::Demo]| -> Vec<String> {
         v.iter()
             .take(4)
             .map(|d| l.instruction(d.instruction).text.clone())
@@ -464,7 +464,7 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
 /// preferences' instructions; `demo_instructions` draws the trained demonstrations' own.
 #[test]
 fn contrast_sets_are_drawn_as_the_reference_draws_them() {
-    use mirl_learn::train::{ContrastSet, Phase};
+    use mirl_learn::protocol::{ContrastSet, Phase};
     use mirl_learn::trainer::Draws;
     let data = smoke_dataset();
     let split = PreferenceSplit::seeded(4, 2, 1).unwrap();

@@ -1,0 +1,573 @@
+//! The commands of `mirl` that are not a sweep or a report: `generate`, `import`, `inspect`,
+//! `train`, `eval`, `embed` and `check` (the gate's sweep, its baseline file and its verdict), each
+//! a thin layer over the library modules. `main.rs` holds the argument definitions only.
+
+use crate::assemble::{
+    llm_mask_file, load_dataset, load_scenario, make_encoder, make_method, preference_split,
+    table_path,
+};
+use crate::inspect;
+use crate::progress::{Progress, TrainingProgress};
+use crate::scenario::{EncoderChoice, Scenario};
+use anyhow::{Context, Result, bail};
+use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
+use mirl_learn::method::Method;
+use mirl_learn::model::RewardModel;
+use mirl_learn::protocol::{Learner, PhaseReport, PreferenceSplit, TrainSettings};
+use mirl_sim::dataset::{Dataset, check_output_dir};
+use mirl_sim::preferences::{Density, InstructionStyle, Preference};
+use mirl_sim::robot::PandaModel;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Everything needed to rebuild a run's learner, recorded as `run.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file (if any).
+    pub scenario_file: Option<PathBuf>,
+    /// The dataset directory trained on.
+    pub data: PathBuf,
+    /// The method, in full.
+    pub method: Method,
+    /// Training settings (seed, epochs, demos, ...).
+    pub settings: TrainSettings,
+    /// Encoder used.
+    pub encoder: EncoderChoice,
+    /// Embedding table for `minilm`.
+    pub embedding_table: Option<PathBuf>,
+    /// Train preference keys.
+    pub train_preferences: Vec<String>,
+    /// Test preference keys.
+    pub test_preferences: Vec<String>,
+    /// Version of the harness.
+    pub crate_version: String,
+}
+
+/// Options of `mirl train`.
+#[derive(Debug, clap::Args)]
+pub struct TrainOptions {
+    /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Dataset directory written by `mirl generate`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Method preset: lcrl, explicit-oracle, explicit-llm, masked-oracle, masked-llm.
+    #[arg(long)]
+    pub method: String,
+    /// Demonstrations per preference (overrides the scenario).
+    #[arg(long)]
+    pub demos: Option<usize>,
+    /// Training seed (overrides the scenario).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Pretraining epochs (overrides the scenario).
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Fine-tuning epochs (overrides the scenario).
+    #[arg(long)]
+    pub finetune_epochs: Option<usize>,
+    /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
+    #[arg(long)]
+    pub llm_masks: Option<PathBuf>,
+    /// Run directory to create (must not exist or be empty).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn print_reports(reports: &[PhaseReport]) {
+    println!(
+        "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+        "phase", "prefs", "win", "sparse", "medium", "dense", "regret", "variance"
+    );
+    for r in reports {
+        let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        let d = |density| r.density_win_rate(density);
+        println!(
+            "{:<10} {:>6} {:>9} {:>9} {:>9} {:>9} {:>9} {:>10}",
+            r.phase,
+            r.overall.preferences,
+            fmt(Some(r.overall.win_rate)),
+            fmt(d(Density::Sparse)),
+            fmt(d(Density::Medium)),
+            fmt(d(Density::Dense)),
+            fmt(Some(r.overall.regret)),
+            r.overall
+                .reward_variance
+                .map_or("-".into(), |v| format!("{v:.5}"))
+        );
+    }
+}
+
+/// `mirl train`: trains one method with the scenario's protocol into a new run directory.
+pub fn train(opts: TrainOptions) -> Result<()> {
+    let scenario = load_scenario(&opts.scenario)?;
+    mirl_sim::dataset::check_output_dir(&opts.out)?;
+    let mut settings = scenario.training.settings;
+    if let Some(v) = opts.demos {
+        settings.demos_per_preference = v;
+    }
+    if let Some(v) = opts.seed {
+        settings.seed = v;
+    }
+    if let Some(v) = opts.epochs {
+        settings.epochs = v;
+    }
+    if let Some(v) = opts.finetune_epochs {
+        settings.finetune_epochs = v;
+    }
+    let dataset = load_dataset(&opts.data)?;
+    let masks = llm_mask_file(
+        &scenario,
+        opts.scenario.as_deref(),
+        opts.llm_masks.as_deref(),
+    );
+    let method = make_method(&opts.method, &scenario, masks.as_deref())?;
+    let table = (scenario.training.encoder == EncoderChoice::Minilm)
+        .then(|| table_path(&scenario, opts.scenario.as_deref()));
+    let encoder = make_encoder(scenario.training.encoder, table.as_deref())?;
+    let split = preference_split(&scenario, settings.seed)?;
+    let learner = Learner::new(&dataset, &method, encoder.as_ref(), &split, settings)?;
+
+    mirl_sim::dataset::write_dir_atomically(&opts.out, |tmp| -> Result<()> {
+        let log = std::fs::File::create(tmp.join("log.jsonl")).context("creating log.jsonl")?;
+        let mut observer = TrainingProgress::new(
+            format!("training {}", method.name),
+            settings.epochs + settings.finetune_epochs,
+            Some(log),
+        );
+        let outcome = learner
+            .run(&mut observer)
+            .with_context(|| format!("training {} on {}", method.name, opts.data.display()))?;
+        observer.finish()?;
+        outcome
+            .pretrained
+            .save(&tmp.join("pretrained.safetensors"))?;
+        outcome.finetuned.save(&tmp.join("model.safetensors"))?;
+        let record = RunRecord {
+            scenario: scenario.name.clone(),
+            scenario_file: opts.scenario.clone(),
+            data: opts.data.clone(),
+            method: method.clone(),
+            settings,
+            encoder: scenario.training.encoder,
+            embedding_table: table.clone(),
+            train_preferences: split.train.iter().map(|p| p.key()).collect(),
+            test_preferences: split.test.iter().map(|p| p.key()).collect(),
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        };
+        std::fs::write(
+            tmp.join("run.json"),
+            serde_json::to_string_pretty(&record)? + "\n",
+        )
+        .context("writing run.json")?;
+        std::fs::write(
+            tmp.join("metrics.json"),
+            serde_json::to_string_pretty(&outcome.reports)? + "\n",
+        )
+        .context("writing metrics.json")?;
+        print_reports(&outcome.reports);
+        Ok(())
+    })?;
+    println!("run written to {}", opts.out.display());
+    Ok(())
+}
+
+fn keys(list: &[String], what: &str) -> Result<Vec<Preference>> {
+    list.iter()
+        .enumerate()
+        .map(|(i, k)| {
+            Preference::from_key(k)
+                .with_context(|| format!("run.json {what}[{i}] = {k:?} is not a preference"))
+        })
+        .collect()
+}
+
+/// `mirl eval`: evaluates a run's final model on a dataset's test set.
+pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
+    let path = run.join("run.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let record: RunRecord =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let model = RewardModel::load(&run.join("model.safetensors"))?;
+    let dataset = load_dataset(data)?;
+    let split = PreferenceSplit {
+        train: keys(&record.train_preferences, "train_preferences")?,
+        test: keys(&record.test_preferences, "test_preferences")?,
+    };
+    let encoder = make_encoder(record.encoder, record.embedding_table.as_deref())?;
+    let learner = Learner::new(
+        &dataset,
+        &record.method,
+        encoder.as_ref(),
+        &split,
+        record.settings,
+    )?;
+    let progress = Progress::new(
+        format!("evaluating {}", record.method.name),
+        2,
+        "preference sets",
+    );
+    let mut reports = vec![learner.evaluate(&model, "train_prefs", &split.train)?];
+    progress.inc(1);
+    if !split.test.is_empty() {
+        reports.push(learner.evaluate(&model, "test_prefs", &split.test)?);
+    }
+    progress.inc(1);
+    progress.finish();
+    print_reports(&reports);
+    if let Some(out) = out {
+        mirl_learn::write_atomically(
+            out,
+            (serde_json::to_string_pretty(&reports)? + "\n").as_bytes(),
+        )?;
+        println!("metrics written to {}", out.display());
+    }
+    Ok(())
+}
+
+/// Every instruction the scenarios use: clear, omit-referent and omit-expression, all preferences.
+pub fn scenario_instructions() -> Vec<String> {
+    let mut out = Vec::new();
+    for style in [
+        InstructionStyle::Clear,
+        InstructionStyle::OmitReferent,
+        InstructionStyle::OmitExpression,
+    ] {
+        for p in Preference::all() {
+            let text = p.instruction(style);
+            if !out.contains(&text) {
+                out.push(text);
+            }
+        }
+    }
+    out
+}
+
+/// The encoder `mirl embed` writes a table with, and the checksum of its model file.
+fn table_encoder(
+    encoder: &str,
+    model: Option<&Path>,
+) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    match encoder {
+        "hash" => Ok((Box::new(HashEncoder), String::new())),
+        "minilm" => minilm_encoder(model),
+        other => bail!("unknown encoder {other:?} (hash, minilm)"),
+    }
+}
+
+#[cfg(feature = "minilm")]
+fn minilm_encoder(model: Option<&Path>) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    use mirl_lang::minilm::{MODEL_ENV, MiniLm};
+    let dir = match model {
+        Some(dir) => dir.to_path_buf(),
+        None => std::env::var_os(MODEL_ENV).map(PathBuf::from).with_context(|| {
+            format!(
+                "the minilm encoder needs its model directory: pass --model DIR or set {MODEL_ENV} \
+                 (scripts/fetch-minilm.sh DIR downloads it)"
+            )
+        })?,
+    };
+    let m = MiniLm::load(&dir)
+        .with_context(|| format!("loading all-MiniLM-L6-v2 from {}", dir.display()))?;
+    let sha = m.model_sha256().to_string();
+    Ok((Box::new(m), sha))
+}
+
+#[cfg(not(feature = "minilm"))]
+fn minilm_encoder(_model: Option<&Path>) -> Result<(Box<dyn LanguageEncoder>, String)> {
+    bail!(
+        "this build has no native all-MiniLM-L6-v2 encoder; rebuild with `--features minilm` \
+         (the committed table scenarios/embeddings/minilm-l6-v2 needs no rebuild to be read)"
+    )
+}
+
+/// `mirl embed`: writes (or extends) an embedding table with `encoder`. A new table holds every
+/// instruction of [`scenario_instructions`]; an existing one keeps its texts, must come from the
+/// same encoder (and model file), and gains `add`.
+pub fn embed(encoder: &str, model: Option<&Path>, table: &Path, add: &[String]) -> Result<()> {
+    let (enc, sha) = table_encoder(encoder, model)?;
+    let mut texts = if table.with_extension("json").exists() {
+        let existing = EmbeddingTable::load(table)?;
+        let index = existing.index();
+        if index.encoder != enc.name() || index.model_sha256 != sha {
+            bail!(
+                "{} was written by encoder {:?} (model sha256 {:?}); it cannot be extended with {:?} \
+                 (model sha256 {sha:?})",
+                table.display(),
+                index.encoder,
+                index.model_sha256,
+                enc.name()
+            );
+        }
+        index.texts.clone()
+    } else {
+        scenario_instructions()
+    };
+    texts.extend(add.iter().cloned());
+    let progress = Progress::new("embedding", texts.len() as u64, "instructions");
+    let built = EmbeddingTable::build_with(enc.as_ref(), &texts, &sha, || progress.inc(1))?;
+    progress.finish();
+    built.save(table)?;
+    println!(
+        "{} instructions embedded with {} into {}.npy/.json",
+        built.index().texts.len(),
+        enc.name(),
+        table.display()
+    );
+    Ok(())
+}
+
+/// `mirl generate`: a scenario's dataset (optionally from another URDF) into a new directory.
+pub fn generate(
+    scenario: Option<PathBuf>,
+    out: PathBuf,
+    seed: Option<u64>,
+    urdf: Option<PathBuf>,
+) -> Result<()> {
+    let mut scenario = crate::assemble::load_scenario(&scenario)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    check_output_dir(&out)?;
+    let model = match &urdf {
+        Some(p) => PandaModel::from_urdf_file(p)?,
+        None => PandaModel::new()?,
+    };
+    let start = Instant::now();
+    let dataset = crate::sweep::generate_with_progress(&model, &scenario)?;
+    let elapsed = start.elapsed();
+    let scenario_json = serde_json::to_value(&scenario).context("recording the scenario")?;
+    dataset.write(&out, &scenario_json)?;
+    let n = dataset.train.len() + dataset.test.len();
+    println!(
+        "wrote {} ({} training + {} test trajectories) in {:.2} s ({:.3} ms per trajectory); IK success rate {:.1}%",
+        out.display(),
+        dataset.train.len(),
+        dataset.test.len(),
+        elapsed.as_secs_f64(),
+        1e3 * elapsed.as_secs_f64() / n as f64,
+        100.0 * {
+            let mut s = dataset.train.stats;
+            s.merge(&dataset.test.stats);
+            s.ik_success_rate()
+        }
+    );
+    Ok(())
+}
+
+/// `mirl import`: trajectories recorded elsewhere into a new dataset directory.
+pub fn import(layout: mirl_sim::import::Layout, dir: &Path, out: &Path) -> Result<()> {
+    check_output_dir(out)?;
+    let dataset = mirl_sim::import::import(layout, dir)
+        .with_context(|| format!("importing {} as {}", dir.display(), layout.name()))?;
+    let record = serde_json::json!({ "import": { "layout": layout.name(), "dir": dir } });
+    dataset.write(out, &record)?;
+    let demos: usize = dataset
+        .demos
+        .preferences
+        .iter()
+        .map(|p| dataset.demos.of(p).len())
+        .sum();
+    println!(
+        "wrote {}: {} trajectories ({} train, {} held out), {} test pairs, {} recorded demonstrations of {} preferences",
+        out.display(),
+        dataset.train.len(),
+        dataset.split.train.len(),
+        dataset.split.validation.len(),
+        dataset.test.len() / 2,
+        demos,
+        dataset.demos.preferences.len()
+    );
+    Ok(())
+}
+
+/// `mirl inspect`: a dataset's statistics, checksums and a top view of one configuration.
+pub fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Result<()> {
+    let (dataset, manifest) = Dataset::load(&dir)?;
+    print!("{}", inspect::statistics_text(&dir, &dataset, &manifest));
+    let png = png.unwrap_or_else(|| dir.join(format!("topview-config-{config}.png")));
+    inspect::top_view(&dataset, config, &png)?;
+    println!("top view of configuration {config}: {}", png.display());
+    Ok(())
+}
+
+/// The commit of the working directory's checkout (`-dirty` with uncommitted changes to tracked
+/// files), or why it is unknown.
+fn git_commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(head) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
+            Some(changes) if changes.is_empty() => head,
+            _ => format!("{head}-dirty"),
+        },
+        None => "unknown (not a git checkout)".into(),
+    }
+}
+
+/// Copies a results directory's record (plan, run files, summary) into a new baseline
+/// directory and swaps it in for `baseline`, so that a failure leaves the old one whole.
+fn write_baseline(
+    baseline_dir: &Path,
+    results: &Path,
+    baseline: &crate::check::Baseline,
+) -> Result<()> {
+    let parent = baseline_dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = baseline_dir
+        .file_name()
+        .context("the baseline directory needs a name")?
+        .to_string_lossy()
+        .to_string();
+    let staged = parent.join(format!(".{name}.new-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staged);
+    std::fs::create_dir_all(staged.join("runs"))
+        .with_context(|| format!("creating {}", staged.display()))?;
+    let copy = |from: &Path, to: &Path| -> Result<()> {
+        std::fs::copy(from, to)
+            .map(|_| ())
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))
+    };
+    copy(&results.join("plan.json"), &staged.join("plan.json"))?;
+    copy(&results.join("summary.md"), &staged.join("summary.md"))?;
+    std::fs::create_dir_all(staged.join("tables"))?;
+    copy(
+        &results.join("tables/summary.csv"),
+        &staged.join("tables/summary.csv"),
+    )?;
+    let runs = results.join("runs");
+    for e in std::fs::read_dir(&runs).with_context(|| format!("listing {}", runs.display()))? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            copy(
+                &p,
+                &staged
+                    .join("runs")
+                    .join(p.file_name().context("a file name")?),
+            )?;
+        }
+    }
+    crate::results::write_json(&staged.join("baseline.json"), baseline)?;
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    if baseline_dir.exists() {
+        std::fs::rename(baseline_dir, &old)
+            .with_context(|| format!("moving the old baseline {} aside", baseline_dir.display()))?;
+    }
+    std::fs::rename(&staged, baseline_dir)
+        .with_context(|| format!("moving the new baseline to {}", baseline_dir.display()))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// `mirl check`: the gate's sweep (or `results`' files) against the baseline, or, with a
+/// `reason`, a new baseline written from it.
+pub fn check(
+    scenario: &Path,
+    baseline: &Path,
+    out: Option<PathBuf>,
+    results: Option<PathBuf>,
+    reason: Option<String>,
+) -> Result<()> {
+    use crate::check;
+    let name = Scenario::from_file(scenario)?.name;
+    let scenario_sha256 = crate::results::file_sha256(scenario)?;
+    let dir = match results {
+        Some(dir) => dir,
+        None => {
+            // The default directory is the check's own scratch: emptied first, so that a rerun
+            // after a code change does not reuse the runs of the code before it.
+            let out = match out {
+                Some(out) => out,
+                None => {
+                    let out = PathBuf::from(format!("target/mirl-check-{name}"));
+                    if out.exists() {
+                        std::fs::remove_dir_all(&out)
+                            .with_context(|| format!("emptying {}", out.display()))?;
+                    }
+                    out
+                }
+            };
+            let started = Instant::now();
+            crate::sweep::sweep(Some(scenario), &out)?;
+            eprintln!(
+                "sweep of {name} finished in {:.0} s",
+                started.elapsed().as_secs_f64()
+            );
+            out
+        }
+    };
+    let planned = crate::sweep::plan(&Scenario::from_file(scenario)?, Some(scenario))?;
+    let (runs, unreadable) = crate::results::load_results(&dir)?;
+    if let Some((path, why)) = unreadable.first() {
+        bail!(
+            "{} result files in {} are unreadable, e.g. {}: {why}",
+            unreadable.len(),
+            dir.display(),
+            path.display()
+        );
+    }
+    if runs.is_empty() {
+        bail!("no result files in {}", dir.join("runs").display());
+    }
+    if let Some(r) = runs.iter().find(|r| r.spec.scenario != name) {
+        bail!(
+            "{} holds runs of scenario {:?} (run {}), not {name:?}",
+            dir.display(),
+            r.spec.scenario,
+            r.id
+        );
+    }
+    if let Some(reason) = reason {
+        if reason.trim().is_empty() {
+            bail!("--reason must say why the baseline is rewritten");
+        }
+        crate::report::report(&dir)?;
+        let provenance = check::Provenance {
+            scenario: name,
+            scenario_sha256,
+            commit: git_commit(),
+            reason,
+            platform: check::platform(),
+        };
+        let b = check::build_baseline(provenance, check::GateRule::default(), &runs)?;
+        let report = check::evaluate(&b, &planned, &runs, &b.scenario_sha256, &b.platform);
+        print!("{}", report.render());
+        write_baseline(baseline, &dir, &b)?;
+        println!(
+            "baseline of {} cells, {} orderings and {} runs written to {} (commit {})",
+            b.cells.len(),
+            b.orderings.len(),
+            b.runs.len(),
+            baseline.display(),
+            b.commit
+        );
+        return Ok(());
+    }
+    let b = check::load_baseline(baseline)?;
+    if b.scenario != name {
+        bail!(
+            "the baseline was measured with scenario {:?}, not {name:?}",
+            b.scenario
+        );
+    }
+    let report = check::evaluate(&b, &planned, &runs, &scenario_sha256, &check::platform());
+    print!("{}", report.render());
+    if !report.passed() {
+        bail!("win-rate regression against {}", baseline.display());
+    }
+    Ok(())
+}
