@@ -7,7 +7,8 @@
 //!   `run 5/12 done: masked-oracle seed 2 demos 3 in 27 s, about 3 min left`;
 //! - for counted work ([`Progress::inc`], [`Progress::set_position`]: epochs, trajectories) one
 //!   line each time another [`LINE_STEP_PERCENT`] percent is done, at most one per
-//!   [`MIN_LINE_INTERVAL`], and the last one always.
+//!   [`MIN_LINE_INTERVAL`];
+//! - a closing line from [`Progress::finish`]: how much was done and how long it took.
 //!
 //! [`TrainingProgress`] is the learner's observer that reports one training's epochs this way.
 
@@ -21,7 +22,7 @@ use std::time::{Duration, Instant};
 
 /// Counted work prints a line each time this percentage more of it is done.
 pub const LINE_STEP_PERCENT: u64 = 5;
-/// Counted work prints at most one line per this interval (the last line always).
+/// Counted work prints at most one line per this interval.
 pub const MIN_LINE_INTERVAL: Duration = Duration::from_secs(2);
 
 static QUIET: AtomicBool = AtomicBool::new(false);
@@ -143,6 +144,9 @@ impl Progress {
             return String::new();
         }
         let left = elapsed.mul_f64((total - done) as f64 / done as f64);
+        if left < Duration::from_secs(1) {
+            return String::new();
+        }
         format!(", about {} left", human_duration(left))
     }
 
@@ -178,10 +182,13 @@ impl Progress {
         if self.display != Display::Lines || total == 0 {
             return;
         }
-        let step = done.min(total) * 100 / total / LINE_STEP_PERCENT;
-        let finished = done >= total;
+        // The end is the closing line's (`finish`).
+        if done >= total {
+            return;
+        }
+        let step = done * 100 / total / LINE_STEP_PERCENT;
         let soon = s.last_line.is_some_and(|t| t.elapsed() < MIN_LINE_INTERVAL);
-        if step <= s.last_step || (soon && !finished) {
+        if step <= s.last_step || soon {
             return;
         }
         s.last_step = step;
@@ -191,7 +198,7 @@ impl Progress {
             "{}: {done}/{total} {} ({}%) in {}{}",
             self.what,
             self.unit,
-            done.min(total) * 100 / total,
+            done * 100 / total,
             human_duration(elapsed),
             Self::remaining(elapsed, done, total)
         ));
@@ -327,11 +334,10 @@ mod tests {
         assert_eq!(p.state().last_step, 2, "a line at 12%");
         p.set_position(14, 100);
         assert_eq!(p.state().last_step, 2, "14% is still the 10% step");
+        p.set_position(50, 100);
+        assert_eq!(p.state().last_step, 2, "no second line within the interval");
         p.set_position(100, 100);
-        assert_eq!(
-            p.state().last_step,
-            20,
-            "the last line is printed within the interval"
-        );
+        assert_eq!(p.state().last_step, 2, "the end is the closing line's");
+        assert_eq!(p.state().done, 100);
     }
 }

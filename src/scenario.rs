@@ -724,8 +724,6 @@ mod tests {
         assert_eq!(grid.sweep.demos, vec![1, 3, 5, 10, 20, 50]);
         assert_eq!(grid.sweep.demos_by_method["masked-llm"], vec![1, 5, 10, 50]);
         assert_eq!(grid.training.lambda, 10.0);
-        let plan = crate::sweep::plan(&grid, None).unwrap();
-        assert_eq!(plan.len(), 3 * (6 + 6 + 4 + 6 + 4));
     }
 
     #[test]

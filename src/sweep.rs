@@ -695,6 +695,27 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_demonstration_grid_plans_each_methods_own_counts() {
+        let grid = Scenario::from_file(
+            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("scenarios/paper-rq1-demos.toml"),
+        )
+        .unwrap();
+        let plan = plan(&grid, None).unwrap();
+        // 3 seeds x (6 + 6 + 6 oracle-grid counts + 4 + 4 GPT-4o-mask counts).
+        assert_eq!(plan.len(), 3 * (6 + 6 + 4 + 6 + 4));
+        let llm_demos: std::collections::BTreeSet<usize> = plan
+            .iter()
+            .filter(|r| r.spec.method == "masked-llm")
+            .map(|r| r.spec.demos())
+            .collect();
+        assert_eq!(
+            llm_demos.into_iter().collect::<Vec<_>>(),
+            vec![1, 5, 10, 50]
+        );
+    }
+
     fn scenario(sweep: &str) -> Scenario {
         let text = format!(
             "name = 'noise'\nseed = 1\n[training]\nencoder = 'hash'\npreference_split = 'seeded'\n\
