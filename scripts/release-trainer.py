@@ -196,7 +196,13 @@ def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb
         grad_c[:nd] -= sign.reshape(repeats, nd).sum(0)
     gy = np.repeat(grad_c[:, None], state_costs.shape[1], axis=1).astype(state_costs.dtype)
     grads = net.backward(gy, cache)
-    return irl, mask_loss, irl + lam * mask_loss, grads
+    # out.bias's gradient, sum(gy), is 0 in exact arithmetic (every term of grad_c cancels: the
+    # loss is invariant to a constant added to every state cost), so what is computed is
+    # rounding alone, bounded by (terms + the few operations behind each term) x unit roundoff x
+    # sum |gy| (the standard bound on a floating-point sum).
+    u = 2.0 ** -53 if gy.dtype == np.float64 else 2.0 ** -24
+    bias_noise = (gy.size + 32) * u * float(np.abs(gy).sum())
+    return irl, mask_loss, irl + lam * mask_loss, grads, bias_noise
 
 
 def check(directory):
@@ -210,6 +216,7 @@ def check(directory):
     net = Network(params)
     opt = Adam(params, e["lr"])
     worst_loss, k = 0.0, 0
+    worst_noise, bias_drift_bound = 0.0, 0.0
     for epoch in range(e["epochs"]):
         b = 0
         while os.path.isdir(os.path.join(directory, "draws", f"e{epoch}b{b}")):
@@ -218,9 +225,14 @@ def check(directory):
             noise = load("draws", f"e{epoch}b{b}", "noise.npy").astype(np.float64)
             noise = noise.reshape(-1, *noise.shape[2:])
             pairs = demos[d]
-            irl, mask, total, grads = batch_step(
+            irl, mask, total, grads, bias_noise = batch_step(
                 net, pool[pairs[:, 0]], emb[pairs[:, 1]], masks[pairs[:, 1]],
                 pool[s[:, 0]], emb[s[:, 1]], noise, e["lambda"])
+            # An Adam step moves a parameter by at most lr x |m_hat| / eps, and |m_hat| is at most
+            # the largest gradient so far: for out.bias, whose gradient is rounding, the bound
+            # on each side's drift; the two sides can drift apart by twice its sum.
+            worst_noise = max(worst_noise, bias_noise)
+            bias_drift_bound += 2.0 * e["lr"] * worst_noise / 1e-8
             want = e["steps"][k]
             for got, key in [(irl, "maxent_loss"), (mask, "masked_loss"), (total, "loss")]:
                 r = abs(got - want[key]) / abs(want[key])
@@ -234,12 +246,17 @@ def check(directory):
             w = load(f"after-epoch{epoch}", name + ".npy")
             errors.append(np.linalg.norm(params[name] - w) / max(np.linalg.norm(w), 1e-300))
         print(f"after epoch {epoch}: " + ", ".join(f"{n} {r:.1e}" for n, r in zip(PARAMS, errors)))
-        # out.bias: its exact gradient is 0 (every loss is invariant to a constant added to all
-        # state costs); both sides feed Adam float64 rounding below its epsilon, which moves it
-        # by ~1e-10 a step, differently on each side.
+        # out.bias: its exact gradient is 0, so both sides feed Adam rounding alone and it
+        # drifts differently on each side (with this NumPy and CPU by 1e-6 relative); it is
+        # checked against the drift bound, every other parameter to 1e-9.
         for name, r in zip(PARAMS, errors):
-            if r > (1e-6 if name == "out.bias" else 1e-9):
+            if name != "out.bias" and r > 1e-9:
                 sys.exit(f"{name} after epoch {epoch} differs: {r:.2e}")
+        gap = abs(float(params["out.bias"][0] - load(f"after-epoch{epoch}", "out.bias.npy")[0]))
+        print(f"after epoch {epoch}: out.bias apart by {gap:.1e}, rounding bound {bias_drift_bound:.1e}")
+        if gap > bias_drift_bound:
+            sys.exit(f"out.bias after epoch {epoch} differs by {gap:.2e}, more than rounding "
+                     f"({bias_drift_bound:.2e})")
     if worst_loss > 1e-9:
         sys.exit(f"loss terms differ: {worst_loss:.2e}")
     print("release-trainer check: passed")
@@ -311,7 +328,7 @@ def real(args):
             noise = rng.standard_normal((10 * len(d), 21, 19)) if masked else None
             if noise is not None:
                 noise = noise.astype(args.dtype)
-            irl, mask, total, grads = batch_step(
+            irl, mask, total, grads, _ = batch_step(
                 net, train_states[demo_traj[d]], pref_emb[demo_pref[d]], pref_mask[demo_pref[d]],
                 train_states[st], pref_emb[sp], noise, args.lam if masked else 0.0)
             opt.step(grads)
