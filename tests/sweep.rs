@@ -88,9 +88,14 @@ fn sweep_writes_tables_figures_and_reuses_finished_runs() {
             .any(|l| l.contains("lcrl seed 1 demos 2 in ")),
         "{stderr}"
     );
+    // The first run's line estimates what remains (seven more runs at its pace, well over the
+    // second below which no estimate is printed).
     assert!(
-        run_lines.iter().filter(|l| l.contains(" left")).count() >= 7,
-        "every run but the last estimates what remains:\n{stderr}"
+        run_lines
+            .iter()
+            .find(|l| l.starts_with("run 1/8 done: "))
+            .is_some_and(|l| l.contains(", about ") && l.ends_with(" left")),
+        "{stderr}"
     );
     assert!(
         stderr.contains("generating tiny: ") && stderr.contains("sweep tiny: 8 of 8 runs done in"),
