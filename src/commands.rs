@@ -483,7 +483,8 @@ pub fn check(
     reason: Option<String>,
 ) -> Result<()> {
     use crate::check;
-    let name = Scenario::from_file(scenario)?.name;
+    let parsed = Scenario::from_file(scenario)?;
+    let name = parsed.name.clone();
     let scenario_sha256 = crate::results::file_sha256(scenario)?;
     let dir = match results {
         Some(dir) => dir,
@@ -510,7 +511,7 @@ pub fn check(
             out
         }
     };
-    let planned = crate::sweep::plan(&Scenario::from_file(scenario)?, Some(scenario))?;
+    let planned = crate::sweep::plan(&parsed, Some(scenario))?;
     let (runs, unreadable) = crate::results::load_results(&dir)?;
     if let Some((path, why)) = unreadable.first() {
         bail!(

@@ -162,11 +162,10 @@ impl Progress {
             bar.inc(n);
             return;
         }
-        let (done, total) = {
-            let s = self.state();
-            (s.done + n, s.total)
-        };
-        self.set_position(done, total);
+        // One lock for the read and the write: increments from parallel workers are not lost.
+        let mut s = self.state();
+        s.done += n;
+        self.report(&mut s);
     }
 
     /// Counted work: `done` of `total` units done.
@@ -179,11 +178,14 @@ impl Progress {
         let mut s = self.state();
         s.done = done;
         s.total = total;
-        if self.display != Display::Lines || total == 0 {
-            return;
-        }
-        // The end is the closing line's (`finish`).
-        if done >= total {
+        self.report(&mut s);
+    }
+
+    /// Line mode: prints the counted work's line when another step is done and the interval
+    /// has passed (the end is the closing line's, [`Progress::finish`]).
+    fn report(&self, s: &mut LineState) {
+        let (done, total) = (s.done, s.total);
+        if self.display != Display::Lines || total == 0 || done >= total {
             return;
         }
         let step = done * 100 / total / LINE_STEP_PERCENT;
