@@ -5,7 +5,8 @@
 use crate::scenario::{EncoderChoice, Scenario, SplitChoice};
 use anyhow::{Context, Result};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
-use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method};
+use mirl_learn::masks::MaskSource;
+use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method, Preset};
 use mirl_learn::protocol::PreferenceSplit;
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::Preference;
@@ -139,6 +140,17 @@ pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) ->
     if let MaskUse::Implicit { form, repeats, .. } = &mut method.masks {
         *form = t.mask_loss;
         *repeats = t.mask_repeats;
+    }
+    // The scenario's corrections of LLM masks (the oracle needs none).
+    let llm = Preset::named(name).is_some_and(|p| p.reads_llm_masks());
+    if let MaskUse::Explicit { source } | MaskUse::Implicit { source, .. } = &mut method.masks
+        && llm
+        && !t.llm_mask_corrections.is_empty()
+    {
+        *source = MaskSource::Corrected {
+            base: Box::new(source.clone()),
+            corrections: t.llm_mask_corrections.clone(),
+        };
     }
     Ok(method)
 }

@@ -176,6 +176,7 @@ pub fn spec_label(spec: &RunSpec) -> String {
         spec.lambda().map(crate::labels::lambda_value),
         spec.mask_noise
             .map(|n| (n.false_positive, n.false_negative)),
+        spec.corrected_masks(),
         spec.instructions().name(),
     )
 }

@@ -77,8 +77,9 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
         }
         let instructions = r.spec.instructions().name().to_string();
         let lambda = r.spec.lambda().map(lambda_value);
-        let label = label(&r.spec.method, lambda, None, &instructions);
-        let name = names.full(&r.spec.method, lambda, None, &instructions);
+        let corrected = r.spec.corrected_masks();
+        let label = label(&r.spec.method, lambda, None, corrected, &instructions);
+        let name = names.full(&r.spec.method, lambda, None, corrected, &instructions);
         for report in &r.reports {
             let entry = points
                 .entry((report.phase.clone(), label.clone()))

@@ -33,22 +33,30 @@ pub fn method_label(method: &str, lambda: Option<f64>) -> String {
     }
 }
 
-/// The label of a method x lambda x mask noise x instructions, as the summary and the CI gate
-/// name it (`lcrl AI`, `masked-oracle (lambda 10) (FP 0.1, FN 0)`).
+/// The label of a method x lambda x mask noise x mask corrections x instructions, as the
+/// summary and the CI gate name it (`lcrl AI`, `masked-oracle (lambda 10) (FP 0.1, FN 0)`,
+/// `masked-llm (lambda 10) (corrected masks)`).
 pub fn label(
     method: &str,
     lambda: Option<f64>,
     mask_noise: Option<(f64, f64)>,
+    corrected_masks: bool,
     instructions: &str,
 ) -> String {
-    method_label(method, lambda) + &variant(mask_noise, instructions)
+    method_label(method, lambda) + &variant(mask_noise, corrected_masks, instructions)
 }
 
-/// What follows a method's name in every label: the mask noise, then AI or DI.
-fn variant(mask_noise: Option<(f64, f64)>, instructions: &str) -> String {
+/// The `mask_source` column's value of LLM masks with the scenario's corrections applied.
+pub const CORRECTED_LLM_MASKS: &str = "llm_corrected";
+
+/// What follows a method's name in every label: the mask noise, corrected masks, then AI or DI.
+fn variant(mask_noise: Option<(f64, f64)>, corrected_masks: bool, instructions: &str) -> String {
     let mut s = String::new();
     if let Some((fp, fn_)) = mask_noise {
         let _ = write!(s, " (FP {fp}, FN {fn_})");
+    }
+    if corrected_masks {
+        s.push_str(" (corrected masks)");
     }
     match instructions {
         "ambiguous" => s.push_str(" AI"),
@@ -107,14 +115,16 @@ impl DisplayNames {
         }
     }
 
-    /// The full name of a method x lambda x mask noise x instructions (AI/DI).
+    /// The full name of a method x lambda x mask noise x mask corrections x instructions
+    /// (AI/DI).
     pub fn full(
         &self,
         method: &str,
         lambda: Option<f64>,
         mask_noise: Option<(f64, f64)>,
+        corrected_masks: bool,
         instructions: &str,
     ) -> String {
-        self.method(method, lambda) + &variant(mask_noise, instructions)
+        self.method(method, lambda) + &variant(mask_noise, corrected_masks, instructions)
     }
 }

@@ -205,6 +205,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
     };
     let (method, phase, density) = (s("method")?, s("phase")?, s("density")?);
     let instructions = s("instructions")?;
+    let mask_source = s("mask_source")?;
     let (fp, fn_) = (f("false_positive")?, f("false_negative")?);
     let (lambda, demos, win, se, seeds, regret, variance) = (
         f("lambda")?,
@@ -220,6 +221,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         .map(|i| SummaryRow {
             method: method[i].clone(),
             instructions: instructions[i].clone(),
+            mask_source: mask_source[i].clone(),
             lambda: lambda[i],
             mask_noise: fp[i].zip(fn_[i]),
             demos: demos[i].unwrap_or(0.0) as u64,

@@ -203,10 +203,16 @@ impl RunSpec {
         Preset::named(&self.method).expect("run specs name registered methods")
     }
 
-    /// The mask source column of the tables: none, oracle, noisy_oracle or llm.
+    /// True when the run's LLM masks carry the scenario's `training.llm_mask_corrections`.
+    pub fn corrected_masks(&self) -> bool {
+        self.preset().origin == MaskOrigin::Llm && !self.training.llm_mask_corrections.is_empty()
+    }
+
+    /// The mask source column of the tables: none, oracle, noisy_oracle, llm or llm_corrected.
     pub fn mask_source(&self) -> &'static str {
         match self.preset().origin {
             MaskOrigin::None => "none",
+            MaskOrigin::Llm if self.corrected_masks() => crate::labels::CORRECTED_LLM_MASKS,
             MaskOrigin::Llm => "llm",
             MaskOrigin::Oracle if self.mask_noise.is_some() => "noisy_oracle",
             MaskOrigin::Oracle => "oracle",
@@ -319,6 +325,8 @@ pub struct SummaryRow {
     pub method: String,
     /// Instructions of the demonstrations: clear, ambiguous or disambiguated.
     pub instructions: String,
+    /// The `mask_source` column: none, oracle, noisy_oracle, llm or llm_corrected.
+    pub mask_source: String,
     /// Lambda (implicit-mask methods).
     pub lambda: Option<f64>,
     /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
@@ -352,8 +360,14 @@ impl SummaryRow {
             &self.method,
             self.lambda,
             self.mask_noise,
+            self.corrected_masks(),
             &self.instructions,
         )
+    }
+
+    /// True when the row's LLM masks carry corrections.
+    pub fn corrected_masks(&self) -> bool {
+        self.mask_source == crate::labels::CORRECTED_LLM_MASKS
     }
 
     /// The registered method of the row, if its name is one.
@@ -367,6 +381,7 @@ impl SummaryRow {
             &self.method,
             self.lambda,
             self.mask_noise,
+            self.corrected_masks(),
             &self.instructions,
         )
     }

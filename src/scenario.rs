@@ -2,6 +2,7 @@
 //! every value is range-checked before anything runs.
 
 use mirl_learn::instructions::InstructionKind;
+use mirl_learn::masks::MaskCorrection;
 use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm};
 use mirl_learn::protocol::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
@@ -300,6 +301,12 @@ pub struct TrainingSection {
     /// file's directory (default: `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_ambiguous.json`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ambiguous_llm_masks: Option<String>,
+    /// Corrections of the `-llm` presets' masks, applied in order after reading them
+    /// (`[[training.llm_mask_corrections]]`, each a `feature` and the state dimensions, indices
+    /// or names, it marks `relevant` wherever that feature is weighted); none by default. Runs of
+    /// methods without LLM masks do not carry them.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub llm_mask_corrections: Vec<MaskCorrection>,
     /// Train preference keys (`t1_t2_t3_t4_t5`) of `preference_split = "listed"`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub train_preference_keys: Vec<String>,
@@ -341,6 +348,7 @@ impl Default for TrainingSection {
             disambiguator: None,
             disambiguations: None,
             ambiguous_llm_masks: None,
+            llm_mask_corrections: Vec::new(),
             train_preference_keys: Vec::new(),
             test_preference_keys: Vec::new(),
             settings: TrainSettings::default(),
@@ -402,6 +410,14 @@ impl Scenario {
                 "training.lambda",
                 format!("must be finite and >= 0, got {}", t.lambda),
             ));
+        }
+        if let Err(e) =
+            MaskCorrection::validate_all(&t.llm_mask_corrections, "training.llm_mask_corrections")
+        {
+            return Err(match e {
+                mirl_learn::LearnError::InvalidConfig { key, message } => bad(&key, message),
+                other => bad("training.llm_mask_corrections", other.to_string()),
+            });
         }
         if t.mask_repeats == 0 {
             return Err(bad("training.mask_repeats", "must be at least 1".into()));
@@ -803,5 +819,71 @@ mod tests {
         assert!(e.contains("vague"), "{e}");
         let e = err("disambiguator = 'oracle'\n");
         assert!(e.contains("oracle"), "{e}");
+    }
+
+    #[test]
+    fn llm_mask_corrections_are_read_and_bad_ones_named() {
+        let p = Path::new("s.toml");
+        let head = "name = 'x'\nseed = 1\n[[training.llm_mask_corrections]]\n";
+        let good = Scenario::parse(
+            &format!(
+                "{head}feature = 'coffee'\nrelevant = ['R20']\n\
+                 [[training.llm_mask_corrections]]\nfeature = 'table'\nrelevant = [2, 18]\n"
+            ),
+            p,
+        )
+        .unwrap();
+        let c = &good.training.llm_mask_corrections;
+        assert_eq!((c.len(), c[0].relevant.clone()), (2, vec![9]));
+        assert_eq!(c[1].relevant, vec![2, 18]);
+        let err = |body: &str| {
+            Scenario::parse(&format!("{head}{body}"), p)
+                .unwrap_err()
+                .to_string()
+        };
+        for (body, needles) in [
+            (
+                "feature = 'cup'\nrelevant = [9]\n",
+                vec!["s.toml", "cup", "coffee"],
+            ),
+            (
+                "feature = 'coffee'\nrelevant = [19]\n",
+                vec!["out of range", "9 R20"],
+            ),
+            (
+                "feature = 'coffee'\nrelevant = ['R3']\n",
+                vec!["\"R3\" is not a state dimension"],
+            ),
+            ("feature = 'coffee'\n", vec!["relevant"]),
+            (
+                "feature = 'coffee'\nrelevant = [9]\nwhen = 1\n",
+                vec!["when"],
+            ),
+            (
+                "feature = 'coffee'\nrelevant = []\n",
+                vec![
+                    "training.llm_mask_corrections[0].relevant",
+                    "no state dimension",
+                ],
+            ),
+            (
+                "feature = 'coffee'\nrelevant = [9, 'R20']\n",
+                vec!["training.llm_mask_corrections[0].relevant", "twice"],
+            ),
+            (
+                "feature = 'coffee'\nrelevant = [9]\n[[training.llm_mask_corrections]]\n\
+                 feature = 'coffee'\nrelevant = [2]\n",
+                vec!["training.llm_mask_corrections[1].feature"],
+            ),
+        ] {
+            let e = err(body);
+            for n in needles {
+                assert!(e.contains(n), "{body}: {n:?} not in {e}");
+            }
+        }
+        // Absent, the key is not written (run ids of existing scenarios unchanged).
+        let plain = Scenario::parse("name = 'x'\nseed = 1\n", p).unwrap();
+        let json = serde_json::to_string(&plain.training).unwrap();
+        assert!(!json.contains("llm_mask_corrections"), "{json}");
     }
 }

@@ -126,6 +126,9 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
                     training.settings.demos_per_preference = d;
                     training.lambda = lambda.unwrap_or(t.lambda);
                     training.llm_masks = None;
+                    if !llm {
+                        training.llm_mask_corrections.clear();
+                    }
                     let spec = RunSpec {
                         scenario: scenario.name.clone(),
                         method: method.clone(),
@@ -760,5 +763,37 @@ mod tests {
         // Plain runs do not mention mask noise in the spec their id hashes.
         let json = serde_json::to_string(&plain[0].spec).unwrap();
         assert!(!json.contains("mask_noise"), "{json}");
+    }
+
+    #[test]
+    fn mask_corrections_reach_only_the_llm_mask_runs_and_keep_the_other_ids() {
+        let head = "name = 'fix'\nseed = 1\n[training]\nencoder = 'hash'\npreference_split = 'seeded'\n\
+                    train_preferences = 4\ntest_preferences = 2\n";
+        let sweep = "[sweep]\nmethods = ['lcrl', 'masked-oracle', 'masked-llm', 'explicit-llm']\n\
+                     seeds = [1, 2]\n";
+        let fix = "[[training.llm_mask_corrections]]\nfeature = 'coffee'\nrelevant = ['R20']\n";
+        let p = Path::new("fix.toml");
+        let plain = plan(
+            &Scenario::parse(&format!("{head}{sweep}"), p).unwrap(),
+            None,
+        )
+        .unwrap();
+        let fixed = plan(
+            &Scenario::parse(&format!("{head}{fix}{sweep}"), p).unwrap(),
+            None,
+        )
+        .unwrap();
+        assert_eq!(plain.len(), fixed.len());
+        for (a, b) in plain.iter().zip(&fixed) {
+            assert_eq!(a.spec.method, b.spec.method);
+            if b.spec.preset().reads_llm_masks() {
+                assert_ne!(a.id, b.id, "{}", b.spec.method);
+                assert!(b.spec.corrected_masks() && !a.spec.corrected_masks());
+                assert_eq!(b.spec.mask_source(), "llm_corrected");
+                assert_eq!(a.spec.mask_source(), "llm");
+            } else {
+                assert_eq!(a.id, b.id, "{} carries the corrections", b.spec.method);
+            }
+        }
     }
 }

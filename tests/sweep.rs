@@ -471,6 +471,90 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     assert!(read(&with.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
 }
 
+/// A mask file that misses the cup's orientation (the oracle without R20, like the release's
+/// GPT-4o masks for most cup preferences), corrected by `training.llm_mask_corrections`: the
+/// corrected Explicit Mask (LLM) runs are the Explicit Mask (Oracle) runs, number for number.
+#[test]
+fn corrected_llm_masks_train_as_the_oracle_when_they_restore_what_it_marks() {
+    use mirl_sim::preferences::Preference;
+    let tmp = tempfile::tempdir().unwrap();
+    let masks: serde_json::Map<String, serde_json::Value> = Preference::all()
+        .iter()
+        .map(|p| {
+            let mut m = p.oracle_mask();
+            m[9] = 0;
+            (p.key(), serde_json::json!(m.to_vec()))
+        })
+        .collect();
+    std::fs::write(
+        tmp.path().join("no-cup.json"),
+        serde_json::to_string(&masks).unwrap(),
+    )
+    .unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 4));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let head = head.replace("no-such-masks.json", "no-cup.json");
+    let (training, settings) = head.split_once("[training.settings]").unwrap();
+    let fix = "[[training.llm_mask_corrections]]\nfeature = \"coffee\"\nrelevant = [\"R20\"]\n\n";
+    let sweep =
+        "[sweep]\nmethods = [\"explicit-oracle\", \"explicit-llm\"]\nseeds = [1]\ndemos = [2]\n";
+    let rows = |corrected: bool| {
+        let scenario = tmp.path().join(format!("fix-{corrected}.toml"));
+        let fix = if corrected { fix } else { "" };
+        std::fs::write(
+            &scenario,
+            format!("{training}{fix}[training.settings]{settings}{sweep}"),
+        )
+        .unwrap();
+        let out = tmp.path().join(format!("out-{corrected}"));
+        ok(&mirl(&[
+            "sweep",
+            "--scenario",
+            s(&scenario),
+            "--out",
+            s(&out),
+        ]));
+        let long = read(&out.join("tables/runs_long.csv"));
+        let md = read(&out.join("summary.md"));
+        // Per method: the rows from the seed on (phase, preference, numbers).
+        let by_method = |method: &str| -> Vec<String> {
+            long.lines()
+                .filter(|l| l.split(',').nth(1) == Some(method))
+                .map(|l| {
+                    let cells: Vec<&str> = l.split(',').collect();
+                    assert_eq!(
+                        cells[2],
+                        match (method, corrected) {
+                            ("explicit-oracle", _) => "oracle",
+                            (_, true) => "llm_corrected",
+                            _ => "llm",
+                        }
+                    );
+                    cells[7..].join(",")
+                })
+                .collect()
+        };
+        (by_method("explicit-oracle"), by_method("explicit-llm"), md)
+    };
+    let (oracle, corrected, md) = rows(true);
+    assert!(!oracle.is_empty());
+    assert_eq!(
+        corrected, oracle,
+        "the corrected masks are not the oracle's"
+    );
+    assert!(
+        md.contains("Explicit Mask (LLM) (corrected masks)"),
+        "the summary does not name the correction:\n{md}"
+    );
+    let (oracle_again, uncorrected, md) = rows(false);
+    assert_eq!(oracle_again, oracle);
+    assert_ne!(
+        uncorrected, oracle,
+        "masks without R20 trained as the oracle's"
+    );
+    assert!(!md.contains("corrected masks"), "{md}");
+}
+
 #[test]
 fn a_killed_sweep_resumes_to_the_same_tables() {
     let tmp = tempfile::tempdir().unwrap();

@@ -280,7 +280,12 @@ impl LabelMasks {
         if let Some(m) = self.cache.get(&key) {
             return Ok(*m);
         }
-        let mask = match (label.meaning, source) {
+        // Corrections apply to whatever the corrected source gives, for the preference meant.
+        let (source, corrections) = match source {
+            MaskSource::Corrected { base, corrections } => (&**base, corrections.as_slice()),
+            other => (other, &[][..]),
+        };
+        let mut mask = match (label.meaning, source) {
             (Some(meaning), source) => source.resolve(&[meaning])?.get(&meaning),
             (None, MaskSource::Oracle) => {
                 ambiguous_template_mask(&label.text).ok_or_else(|| {
@@ -310,7 +315,17 @@ impl LabelMasks {
                     "noisy oracle masks are defined for clear instructions only",
                 ));
             }
+            (None, MaskSource::Corrected { .. }) => {
+                return Err(LearnError::invalid(
+                    "instructions",
+                    "a corrected mask source cannot correct another corrected source",
+                ));
+            }
         };
+        let meant = label.meaning.unwrap_or(*preference);
+        for c in corrections {
+            c.apply(&meant, &mut mask);
+        }
         self.cache.insert(key, mask);
         Ok(mask)
     }
