@@ -15,10 +15,11 @@ use mirl_lang::llm::{LlmClient, LlmMode};
 use mirl_lang::prompts::{PromptTemplate, trajectory_table};
 use mirl_lang::recorded;
 use mirl_lang::replies::{Command, parse_commands_reply, parse_mask_reply};
-use mirl_learn::masks::MaskScores;
+use mirl_learn::masks::{MaskErrors, MaskScores};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::robot::{NUM_JOINTS, PandaModel};
+use mirl_sim::state::StateLayout;
 use mirl_sim::state::WAYPOINTS;
 use mirl_sim::trajectory::reference_states;
 use serde::Serialize;
@@ -517,11 +518,24 @@ fn disambiguation_rows(source: &str, answers: &Answers) -> Vec<DisambiguationRow
     rows
 }
 
+/// Where one source's masks differ from the oracle's, on one set of preferences.
+#[derive(Clone, Debug, Serialize)]
+pub struct MaskErrorsRow {
+    /// Where the masks come from.
+    pub source: String,
+    /// Which instructions and preferences.
+    pub instructions: String,
+    /// The errors per feature and per state dimension.
+    pub errors: MaskErrors,
+}
+
 /// Table I and the disambiguation statistics.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Table1 {
     /// Mask scores.
     pub masks: Vec<MaskRow>,
+    /// Mask errors against the oracle, per feature and state dimension.
+    pub mask_errors: Vec<MaskErrorsRow>,
     /// Instruction accuracy.
     pub disambiguation: Vec<DisambiguationRow>,
     /// Sources that could not be computed, with why.
@@ -542,6 +556,30 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
             .collect()
     };
     let src = "recorded GPT-4o (release)";
+    let errors = |instructions: &str, masks: Vec<(Preference, StateMask)>| MaskErrorsRow {
+        source: src.into(),
+        instructions: instructions.into(),
+        errors: MaskErrors::of(&masks),
+    };
+    let of = |prefs: &[Preference]| -> Vec<(Preference, StateMask)> {
+        prefs.iter().map(|p| (*p, table.get(p))).collect()
+    };
+    t.mask_errors
+        .push(errors("clear, all 242 preferences", of(&all)));
+    let split = dir.join(crate::assemble::SIM_SPLIT);
+    let release = mirl_learn::protocol::PreferenceSplit::from_release_file(&split, 40)
+        .with_context(|| format!("reading the release's split {}", split.display()))?;
+    t.mask_errors.push(errors(
+        "clear, the release's 40 train preferences",
+        of(&release.train),
+    ));
+    t.mask_errors.push(errors(
+        &format!(
+            "clear, the release's {} test preferences",
+            release.test.len()
+        ),
+        of(&release.test),
+    ));
     t.masks.extend(mask_row(
         src,
         "clear, RQ2 preferences",
@@ -557,6 +595,14 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
         .collect();
     t.masks
         .extend(mask_row(src, "ambiguous, RQ2 preferences", &[amb], 0));
+    t.mask_errors.push(errors(
+        "ambiguous, RQ2 preferences",
+        ambiguous
+            .iter()
+            .filter(|m| rq2.contains(&m.preference))
+            .map(|m| (m.preference, m.mask))
+            .collect(),
+    ));
     let per_demo = recorded::read_per_demo(&dir.join(recorded::GPT5_PER_DEMO))?;
     let dis: Vec<_> = per_demo
         .iter()
@@ -568,6 +614,16 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
         &[dis],
         0,
     ));
+    t.mask_errors.push(MaskErrorsRow {
+        source: "recorded GPT-5 + GPT-4o (release)".into(),
+        instructions: "disambiguated, RQ2 preferences".into(),
+        errors: MaskErrors::of(
+            &per_demo
+                .iter()
+                .flat_map(|q| q.masks.iter().map(|m| (q.preference, *m)))
+                .collect::<Vec<_>>(),
+        ),
+    });
     t.masks.extend(mask_row(
         src,
         "clear, all 242 preferences",
@@ -767,6 +823,7 @@ pub fn markdown(t: &Table1) -> String {
             r.failures
         );
     }
+    mask_errors_markdown(t, &mut md);
     if !t.skipped.is_empty() {
         md.push_str("\n## Skipped\n\n");
         for s in &t.skipped {
@@ -774,6 +831,77 @@ pub fn markdown(t: &Table1) -> String {
         }
     }
     md
+}
+
+/// `R20: 149, eef_x: 3`: counts by state dimension, the non-zero ones.
+fn dim_counts(dims: &[usize], counts: &[usize]) -> String {
+    let listed: Vec<String> = dims
+        .iter()
+        .zip(counts)
+        .filter(|(_, c)| **c > 0)
+        .map(|(d, c)| format!("{}: {c}", StateLayout::NAMES[*d]))
+        .collect();
+    if listed.is_empty() {
+        "none".into()
+    } else {
+        listed.join(", ")
+    }
+}
+
+/// The mask-error sections of Table I's Markdown.
+fn mask_errors_markdown(t: &Table1, md: &mut String) {
+    if t.mask_errors.is_empty() {
+        return;
+    }
+    md.push_str("\n## Mask errors against the oracle\n\nPer feature: of the masks of preferences that weight the feature, how many mark all of its state dimensions, how many mark none, the mean share marked (recall), and how often each dimension is left out. Per state dimension: masks whose oracle marks it, masks that mark it, misses (needed, not marked), additions (marked, not needed), precision and recall; dimensions where every mask agrees with the oracle are not listed.\n");
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+    for r in &t.mask_errors {
+        let e = &r.errors;
+        let _ = writeln!(
+            md,
+            "\n### {}, {} ({} masks)\n\n| feature | its dimensions | masks weighting it | all marked | none marked | recall | left out (dimension: masks) |\n|---|---|---|---|---|---|---|",
+            r.source, r.instructions, e.masks
+        );
+        for f in &e.features {
+            let dims: Vec<&str> = f.dims.iter().map(|d| StateLayout::NAMES[*d]).collect();
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                f.feature.name(),
+                dims.join(", "),
+                f.weighted,
+                f.complete,
+                f.absent,
+                opt(f.recall()),
+                dim_counts(&f.dims, &f.missed)
+            );
+        }
+        md.push_str("\n| dimension | features | oracle marks | marked | missed | added | precision | recall |\n|---|---|---|---|---|---|---|---|\n");
+        for d in &e.dimensions {
+            let (missed, added) = (d.relevant - d.hits, d.marked - d.hits);
+            if missed == 0 && added == 0 {
+                continue;
+            }
+            let features: Vec<&str> = d.features.iter().map(|f| f.name()).collect();
+            let _ = writeln!(
+                md,
+                "| {} ({}) | {} | {} | {} | {} | {} | {} | {} |",
+                d.name,
+                d.dim,
+                if features.is_empty() {
+                    "none".to_string()
+                } else {
+                    features.join(", ")
+                },
+                d.relevant,
+                d.marked,
+                missed,
+                added,
+                opt(d.precision()),
+                opt(d.recall())
+            );
+        }
+    }
 }
 
 fn csv(t: &Table1) -> String {
