@@ -595,6 +595,7 @@ mod tests {
             "paper",
             "paper-rq1",
             "paper-rq1-demos",
+            "paper-rq1-cup",
             "paper-rq2",
             "smoke",
             "ci",
