@@ -232,7 +232,7 @@ pub fn resamples(n: usize) -> Vec<Vec<usize>> {
 
 /// The (1 - COVERAGE)/2 and (1 + COVERAGE)/2 order statistics of `values` sorted by `key`
 /// (nearest rank).
-fn interval<T: Copy>(mut values: Vec<T>, key: impl Fn(&T) -> f64) -> (T, T) {
+pub fn interval<T: Copy>(mut values: Vec<T>, key: impl Fn(&T) -> f64) -> (T, T) {
     values.sort_by(|a, b| key(a).total_cmp(&key(b)));
     let last = (values.len() - 1) as f64;
     let lo = (0.5 * (1.0 - COVERAGE) * last).floor() as usize;

@@ -5,6 +5,7 @@
 
 pub mod assemble;
 pub mod check;
+pub mod claims;
 pub mod commands;
 pub mod efficiency;
 pub mod figures;

@@ -1,7 +1,7 @@
 //! `mirl`: the command-line interface of the masked-irl harness. Argument definitions and dispatch only: every command's work is in the library
 //! (`masked_irl::commands` and the modules it calls).
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use masked_irl::commands;
 use std::path::PathBuf;
@@ -131,6 +131,16 @@ enum Command {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
+    /// Check every quantitative claim of the paper against the committed results (rq1,
+    /// rq1-demos, rq2, rq3, table1 under RESULTS) and write the table (results/CLAIMS.md).
+    Claims {
+        /// The results root holding rq1/, rq1-demos/, rq2/, rq3/ and table1/.
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+        /// Output Markdown (default RESULTS/CLAIMS.md).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Ask an LLM (or its cache) for state masks or clarified instructions.
     Llm {
         #[command(subcommand)]
@@ -247,6 +257,14 @@ fn main() -> Result<()> {
                 o.skipped,
                 out.display()
             );
+            Ok(())
+        }
+        Command::Claims { results, out } => {
+            let out = out.unwrap_or_else(|| masked_irl::claims::default_out(&results));
+            let md = masked_irl::claims::write_claims(&results, &out)
+                .with_context(|| format!("checking the claims against {}", results.display()))?;
+            print!("{md}");
+            println!("written to {}", out.display());
             Ok(())
         }
         Command::Report { results } => {

@@ -1,0 +1,882 @@
+//! `mirl claims`: every quantitative claim of the paper against the committed results, in one
+//! table (`results/CLAIMS.md`): the claim, the paper's statement and number, this harness's value
+//! with its uncertainty, a verdict by a stated rule, and the results directory it came from.
+//!
+//! Rules (also in the file's header and the README):
+//! - **Orderings** ("A above B"): per seed the difference of the two methods' mean win rates
+//!   (seeds matched); a one-sided paired t test at 0.05. *holds*: the 90% two-sided t interval
+//!   of the mean difference lies above 0; *does not hold*: it lies below 0; otherwise *not
+//!   measured at this scale* (the seeds do not separate the two).
+//! - **Numbers** (a relative change, a data factor): a 90% paired bootstrap interval over seeds
+//!   (every resample for up to 6 seeds). *holds*: the interval contains the paper's value;
+//!   otherwise *does not hold*, with the side it falls on.
+//! - **Table I F1**: the release's recorded masks are one fixed round, so the value has no
+//!   interval; *holds* when it is within 2 of the paper's standard errors of the paper's value.
+//! - Anything whose results are not committed, or have fewer than 2 matched seeds, is *not
+//!   measured*, with what is missing.
+
+use crate::efficiency::{self, COVERAGE, DataFactor};
+use crate::labels::paper_name;
+use crate::results::load_results;
+use crate::stats::{mean, std_dev, t_quantile};
+use anyhow::{Context, Result, bail};
+use polars::prelude::*;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The verdict on one claim.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// The rule confirms the claim.
+    Holds,
+    /// The rule contradicts it.
+    DoesNotHold,
+    /// Not committed, too few seeds, or the seeds do not separate the methods.
+    NotMeasured,
+}
+
+impl Verdict {
+    /// The verdict as the table writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::DoesNotHold => "does not hold",
+            Verdict::NotMeasured => "not measured at this scale",
+        }
+    }
+}
+
+/// One claim, checked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Claim {
+    /// The paper's section (RQ1, RQ2, Table I, RQ3).
+    pub section: &'static str,
+    /// What is claimed, as this harness tests it.
+    pub claim: String,
+    /// The paper's statement and number.
+    pub paper: String,
+    /// This harness's value with its uncertainty (or what is missing).
+    pub value: String,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The results directory (relative to the results root).
+    pub source: String,
+}
+
+/// One row of a `runs_long.csv`: a run's result on one preference in one phase.
+#[derive(Clone, Debug, PartialEq)]
+struct LongRow {
+    method: String,
+    mask_source: String,
+    instructions: String,
+    seed: u64,
+    demos: u64,
+    phase: String,
+    density: String,
+    win_rate: f64,
+    regret: f64,
+    reward_variance: Option<f64>,
+}
+
+/// The per-preference results of one results directory (`tables/runs_long.csv`).
+#[derive(Clone, Debug, Default)]
+pub struct LongTable {
+    rows: Vec<LongRow>,
+}
+
+/// A metric of a run, averaged over a cell's preferences.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Metric {
+    WinRate,
+    Regret,
+    RewardVariance,
+}
+
+/// Which runs and preferences a per-seed value averages.
+#[derive(Clone, Copy, Debug)]
+struct Cell<'a> {
+    method: &'a str,
+    instructions: &'a str,
+    demos: u64,
+    phase: &'a str,
+    /// A density class, or every preference of the phase.
+    density: Option<&'a str>,
+}
+
+impl<'a> Cell<'a> {
+    fn new(method: &'a str, demos: u64, phase: &'a str) -> Self {
+        Cell {
+            method,
+            instructions: "clear",
+            demos,
+            phase,
+            density: None,
+        }
+    }
+}
+
+impl LongTable {
+    /// Reads `DIR/tables/runs_long.csv`; `None` when the file does not exist.
+    pub fn read(dir: &Path) -> Result<Option<LongTable>> {
+        let path = dir.join("tables/runs_long.csv");
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let df = CsvReadOptions::default()
+            .with_has_header(true)
+            .try_into_reader_with_file_path(Some(path.clone()))
+            .and_then(|r| r.finish())
+            .with_context(|| format!("reading {}", path.display()))?;
+        let strings = |name: &str| -> Result<Vec<String>> {
+            Ok(df
+                .column(name)
+                .with_context(|| format!("{}: no column {name}", path.display()))?
+                .cast(&DataType::String)?
+                .str()?
+                .iter()
+                .map(|v| v.unwrap_or_default().to_string())
+                .collect())
+        };
+        let numbers = |name: &str| -> Result<Vec<Option<f64>>> {
+            Ok(df
+                .column(name)
+                .with_context(|| format!("{}: no column {name}", path.display()))?
+                .cast(&DataType::Float64)?
+                .f64()?
+                .iter()
+                .collect())
+        };
+        let (method, mask_source, instructions) = (
+            strings("method")?,
+            strings("mask_source")?,
+            strings("instructions")?,
+        );
+        let (phase, density) = (strings("phase")?, strings("density")?);
+        let (seed, demos, win, regret, variance) = (
+            numbers("seed")?,
+            numbers("demos")?,
+            numbers("win_rate")?,
+            numbers("regret")?,
+            numbers("reward_variance")?,
+        );
+        let mut rows = Vec::with_capacity(df.height());
+        for i in 0..df.height() {
+            let need = |v: Option<f64>, name: &str| {
+                v.filter(|x| x.is_finite()).with_context(|| {
+                    format!(
+                        "{} row {}: {name} is missing or not a number",
+                        path.display(),
+                        i + 1
+                    )
+                })
+            };
+            rows.push(LongRow {
+                method: method[i].clone(),
+                mask_source: mask_source[i].clone(),
+                instructions: instructions[i].clone(),
+                seed: need(seed[i], "seed")? as u64,
+                demos: need(demos[i], "demos")? as u64,
+                phase: phase[i].clone(),
+                density: density[i].clone(),
+                win_rate: need(win[i], "win_rate")?,
+                regret: need(regret[i], "regret")?,
+                reward_variance: variance[i],
+            });
+        }
+        Ok(Some(LongTable { rows }))
+    }
+
+    /// Per seed, the mean of `metric` over the cell's preferences (runs with plain masks only:
+    /// no mask noise, no corrections).
+    fn per_seed(&self, cell: Cell<'_>, metric: Metric) -> BTreeMap<u64, f64> {
+        let mut sums: BTreeMap<u64, (f64, usize)> = BTreeMap::new();
+        for r in self.rows.iter().filter(|r| {
+            r.method == cell.method
+                && matches!(r.mask_source.as_str(), "none" | "oracle" | "llm")
+                && r.instructions == cell.instructions
+                && r.demos == cell.demos
+                && r.phase == cell.phase
+                && cell.density.is_none_or(|d| r.density == d)
+        }) {
+            let v = match metric {
+                Metric::WinRate => Some(r.win_rate),
+                Metric::Regret => Some(r.regret),
+                Metric::RewardVariance => r.reward_variance,
+            };
+            if let Some(v) = v {
+                let e = sums.entry(r.seed).or_default();
+                e.0 += v;
+                e.1 += 1;
+            }
+        }
+        sums.into_iter()
+            .map(|(s, (sum, n))| (s, sum / n as f64))
+            .collect()
+    }
+}
+
+impl LongTable {
+    /// Per common seed, the value of `a` minus the value of `b`.
+    fn difference(&self, a: Cell<'_>, b: Cell<'_>, metric: Metric) -> BTreeMap<u64, f64> {
+        let b = self.per_seed(b, metric);
+        self.per_seed(a, metric)
+            .into_iter()
+            .filter_map(|(s, x)| b.get(&s).map(|y| (s, x - y)))
+            .collect()
+    }
+}
+
+/// The values of two per-seed maps on their common seeds.
+fn paired(a: &BTreeMap<u64, f64>, b: &BTreeMap<u64, f64>) -> (Vec<f64>, Vec<f64>) {
+    a.iter()
+        .filter_map(|(s, x)| b.get(s).map(|y| (*x, *y)))
+        .unzip()
+}
+
+/// The paired ordering "a above b": mean difference, its 90% t interval, seeds, verdict.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ordering {
+    /// Mean over seeds of a - b.
+    pub diff: f64,
+    /// The 90% two-sided t interval of the mean difference.
+    pub interval: (f64, f64),
+    /// Matched seeds.
+    pub seeds: usize,
+    /// Holds when the interval lies above 0, does not hold when below.
+    pub verdict: Verdict,
+}
+
+/// The paired one-sided t test at 0.05 of "a above b" (`None` for fewer than 2 matched pairs).
+pub fn ordering(a: &[f64], b: &[f64]) -> Option<Ordering> {
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let n = d.len();
+    if n < 2 {
+        return None;
+    }
+    let m = mean(&d);
+    let half = t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64) * std_dev(&d) / (n as f64).sqrt();
+    let (lo, hi) = (m - half, m + half);
+    let verdict = if lo > 0.0 {
+        Verdict::Holds
+    } else if hi < 0.0 {
+        Verdict::DoesNotHold
+    } else {
+        Verdict::NotMeasured
+    };
+    Some(Ordering {
+        diff: m,
+        interval: (lo, hi),
+        seeds: n,
+        verdict,
+    })
+}
+
+/// mean(a) / mean(b) - 1 over seeds, with its 90% paired bootstrap interval (`None` for fewer
+/// than 2 matched pairs).
+pub fn relative_change(a: &[f64], b: &[f64]) -> Option<(f64, (f64, f64))> {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return None;
+    }
+    let of = |idx: &[usize]| {
+        let (sa, sb) = idx
+            .iter()
+            .fold((0.0, 0.0), |(x, y), i| (x + a[*i], y + b[*i]));
+        sa / sb - 1.0
+    };
+    let all: Vec<usize> = (0..n).collect();
+    let draws: Vec<f64> = efficiency::resamples(n).iter().map(|i| of(i)).collect();
+    Some((of(&all), efficiency::interval(draws, |x| *x)))
+}
+
+/// Holds when `interval` contains `paper`; otherwise does not hold, with the side.
+fn contains(interval: (f64, f64), paper: f64) -> (Verdict, &'static str) {
+    if interval.0 <= paper && paper <= interval.1 {
+        (Verdict::Holds, "")
+    } else if interval.0 > paper {
+        (Verdict::DoesNotHold, "; above the paper's value")
+    } else {
+        (Verdict::DoesNotHold, "; below the paper's value")
+    }
+}
+
+fn signed(x: f64) -> String {
+    format!("{x:+.3}")
+}
+
+fn percent(x: f64) -> String {
+    format!("{:+.1}%", 100.0 * x)
+}
+
+fn ordering_text(o: &Ordering) -> String {
+    ordering_text_with(o, signed)
+}
+
+fn ordering_text_with(o: &Ordering, number: fn(f64) -> String) -> String {
+    format!(
+        "{} [{}, {}], {} seeds",
+        number(o.diff),
+        number(o.interval.0),
+        number(o.interval.1),
+        o.seeds
+    )
+}
+
+/// Reward variances are small (1e-3 and below): three significant digits.
+fn scientific(x: f64) -> String {
+    format!("{x:+.2e}")
+}
+
+/// Where a method's runs are missing.
+fn missing(what: &str) -> (String, Verdict) {
+    (format!("not committed: {what}"), Verdict::NotMeasured)
+}
+
+fn phase_text(phase: &str) -> &'static str {
+    match phase {
+        "pretrain" => "train, after pretraining",
+        "zero_shot" => "test, zero-shot",
+        _ => "test, fine-tuned",
+    }
+}
+
+/// The results directories `claims` reads, relative to the results root.
+pub const SOURCES: [&str; 5] = ["rq1", "rq1-demos", "rq2", "rq3", "table1"];
+
+/// Every claim, checked against the results under `root` (`results/`).
+pub fn claims(root: &Path) -> Result<Vec<Claim>> {
+    let mut out = Vec::new();
+    let table = |name: &str| LongTable::read(&root.join(name));
+    rq1_orderings(table("rq1")?.as_ref(), &mut out);
+    rq1_efficiency(
+        &root.join("rq1-demos"),
+        table("rq1-demos")?.as_ref(),
+        &mut out,
+    )?;
+    rq2(table("rq2")?.as_ref(), &mut out);
+    table1(&root.join("table1/table1.json"), &mut out)?;
+    rq3(table("rq3")?.as_ref(), &mut out);
+    Ok(out)
+}
+
+const RQ1_DEMOS: u64 = 10;
+const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
+const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
+
+fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
+    // The largest relative advantage over LC-RL among the Fig. 3 cells ("up to 15%").
+    let mut best: Option<(f64, (f64, f64), String, usize)> = None;
+    for masked in ["masked-oracle", "masked-llm"] {
+        for phase in FIG3_PHASES {
+            for density in DENSITIES {
+                let claim = format!(
+                    "{} above LC-RL: {}, {density} preferences, {RQ1_DEMOS} demonstrations",
+                    paper_name(masked),
+                    phase_text(phase)
+                );
+                let (value, verdict) = match t {
+                    None => missing("rq1"),
+                    Some(t) => {
+                        let cell = |m| Cell {
+                            density: Some(density),
+                            ..Cell::new(m, RQ1_DEMOS, phase)
+                        };
+                        let (a, b) = paired(
+                            &t.per_seed(cell(masked), Metric::WinRate),
+                            &t.per_seed(cell("lcrl"), Metric::WinRate),
+                        );
+                        if let Some((r, iv)) = relative_change(&a, &b)
+                            && best.as_ref().is_none_or(|x| r > x.0)
+                        {
+                            best = Some((r, iv, claim.clone(), a.len()));
+                        }
+                        match ordering(&a, &b) {
+                            Some(o) => (ordering_text(&o), o.verdict),
+                            None => missing(&format!("{masked} and lcrl on 2 matched seeds")),
+                        }
+                    }
+                };
+                out.push(Claim {
+                    section: "RQ1",
+                    claim,
+                    paper: "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks".into(),
+                    value,
+                    verdict,
+                    source: "rq1".into(),
+                });
+            }
+        }
+    }
+    let (value, verdict) = match best {
+        None => missing("rq1"),
+        Some((r, iv, cell, n)) => {
+            let (v, side) = contains(iv, 0.15);
+            (
+                format!(
+                    "largest: {} [{}, {}], {n} seeds ({cell}){side}",
+                    percent(r),
+                    percent(iv.0),
+                    percent(iv.1)
+                ),
+                v,
+            )
+        }
+    };
+    out.push(Claim {
+        section: "RQ1",
+        claim: "Largest relative win-rate advantage of Masked IRL over LC-RL among the Fig. 3 cells above".into(),
+        paper: "\"outperforms prior language-conditioned IRL methods by up to 15%\"".into(),
+        value,
+        verdict,
+        source: "rq1".into(),
+    });
+}
+
+fn factor_text(f: DataFactor) -> String {
+    f.to_string()
+}
+
+fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Result<()> {
+    let runs = if dir.join("runs").is_dir() {
+        let (runs, bad) = load_results(dir)?;
+        if let Some((p, why)) = bad.first() {
+            bail!("{}: {why}", p.display());
+        }
+        runs
+    } else {
+        Vec::new()
+    };
+    let e = efficiency::sample_efficiency(&efficiency::curves(&runs));
+    for (baseline, paper_value, paper) in [
+        (
+            "lcrl",
+            4.7,
+            "\"up to 4.7 times more [demonstrations] for LC-RL\" (4.7x)",
+        ),
+        (
+            "explicit-oracle",
+            4.0 / 3.0,
+            "\"up to 33% more for Explicit Mask\" (1.33x)",
+        ),
+    ] {
+        let row = e.factors.iter().find(|f| {
+            f.phase == "pretrain"
+                && f.target == paper_name("masked-oracle")
+                && f.baseline == paper_name(baseline)
+        });
+        let (value, verdict) = match row {
+            None => missing("rq1-demos curves of 3 or more demonstration counts"),
+            Some(f) => {
+                let (lo, hi) = f.interval;
+                let bound = |d: DataFactor| match d {
+                    DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
+                    DataFactor::MoreThan(_) => f64::INFINITY,
+                };
+                let (lo_v, hi_v) = (
+                    match lo {
+                        DataFactor::AtMost(_) => 0.0,
+                        d => bound(d),
+                    },
+                    bound(hi),
+                );
+                let (v, side) = contains((lo_v, hi_v), paper_value);
+                (
+                    format!(
+                        "{} [{}, {}], {} seeds{side}",
+                        factor_text(f.factor),
+                        factor_text(lo),
+                        factor_text(hi),
+                        f.seeds
+                    ),
+                    v,
+                )
+            }
+        };
+        out.push(Claim {
+            section: "RQ1",
+            claim: format!(
+                "Data factor of {} against Masked IRL (Oracle) at 5 demonstrations, train",
+                paper_name(baseline)
+            ),
+            paper: paper.into(),
+            value,
+            verdict,
+            source: "rq1-demos".into(),
+        });
+    }
+    for phase in FIG3_PHASES {
+        let (value, verdict) = match t {
+            None => missing("rq1-demos"),
+            Some(t) => {
+                // Per seed: (Masked IRL (LLM) - Explicit Mask (LLM)) at 50 minus at 1.
+                let gap = |demos| {
+                    t.difference(
+                        Cell::new("masked-llm", demos, phase),
+                        Cell::new("explicit-llm", demos, phase),
+                        Metric::WinRate,
+                    )
+                };
+                let (g50, g1) = paired(&gap(50), &gap(1));
+                match ordering(&g50, &g1) {
+                    Some(o) => (ordering_text(&o), o.verdict),
+                    None => missing(
+                        "masked-llm and explicit-llm at 1 and 50 demonstrations on 2 matched seeds",
+                    ),
+                }
+            }
+        };
+        out.push(Claim {
+            section: "RQ1",
+            claim: format!(
+                "Explicit Mask (LLM) falls further behind Masked IRL (LLM) from 1 to 50 demonstrations ({}): the gap at 50 minus the gap at 1",
+                phase_text(phase)
+            ),
+            paper: "\"Explicit masking with LLM masks performs poorly, especially as the number of demonstrations increases\"".into(),
+            value,
+            verdict,
+            source: "rq1-demos".into(),
+        });
+    }
+    Ok(())
+}
+
+fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
+    let test = "finetuned";
+    let cell = |method, instructions| Cell {
+        instructions,
+        ..Cell::new(method, RQ1_DEMOS, test)
+    };
+    for method in ["lcrl", "explicit-llm", "masked-llm"] {
+        let (value, verdict) = match t {
+            None => missing("rq2"),
+            Some(t) => {
+                let (a, b) = paired(
+                    &t.per_seed(cell(method, "disambiguated"), Metric::WinRate),
+                    &t.per_seed(cell(method, "ambiguous"), Metric::WinRate),
+                );
+                match ordering(&a, &b) {
+                    Some(o) => (ordering_text(&o), o.verdict),
+                    None => missing(&format!("{method} AI and DI on 2 matched seeds")),
+                }
+            }
+        };
+        out.push(Claim {
+            section: "RQ2",
+            claim: format!(
+                "{}: disambiguated above ambiguous instructions, test after fine-tuning",
+                paper_name(method)
+            ),
+            paper: "\"On test preferences, using disambiguated language improves performance for all methods\"".into(),
+            value,
+            verdict,
+            source: "rq2".into(),
+        });
+    }
+    let (value, verdict) = match t {
+        None => missing("rq2"),
+        Some(t) => {
+            let (a, b) = paired(
+                &t.per_seed(cell("masked-llm", "disambiguated"), Metric::WinRate),
+                &t.per_seed(cell("lcrl", "ambiguous"), Metric::WinRate),
+            );
+            match relative_change(&a, &b) {
+                Some((r, iv)) => {
+                    let (v, side) = contains(iv, 0.214);
+                    (
+                        format!(
+                            "{} [{}, {}], {} seeds (absolute {}){side}",
+                            percent(r),
+                            percent(iv.0),
+                            percent(iv.1),
+                            a.len(),
+                            signed(mean(&a) - mean(&b))
+                        ),
+                        v,
+                    )
+                }
+                None => missing("masked-llm DI and lcrl AI on 2 matched seeds"),
+            }
+        }
+    };
+    out.push(Claim {
+        section: "RQ2",
+        claim: "Masked IRL (LLM) with disambiguated instructions against LC-RL with ambiguous ones: relative win rate, test after fine-tuning".into(),
+        paper: "\"21.4% higher average win rate than LC-RL trained with ambiguous instructions\"".into(),
+        value,
+        verdict,
+        source: "rq2".into(),
+    });
+}
+
+fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
+    let rows: Option<serde_json::Value> = if path.is_file() {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        Some(serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?)
+    } else {
+        None
+    };
+    for (instructions, source, f1, se) in [
+        ("clear", "recorded GPT-4o (release)", 0.882, 0.010),
+        (
+            "disambiguated",
+            "recorded GPT-5 + GPT-4o (release)",
+            0.783,
+            0.009,
+        ),
+        ("ambiguous", "recorded GPT-4o (release)", 0.670, 0.005),
+    ] {
+        let want = format!("{instructions}, RQ2 preferences");
+        let found = rows.as_ref().and_then(|v| {
+            v["masks"].as_array()?.iter().find(|r| {
+                r["source"].as_str() == Some(source) && r["instructions"].as_str() == Some(&want)
+            })
+        });
+        let (value, verdict) = match found.and_then(|r| {
+            Some((
+                r["f1"].as_f64()?,
+                r["precision"].as_f64()?,
+                r["recall"].as_f64()?,
+                r["masks"].as_u64()?,
+            ))
+        }) {
+            None => missing(&format!("table1 row {source:?}, {want:?}")),
+            Some((ours, precision, recall, masks)) => {
+                let verdict = if (ours - f1).abs() <= 2.0 * se {
+                    Verdict::Holds
+                } else {
+                    Verdict::DoesNotHold
+                };
+                (
+                    format!(
+                        "{ours:.3} (precision {precision:.3}, recall {recall:.3}; {masks} masks, one recorded round; {} from the paper's)",
+                        signed(ours - f1)
+                    ),
+                    verdict,
+                )
+            }
+        };
+        out.push(Claim {
+            section: "Table I",
+            claim: format!(
+                "F1 of the LLM's state masks from {instructions} instructions ({source})"
+            ),
+            paper: format!("{f1:.3} ± {se:.3} ({instructions} row, RQ2's preferences)"),
+            value,
+            verdict,
+            source: "table1".into(),
+        });
+    }
+    Ok(())
+}
+
+fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
+    const DEMOS: u64 = 24;
+    let phase = "zero_shot";
+    let baselines = ["lcrl", "explicit-oracle", "explicit-llm"];
+    for masked in ["masked-oracle", "masked-llm"] {
+        for (metric, what, higher) in [
+            (Metric::WinRate, "highest win rate", true),
+            (Metric::RewardVariance, "lowest reward variance", false),
+        ] {
+            let (value, verdict) = match t {
+                None => missing("rq3"),
+                Some(t) => {
+                    let mine = t.per_seed(Cell::new(masked, DEMOS, phase), metric);
+                    let tests: Vec<(String, Option<Ordering>)> = baselines
+                        .iter()
+                        .map(|b| {
+                            let theirs = t.per_seed(Cell::new(b, DEMOS, phase), metric);
+                            let (a, c) = paired(&mine, &theirs);
+                            let o = if higher {
+                                ordering(&a, &c)
+                            } else {
+                                ordering(&c, &a)
+                            };
+                            (paper_name(b).to_string(), o)
+                        })
+                        .collect();
+                    if tests.iter().any(|(_, o)| o.is_none()) {
+                        missing(&format!("{masked} and every baseline on 2 matched seeds"))
+                    } else {
+                        let tests: Vec<(String, Ordering)> =
+                            tests.into_iter().map(|(n, o)| (n, o.unwrap())).collect();
+                        let verdict =
+                            if tests.iter().any(|(_, o)| o.verdict == Verdict::DoesNotHold) {
+                                Verdict::DoesNotHold
+                            } else if tests.iter().all(|(_, o)| o.verdict == Verdict::Holds) {
+                                Verdict::Holds
+                            } else {
+                                Verdict::NotMeasured
+                            };
+                        let number = if higher { signed } else { scientific };
+                        let text: Vec<String> = tests
+                            .iter()
+                            .map(|(n, o)| format!("vs {n}: {}", ordering_text_with(o, number)))
+                            .collect();
+                        (text.join("; "), verdict)
+                    }
+                }
+            };
+            out.push(Claim {
+                section: "RQ3",
+                claim: format!(
+                    "{} has the {what} of all methods, real robot, zero-shot on the test preferences{}",
+                    paper_name(masked),
+                    if higher { "" } else { " (baseline minus it)" }
+                ),
+                paper: format!("\"Masked IRL achieves higher average win rates and lower reward variance than all baselines\" ({what})"),
+                value,
+                verdict,
+                source: "rq3".into(),
+            });
+        }
+    }
+    for (masked, paper_value) in [("masked-oracle", -0.594), ("masked-llm", -0.448)] {
+        let (value, verdict) = match t {
+            None => missing("rq3"),
+            Some(t) => {
+                let (a, b) = paired(
+                    &t.per_seed(Cell::new(masked, DEMOS, phase), Metric::Regret),
+                    &t.per_seed(Cell::new("lcrl", DEMOS, phase), Metric::Regret),
+                );
+                match relative_change(&a, &b) {
+                    Some((r, iv)) => {
+                        let (v, side) = contains(iv, paper_value);
+                        (
+                            format!(
+                                "{} [{}, {}], {} seeds{side}",
+                                percent(r),
+                                percent(iv.0),
+                                percent(iv.1),
+                                a.len()
+                            ),
+                            v,
+                        )
+                    }
+                    None => missing(&format!("{masked} and lcrl on 2 matched seeds")),
+                }
+            }
+        };
+        out.push(Claim {
+            section: "RQ3",
+            claim: format!(
+                "Regret of {} relative to LC-RL, real robot, zero-shot on the test preferences",
+                paper_name(masked)
+            ),
+            paper: format!(
+                "{:.1}% (\"59.4% and 44.8% lower average reward regret\")",
+                100.0 * paper_value
+            ),
+            value,
+            verdict,
+            source: "rq3".into(),
+        });
+    }
+}
+
+/// `results/CLAIMS.md`: the rules and one table of every claim.
+pub fn markdown(claims: &[Claim]) -> String {
+    let mut md = String::from("# The paper's claims, checked\n\n");
+    md.push_str(
+        "Written by `mirl claims` from the committed results (`results/`); a test regenerates it and fails when it differs. \
+         Values are over seeds, paired where the seeds match (every run of a comparison shares its seeds).\n\n\
+         Rules:\n\
+         - **Orderings** (\"A above B\"): per seed, the difference of the mean win rates (or the metric named); one-sided paired t test at 0.05. \
+         *holds*: the 90% two-sided t interval of the mean difference (shown) lies above 0; *does not hold*: below 0; \
+         otherwise *not measured at this scale* (these seeds do not separate the two).\n\
+         - **Numbers** (relative changes, data factors): 90% paired bootstrap interval over seeds (every resample for up to 6 seeds). \
+         *holds*: the interval contains the paper's value; otherwise *does not hold*, with the side. Relative changes are mean(A) / mean(B) - 1.\n\
+         - **Table I F1**: the release's recorded masks are one round, so the value has no interval; *holds*: within 2 of the paper's standard errors.\n\
+         - Results not committed, or fewer than 2 matched seeds: *not measured at this scale*, naming what is missing.\n\n",
+    );
+    md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
+    for (i, c) in claims.iter().enumerate() {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | **{}** | `results/{}` |",
+            i + 1,
+            c.section,
+            c.claim,
+            c.paper.replace('|', "\\|"),
+            c.value,
+            c.verdict.name(),
+            c.source
+        );
+    }
+    let count = |v| claims.iter().filter(|c| c.verdict == v).count();
+    let _ = writeln!(
+        md,
+        "\n{} claims: {} hold, {} do not hold, {} not measured at this scale.",
+        claims.len(),
+        count(Verdict::Holds),
+        count(Verdict::DoesNotHold),
+        count(Verdict::NotMeasured)
+    );
+    md
+}
+
+/// `mirl claims`: checks every claim against `root` and writes the table to `out` (through a
+/// temporary file); returns the Markdown.
+pub fn write_claims(root: &Path, out: &Path) -> Result<String> {
+    if !root.is_dir() {
+        bail!("{} is not a results directory", root.display());
+    }
+    let md = markdown(&claims(root)?);
+    mirl_learn::write_atomically(out, md.as_bytes())
+        .with_context(|| format!("writing {}", out.display()))?;
+    Ok(md)
+}
+
+/// The default output of `mirl claims`: `ROOT/CLAIMS.md`.
+pub fn default_out(root: &Path) -> PathBuf {
+    root.join("CLAIMS.md")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orderings_hold_fail_or_are_unresolved_by_the_t_interval() {
+        let o = ordering(&[0.8, 0.81, 0.79], &[0.7, 0.72, 0.69]).unwrap();
+        assert_eq!(o.verdict, Verdict::Holds);
+        assert!((o.diff - 0.0966667).abs() < 1e-6);
+        // t(0.95, 2) = 2.92: a 3-seed difference of mean 0.01 and sd 0.01 is not resolved.
+        let o = ordering(&[0.71, 0.72, 0.70], &[0.70, 0.70, 0.70]).unwrap();
+        assert_eq!(o.verdict, Verdict::NotMeasured);
+        assert!(o.interval.0 < 0.0 && o.interval.1 > 0.0);
+        let o = ordering(&[0.6, 0.61, 0.6], &[0.7, 0.7, 0.72]).unwrap();
+        assert_eq!(o.verdict, Verdict::DoesNotHold);
+        assert!(ordering(&[0.6], &[0.5]).is_none());
+    }
+
+    #[test]
+    fn relative_changes_carry_a_paired_bootstrap_interval() {
+        let (r, (lo, hi)) = relative_change(&[0.6, 0.66, 0.63], &[0.5, 0.55, 0.52]).unwrap();
+        assert!((r - (1.89 / 1.57 - 1.0)).abs() < 1e-12);
+        assert!(lo <= r && r <= hi && lo > 0.15 && hi < 0.25, "{lo} {hi}");
+        assert_eq!(contains((lo, hi), 0.2).0, Verdict::Holds);
+        assert_eq!(
+            contains((lo, hi), 0.3),
+            (Verdict::DoesNotHold, "; below the paper's value")
+        );
+        assert_eq!(
+            contains((lo, hi), 0.1),
+            (Verdict::DoesNotHold, "; above the paper's value")
+        );
+    }
+
+    #[test]
+    fn a_missing_results_root_names_every_claim_not_measured() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = claims(dir.path()).unwrap();
+        assert!(c.len() >= 25, "{}", c.len());
+        assert!(
+            c.iter().all(|c| c.verdict == Verdict::NotMeasured),
+            "{c:#?}"
+        );
+        assert!(c.iter().all(|c| c.value.starts_with("not committed")));
+    }
+}
