@@ -102,6 +102,9 @@ struct Cell<'a> {
     phase: &'a str,
     /// A density class, or every preference of the phase.
     density: Option<&'a str>,
+    /// Runs whose LLM masks carry the scenario's corrections (`llm_corrected`) instead of
+    /// plain masks.
+    corrected: bool,
 }
 
 impl<'a> Cell<'a> {
@@ -112,6 +115,7 @@ impl<'a> Cell<'a> {
             demos,
             phase,
             density: None,
+            corrected: false,
         }
     }
 }
@@ -193,7 +197,11 @@ impl LongTable {
         let mut sums: BTreeMap<u64, (f64, usize)> = BTreeMap::new();
         for r in self.rows.iter().filter(|r| {
             r.method == cell.method
-                && matches!(r.mask_source.as_str(), "none" | "oracle" | "llm")
+                && if cell.corrected {
+                    r.mask_source == crate::labels::CORRECTED_LLM_MASKS
+                } else {
+                    matches!(r.mask_source.as_str(), "none" | "oracle" | "llm")
+                }
                 && r.instructions == cell.instructions
                 && r.demos == cell.demos
                 && r.phase == cell.phase
@@ -776,8 +784,116 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     }
 }
 
-/// `results/CLAIMS.md`: the rules and one table of every claim.
-pub fn markdown(claims: &[Claim]) -> String {
+/// A measurement beyond the paper's claims, read from the committed results.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Finding {
+    /// What is measured.
+    pub finding: String,
+    /// The value with its uncertainty (or what is missing).
+    pub value: String,
+    /// The results directories.
+    pub source: String,
+}
+
+/// The demonstration counts the corrected-mask runs are compared at.
+const CUP_DEMOS: [u64; 4] = [1, 5, 10, 50];
+
+/// How much restoring the cup's R20 in the GPT-4o masks (`results/rq1-cup`) moves the two LLM-mask
+/// methods against their uncorrected runs and their oracle-mask counterparts
+/// (`results/rq1-demos`), per demonstration count and phase, paired over seeds.
+pub fn findings(root: &Path) -> Result<Vec<Finding>> {
+    let cup = LongTable::read(&root.join("rq1-cup"))?;
+    let grid = LongTable::read(&root.join("rq1-demos"))?;
+    let mut out = Vec::new();
+    for (llm, oracle) in [
+        ("masked-llm", "masked-oracle"),
+        ("explicit-llm", "explicit-oracle"),
+    ] {
+        for demos in CUP_DEMOS {
+            for phase in FIG3_PHASES {
+                let finding = format!(
+                    "{} with R20 restored, {demos} demonstrations, {}: gain over the uncorrected masks; share of the gap to {} closed",
+                    paper_name(llm),
+                    phase_text(phase),
+                    paper_name(oracle)
+                );
+                let value = match (&cup, &grid) {
+                    (Some(cup), Some(grid)) => {
+                        let fixed = cup.per_seed(
+                            Cell {
+                                corrected: true,
+                                ..Cell::new(llm, demos, phase)
+                            },
+                            Metric::WinRate,
+                        );
+                        let plain = grid.per_seed(Cell::new(llm, demos, phase), Metric::WinRate);
+                        let best = grid.per_seed(Cell::new(oracle, demos, phase), Metric::WinRate);
+                        let seeds: Vec<u64> = fixed
+                            .keys()
+                            .filter(|s| plain.contains_key(s) && best.contains_key(s))
+                            .copied()
+                            .collect();
+                        let pick = |m: &BTreeMap<u64, f64>| -> Vec<f64> {
+                            seeds.iter().map(|s| m[s]).collect()
+                        };
+                        let (f, p, o) = (pick(&fixed), pick(&plain), pick(&best));
+                        match ordering(&f, &p) {
+                            None => format!(
+                                "not committed: corrected, uncorrected and oracle runs on 2 matched seeds ({} now)",
+                                seeds.len()
+                            ),
+                            Some(gain) if mean(&o) - mean(&p) < 0.01 => format!(
+                                "gain {} ({}); no gap to close (oracle {:.3}, uncorrected {:.3})",
+                                ordering_text(&gain),
+                                gain.verdict.name(),
+                                mean(&o),
+                                mean(&p)
+                            ),
+                            Some(gain) => {
+                                let share = |idx: &[usize]| {
+                                    let m = |v: &[f64]| idx.iter().map(|i| v[*i]).sum::<f64>();
+                                    (m(&f) - m(&p)) / (m(&o) - m(&p))
+                                };
+                                let all: Vec<usize> = (0..seeds.len()).collect();
+                                let draws: Vec<f64> = efficiency::resamples(seeds.len())
+                                    .iter()
+                                    .map(|i| share(i))
+                                    .collect();
+                                let (lo, hi) = efficiency::interval(draws, |x| *x);
+                                format!(
+                                    "gain {} ({}); gap closed {} [{}, {}] (uncorrected {:.3}, corrected {:.3}, oracle {:.3})",
+                                    ordering_text(&gain),
+                                    gain.verdict.name(),
+                                    percent_plain(share(&all)),
+                                    percent_plain(lo),
+                                    percent_plain(hi),
+                                    mean(&p),
+                                    mean(&f),
+                                    mean(&o)
+                                )
+                            }
+                        }
+                    }
+                    (None, _) => "not committed: rq1-cup".into(),
+                    (_, None) => "not committed: rq1-demos".into(),
+                };
+                out.push(Finding {
+                    finding,
+                    value,
+                    source: "rq1-cup, rq1-demos".into(),
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn percent_plain(x: f64) -> String {
+    format!("{:.0}%", 100.0 * x)
+}
+
+/// `results/CLAIMS.md`: the rules and one table of every claim, then the findings beyond them.
+pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
     let mut md = String::from("# The paper's claims, checked\n\n");
     md.push_str(
         "Written by `mirl claims` from the committed results (`results/`); a test regenerates it and fails when it differs. \
@@ -814,6 +930,26 @@ pub fn markdown(claims: &[Claim]) -> String {
         count(Verdict::DoesNotHold),
         count(Verdict::NotMeasured)
     );
+    if !findings.is_empty() {
+        md.push_str(
+            "\n## Beyond the paper: the GPT-4o masks with the cup's R20 restored\n\n\
+             The release's GPT-4o masks leave out R20, the one state dimension the cup feature reads, in 149 of the 162 preferences that weight it \
+             (`results/table1`). `results/rq1-cup` restores it (`[[training.llm_mask_corrections]]`) and pairs by seed with `results/rq1-demos`. \
+             Gain: corrected minus uncorrected win rate, mean over seeds with its 90% paired t interval (and the ordering's verdict by the rule above). \
+             Gap closed: (corrected - uncorrected) / (oracle - uncorrected) of the seed means, with a 90% paired bootstrap interval.\n\n\
+             | # | finding | this harness | from |\n|---|---|---|---|\n",
+        );
+        for (i, f) in findings.iter().enumerate() {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | `results/{}` |",
+                i + 1,
+                f.finding,
+                f.value,
+                f.source.replace(", ", "`, `results/")
+            );
+        }
+    }
     md
 }
 
@@ -823,7 +959,7 @@ pub fn write_claims(root: &Path, out: &Path) -> Result<String> {
     if !root.is_dir() {
         bail!("{} is not a results directory", root.display());
     }
-    let md = markdown(&claims(root)?);
+    let md = markdown(&claims(root)?, &findings(root)?);
     mirl_learn::write_atomically(out, md.as_bytes())
         .with_context(|| format!("writing {}", out.display()))?;
     Ok(md)
@@ -878,5 +1014,65 @@ mod tests {
             "{c:#?}"
         );
         assert!(c.iter().all(|c| c.value.starts_with("not committed")));
+    }
+
+    fn write_long(dir: &Path, rows: &[(&str, &str, u64, u64, &str, f64)]) {
+        let tables = dir.join("tables");
+        std::fs::create_dir_all(&tables).unwrap();
+        let mut text = String::from(
+            "run_id,method,mask_source,instructions,lambda,false_positive,false_negative,seed,demos,phase,preference,density,win_rate,regret,reward_variance\n",
+        );
+        for (method, source, seed, demos, phase, win) in rows {
+            text += &format!(
+                "x,{method},{source},clear,,,,{seed},{demos},{phase},1_0_0_0_0,sparse,{win},0.1,\n"
+            );
+        }
+        std::fs::write(tables.join("runs_long.csv"), text).unwrap();
+    }
+
+    #[test]
+    fn the_cup_findings_pair_corrected_uncorrected_and_oracle_runs_by_seed() {
+        let root = tempfile::tempdir().unwrap();
+        let mut grid = Vec::new();
+        let mut cup = Vec::new();
+        for (seed, (plain, fixed, oracle)) in [
+            (1, (0.60, 0.66, 0.70)),
+            (2, (0.62, 0.67, 0.72)),
+            (3, (0.61, 0.67, 0.71)),
+        ] {
+            grid.push(("masked-llm", "llm", seed, 10, "pretrain", plain));
+            grid.push(("masked-oracle", "oracle", seed, 10, "pretrain", oracle));
+            cup.push(("masked-llm", "llm_corrected", seed, 10, "pretrain", fixed));
+        }
+        // A seed without its pair is left out.
+        cup.push(("masked-llm", "llm_corrected", 4, 10, "pretrain", 0.9));
+        write_long(&root.path().join("rq1-demos"), &grid);
+        write_long(&root.path().join("rq1-cup"), &cup);
+        let f = findings(root.path()).unwrap();
+        let row = f
+            .iter()
+            .find(|f| {
+                f.finding
+                    .starts_with("Masked IRL (LLM) with R20 restored, 10 demonstrations, train")
+            })
+            .unwrap();
+        // Gain 0.0567 over 3 seeds; gap closed (2.00 - 1.83) / (2.13 - 1.83) = 57%.
+        assert!(row.value.starts_with("gain +0.057 ["), "{}", row.value);
+        assert!(row.value.contains("3 seeds (holds)"), "{}", row.value);
+        assert!(row.value.contains("gap closed 57% ["), "{}", row.value);
+        assert!(
+            row.value
+                .contains("uncorrected 0.610, corrected 0.667, oracle 0.710"),
+            "{}",
+            row.value
+        );
+        let other = f
+            .iter()
+            .find(|f| {
+                f.finding
+                    .starts_with("Masked IRL (LLM) with R20 restored, 50 demonstrations")
+            })
+            .unwrap();
+        assert!(other.value.starts_with("not committed"), "{}", other.value);
     }
 }

@@ -45,7 +45,10 @@ fn the_committed_claims_table_is_regenerated_from_the_committed_results() {
 fn bad_results_are_named_by_file_and_row() {
     let tmp = tempfile::tempdir().unwrap();
     let e = fails(&mirl(&["claims", "--results", s(&tmp.path().join("nope"))]));
-    assert!(e.contains("nope") && e.contains("not a results directory"), "{e}");
+    assert!(
+        e.contains("nope") && e.contains("not a results directory"),
+        "{e}"
+    );
     let tables = tmp.path().join("rq1/tables");
     std::fs::create_dir_all(&tables).unwrap();
     std::fs::write(
@@ -56,7 +59,13 @@ fn bad_results_are_named_by_file_and_row() {
     )
     .unwrap();
     let out = tmp.path().join("CLAIMS.md");
-    let e = fails(&mirl(&["claims", "--results", s(tmp.path()), "--out", s(&out)]));
+    let e = fails(&mirl(&[
+        "claims",
+        "--results",
+        s(tmp.path()),
+        "--out",
+        s(&out),
+    ]));
     assert!(
         e.contains("rq1/tables/runs_long.csv row 2: win_rate is missing"),
         "{e}"
@@ -64,6 +73,15 @@ fn bad_results_are_named_by_file_and_row() {
     assert!(!out.exists(), "a failed check wrote its output");
     // Without any results every claim reads "not measured".
     std::fs::remove_dir_all(tmp.path().join("rq1")).unwrap();
-    let stdout = ok(&mirl(&["claims", "--results", s(tmp.path()), "--out", s(&out)]));
-    assert!(stdout.contains("0 hold, 0 do not hold, 30 not measured"), "{stdout}");
+    let stdout = ok(&mirl(&[
+        "claims",
+        "--results",
+        s(tmp.path()),
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        stdout.contains("0 hold, 0 do not hold, 30 not measured"),
+        "{stdout}"
+    );
 }
