@@ -812,8 +812,9 @@ pub fn findings(root: &Path) -> Result<Vec<Finding>> {
         for demos in CUP_DEMOS {
             for phase in FIG3_PHASES {
                 let finding = format!(
-                    "{} with R20 restored, {demos} demonstrations, {}: gain over the uncorrected masks; share of the gap to {} closed",
+                    "{} with R20 restored, {demos} demonstration{}, {}: gain over the uncorrected masks; share of the gap to {} closed",
                     paper_name(llm),
+                    if demos == 1 { "" } else { "s" },
                     phase_text(phase),
                     paper_name(oracle)
                 );
