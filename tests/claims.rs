@@ -59,13 +59,8 @@ fn bad_results_are_named_by_file_and_row() {
     )
     .unwrap();
     let out = tmp.path().join("CLAIMS.md");
-    let e = fails(&mirl(&[
-        "claims",
-        "--results",
-        s(tmp.path()),
-        "--out",
-        s(&out),
-    ]));
+    let claims = || mirl(&["claims", "--results", s(tmp.path()), "--out", s(&out)]);
+    let e = fails(&claims());
     assert!(
         e.contains("rq1/tables/runs_long.csv row 2: win_rate is missing"),
         "{e}"
@@ -73,13 +68,7 @@ fn bad_results_are_named_by_file_and_row() {
     assert!(!out.exists(), "a failed check wrote its output");
     // Without any results every claim reads "not measured".
     std::fs::remove_dir_all(tmp.path().join("rq1")).unwrap();
-    let stdout = ok(&mirl(&[
-        "claims",
-        "--results",
-        s(tmp.path()),
-        "--out",
-        s(&out),
-    ]));
+    let stdout = ok(&claims());
     assert!(
         stdout.contains("0 hold, 0 do not hold, 30 not measured"),
         "{stdout}"

@@ -2,7 +2,7 @@
 //! resuming after a kill, corrupt result files, bad input.
 
 mod common;
-use common::{fails, mirl, ok, s};
+use common::{fails, mirl, ok, s, sweep};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -311,13 +311,7 @@ fn every_registered_method_reaches_the_tables_and_figures() {
     )
     .unwrap();
     let out = tmp.path().join("results");
-    ok(&mirl(&[
-        "sweep",
-        "--scenario",
-        s(&scenario),
-        "--out",
-        s(&out),
-    ]));
+    ok(&sweep(&scenario, &out));
     let md = read(&out.join("summary.md"));
     let svg = read(&out.join("figures/demos.svg"));
     let with_masks = std::env::var("MIRL_REFERENCE_DATA").is_ok();
@@ -496,24 +490,18 @@ fn corrected_llm_masks_train_as_the_oracle_when_they_restore_what_it_marks() {
     let head = head.replace("no-such-masks.json", "no-cup.json");
     let (training, settings) = head.split_once("[training.settings]").unwrap();
     let fix = "[[training.llm_mask_corrections]]\nfeature = \"coffee\"\nrelevant = [\"R20\"]\n\n";
-    let sweep =
+    let sweep_table =
         "[sweep]\nmethods = [\"explicit-oracle\", \"explicit-llm\"]\nseeds = [1]\ndemos = [2]\n";
     let rows = |corrected: bool| {
         let scenario = tmp.path().join(format!("fix-{corrected}.toml"));
         let fix = if corrected { fix } else { "" };
         std::fs::write(
             &scenario,
-            format!("{training}{fix}[training.settings]{settings}{sweep}"),
+            format!("{training}{fix}[training.settings]{settings}{sweep_table}"),
         )
         .unwrap();
         let out = tmp.path().join(format!("out-{corrected}"));
-        ok(&mirl(&[
-            "sweep",
-            "--scenario",
-            s(&scenario),
-            "--out",
-            s(&out),
-        ]));
+        ok(&sweep(&scenario, &out));
         let long = read(&out.join("tables/runs_long.csv"));
         let md = read(&out.join("summary.md"));
         // Per method: the rows from the seed on (phase, preference, numbers).
@@ -660,13 +648,7 @@ fn bad_sweeps_are_named() {
     assert!(err.contains("nowhere"), "{err}");
     // A results directory whose dataset came from another scenario.
     let out = tmp.path().join("r2");
-    ok(&mirl(&[
-        "sweep",
-        "--scenario",
-        s(&scenario),
-        "--out",
-        s(&out),
-    ]));
+    ok(&sweep(&scenario, &out));
     let other = tmp.path().join("other.toml");
     std::fs::write(&other, read(&scenario).replace("seed = 5", "seed = 6")).unwrap();
     let err = fails(&mirl(&["sweep", "--scenario", s(&other), "--out", s(&out)]));

@@ -14,6 +14,11 @@ pub fn mirl(args: &[&str]) -> Output {
         .expect("mirl runs")
 }
 
+/// `mirl sweep --scenario SCENARIO --out OUT`.
+pub fn sweep(scenario: &Path, out: &Path) -> Output {
+    mirl(&["sweep", "--scenario", s(scenario), "--out", s(out)])
+}
+
 /// Asserts success and returns stdout.
 pub fn ok(out: &Output) -> String {
     assert!(
