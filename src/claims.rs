@@ -349,19 +349,15 @@ fn phase_text(phase: &str) -> &'static str {
     }
 }
 
-/// The results directories `claims` reads, relative to the results root.
-pub const SOURCES: [&str; 5] = ["rq1", "rq1-demos", "rq2", "rq3", "table1"];
-
 /// Every claim, checked against the results under `root` (`results/`).
 pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     let mut out = Vec::new();
     let table = |name: &str| LongTable::read(&root.join(name));
-    rq1_orderings(table("rq1")?.as_ref(), &mut out);
-    rq1_efficiency(
-        &root.join("rq1-demos"),
-        table("rq1-demos")?.as_ref(),
-        &mut out,
-    )?;
+    // The demonstration grid holds RQ1's runs at 10 demonstrations, with the current learner
+    // (`rq1/` predates the output-bias fix of issue #17).
+    let grid = table("rq1-demos")?;
+    rq1_orderings(grid.as_ref(), &mut out);
+    rq1_efficiency(&root.join("rq1-demos"), grid.as_ref(), &mut out)?;
     rq2(table("rq2")?.as_ref(), &mut out);
     table1(&root.join("table1/table1.json"), &mut out)?;
     rq3(table("rq3")?.as_ref(), &mut out);
@@ -384,7 +380,7 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     phase_text(phase)
                 );
                 let (value, verdict) = match t {
-                    None => missing("rq1"),
+                    None => missing("rq1-demos"),
                     Some(t) => {
                         let cell = |m| Cell {
                             density: Some(density),
@@ -411,13 +407,13 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     paper: "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks".into(),
                     value,
                     verdict,
-                    source: "rq1".into(),
+                    source: "rq1-demos".into(),
                 });
             }
         }
     }
     let (value, verdict) = match best {
-        None => missing("rq1"),
+        None => missing("rq1-demos"),
         Some((r, iv, cell, n)) => {
             let (v, side) = contains(iv, 0.15);
             (
@@ -437,7 +433,7 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         paper: "\"outperforms prior language-conditioned IRL methods by up to 15%\"".into(),
         value,
         verdict,
-        source: "rq1".into(),
+        source: "rq1-demos".into(),
     });
 }
 

@@ -131,10 +131,10 @@ enum Command {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
-    /// Check every quantitative claim of the paper against the committed results (rq1,
-    /// rq1-demos, rq2, rq3, table1 under RESULTS) and write the table (results/CLAIMS.md).
+    /// Check every quantitative claim of the paper against the committed results (rq1-demos,
+    /// rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table (results/CLAIMS.md).
     Claims {
-        /// The results root holding rq1/, rq1-demos/, rq2/, rq3/ and table1/.
+        /// The results root holding rq1-demos/, rq1-cup/, rq2/, rq3/ and table1/.
         #[arg(long, default_value = "results")]
         results: PathBuf,
         /// Output Markdown (default RESULTS/CLAIMS.md).

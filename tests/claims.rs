@@ -49,7 +49,7 @@ fn bad_results_are_named_by_file_and_row() {
         e.contains("nope") && e.contains("not a results directory"),
         "{e}"
     );
-    let tables = tmp.path().join("rq1/tables");
+    let tables = tmp.path().join("rq1-demos/tables");
     std::fs::create_dir_all(&tables).unwrap();
     std::fs::write(
         tables.join("runs_long.csv"),
@@ -62,12 +62,12 @@ fn bad_results_are_named_by_file_and_row() {
     let claims = || mirl(&["claims", "--results", s(tmp.path()), "--out", s(&out)]);
     let e = fails(&claims());
     assert!(
-        e.contains("rq1/tables/runs_long.csv row 2: win_rate is missing"),
+        e.contains("rq1-demos/tables/runs_long.csv row 2: win_rate is missing"),
         "{e}"
     );
     assert!(!out.exists(), "a failed check wrote its output");
     // Without any results every claim reads "not measured".
-    std::fs::remove_dir_all(tmp.path().join("rq1")).unwrap();
+    std::fs::remove_dir_all(tmp.path().join("rq1-demos")).unwrap();
     let stdout = ok(&claims());
     assert!(
         stdout.contains("0 hold, 0 do not hold, 30 not measured"),
