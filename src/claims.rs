@@ -437,10 +437,6 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     });
 }
 
-fn factor_text(f: DataFactor) -> String {
-    f.to_string()
-}
-
 fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Result<()> {
     let runs = if dir.join("runs").is_dir() {
         let (runs, bad) = load_results(dir)?;
@@ -488,9 +484,9 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
                 (
                     format!(
                         "{} [{}, {}], {} seeds{side}",
-                        factor_text(f.factor),
-                        factor_text(lo),
-                        factor_text(hi),
+                        f.factor,
+                        lo,
+                        hi,
                         f.seeds
                     ),
                     v,
