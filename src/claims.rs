@@ -482,13 +482,7 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
                 );
                 let (v, side) = contains((lo_v, hi_v), paper_value);
                 (
-                    format!(
-                        "{} [{}, {}], {} seeds{side}",
-                        f.factor,
-                        lo,
-                        hi,
-                        f.seeds
-                    ),
+                    format!("{} [{}, {}], {} seeds{side}", f.factor, lo, hi, f.seeds),
                     v,
                 )
             }
