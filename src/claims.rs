@@ -16,9 +16,10 @@
 //!   measured*, with what is missing.
 
 use crate::efficiency::{self, COVERAGE, DataFactor};
-use crate::labels::paper_name;
+use crate::labels::{paper_name, phase_description};
+use crate::report::{number_column, string_column};
 use crate::results::load_results;
-use crate::stats::{mean, std_dev, t_quantile};
+use crate::stats::{mean, std_err, t_quantile};
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -132,24 +133,11 @@ impl LongTable {
             .try_into_reader_with_file_path(Some(path.clone()))
             .and_then(|r| r.finish())
             .with_context(|| format!("reading {}", path.display()))?;
-        let strings = |name: &str| -> Result<Vec<String>> {
-            Ok(df
-                .column(name)
-                .with_context(|| format!("{}: no column {name}", path.display()))?
-                .cast(&DataType::String)?
-                .str()?
-                .iter()
-                .map(|v| v.unwrap_or_default().to_string())
-                .collect())
+        let strings = |name: &str| {
+            string_column(&df, name).with_context(|| format!("reading {}", path.display()))
         };
-        let numbers = |name: &str| -> Result<Vec<Option<f64>>> {
-            Ok(df
-                .column(name)
-                .with_context(|| format!("{}: no column {name}", path.display()))?
-                .cast(&DataType::Float64)?
-                .f64()?
-                .iter()
-                .collect())
+        let numbers = |name: &str| {
+            number_column(&df, name).with_context(|| format!("reading {}", path.display()))
         };
         let (method, mask_source, instructions) = (
             strings("method")?,
@@ -222,9 +210,12 @@ impl LongTable {
             .map(|(s, (sum, n))| (s, sum / n as f64))
             .collect()
     }
-}
 
-impl LongTable {
+    /// The two cells' per-seed values on their common seeds.
+    fn paired(&self, a: Cell<'_>, b: Cell<'_>, metric: Metric) -> (Vec<f64>, Vec<f64>) {
+        paired(&self.per_seed(a, metric), &self.per_seed(b, metric))
+    }
+
     /// Per common seed, the value of `a` minus the value of `b`.
     fn difference(&self, a: Cell<'_>, b: Cell<'_>, metric: Metric) -> BTreeMap<u64, f64> {
         let b = self.per_seed(b, metric);
@@ -263,7 +254,7 @@ pub fn ordering(a: &[f64], b: &[f64]) -> Option<Ordering> {
         return None;
     }
     let m = mean(&d);
-    let half = t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64) * std_dev(&d) / (n as f64).sqrt();
+    let half = t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64) * std_err(&d);
     let (lo, hi) = (m - half, m + half);
     let verdict = if lo > 0.0 {
         Verdict::Holds
@@ -336,17 +327,17 @@ fn scientific(x: f64) -> String {
     format!("{x:+.2e}")
 }
 
+/// An ordering's value and verdict, or what is missing when the pairs are too few.
+fn ordering_value(a: &[f64], b: &[f64], what: &str) -> (String, Verdict) {
+    match ordering(a, b) {
+        Some(o) => (ordering_text(&o), o.verdict),
+        None => missing(what),
+    }
+}
+
 /// Where a method's runs are missing.
 fn missing(what: &str) -> (String, Verdict) {
     (format!("not committed: {what}"), Verdict::NotMeasured)
-}
-
-fn phase_text(phase: &str) -> &'static str {
-    match phase {
-        "pretrain" => "train, after pretraining",
-        "zero_shot" => "test, zero-shot",
-        _ => "test, fine-tuned",
-    }
 }
 
 /// Every claim, checked against the results under `root` (`results/`).
@@ -377,7 +368,7 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                 let claim = format!(
                     "{} above LC-RL: {}, {density} preferences, {RQ1_DEMOS} demonstrations",
                     paper_name(masked),
-                    phase_text(phase)
+                    phase_description(phase)
                 );
                 let (value, verdict) = match t {
                     None => missing("rq1-demos"),
@@ -386,19 +377,13 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                             density: Some(density),
                             ..Cell::new(m, RQ1_DEMOS, phase)
                         };
-                        let (a, b) = paired(
-                            &t.per_seed(cell(masked), Metric::WinRate),
-                            &t.per_seed(cell("lcrl"), Metric::WinRate),
-                        );
+                        let (a, b) = t.paired(cell(masked), cell("lcrl"), Metric::WinRate);
                         if let Some((r, iv)) = relative_change(&a, &b)
                             && best.as_ref().is_none_or(|x| r > x.0)
                         {
                             best = Some((r, iv, claim.clone(), a.len()));
                         }
-                        match ordering(&a, &b) {
-                            Some(o) => (ordering_text(&o), o.verdict),
-                            None => missing(&format!("{masked} and lcrl on 2 matched seeds")),
-                        }
+                        ordering_value(&a, &b, &format!("{masked} and lcrl on 2 matched seeds"))
                     }
                 };
                 out.push(Claim {
@@ -512,19 +497,18 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
                     )
                 };
                 let (g50, g1) = paired(&gap(50), &gap(1));
-                match ordering(&g50, &g1) {
-                    Some(o) => (ordering_text(&o), o.verdict),
-                    None => missing(
-                        "masked-llm and explicit-llm at 1 and 50 demonstrations on 2 matched seeds",
-                    ),
-                }
+                ordering_value(
+                    &g50,
+                    &g1,
+                    "masked-llm and explicit-llm at 1 and 50 demonstrations on 2 matched seeds",
+                )
             }
         };
         out.push(Claim {
             section: "RQ1",
             claim: format!(
                 "Explicit Mask (LLM) falls further behind Masked IRL (LLM) from 1 to 50 demonstrations ({}): the gap at 50 minus the gap at 1",
-                phase_text(phase)
+                phase_description(phase)
             ),
             paper: "\"Explicit masking with LLM masks performs poorly, especially as the number of demonstrations increases\"".into(),
             value,
@@ -545,14 +529,12 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         let (value, verdict) = match t {
             None => missing("rq2"),
             Some(t) => {
-                let (a, b) = paired(
-                    &t.per_seed(cell(method, "disambiguated"), Metric::WinRate),
-                    &t.per_seed(cell(method, "ambiguous"), Metric::WinRate),
+                let (a, b) = t.paired(
+                    cell(method, "disambiguated"),
+                    cell(method, "ambiguous"),
+                    Metric::WinRate,
                 );
-                match ordering(&a, &b) {
-                    Some(o) => (ordering_text(&o), o.verdict),
-                    None => missing(&format!("{method} AI and DI on 2 matched seeds")),
-                }
+                ordering_value(&a, &b, &format!("{method} AI and DI on 2 matched seeds"))
             }
         };
         out.push(Claim {
@@ -570,9 +552,10 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     let (value, verdict) = match t {
         None => missing("rq2"),
         Some(t) => {
-            let (a, b) = paired(
-                &t.per_seed(cell("masked-llm", "disambiguated"), Metric::WinRate),
-                &t.per_seed(cell("lcrl", "ambiguous"), Metric::WinRate),
+            let (a, b) = t.paired(
+                cell("masked-llm", "disambiguated"),
+                cell("lcrl", "ambiguous"),
+                Metric::WinRate,
             );
             match relative_change(&a, &b) {
                 Some((r, iv)) => {
@@ -731,9 +714,10 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         let (value, verdict) = match t {
             None => missing("rq3"),
             Some(t) => {
-                let (a, b) = paired(
-                    &t.per_seed(Cell::new(masked, DEMOS, phase), Metric::Regret),
-                    &t.per_seed(Cell::new("lcrl", DEMOS, phase), Metric::Regret),
+                let (a, b) = t.paired(
+                    Cell::new(masked, DEMOS, phase),
+                    Cell::new("lcrl", DEMOS, phase),
+                    Metric::Regret,
                 );
                 match relative_change(&a, &b) {
                     Some((r, iv)) => {
@@ -801,7 +785,7 @@ pub fn findings(root: &Path) -> Result<Vec<Finding>> {
                     "{} with R20 restored, {demos} demonstration{}, {}: gain over the uncorrected masks; share of the gap to {} closed",
                     paper_name(llm),
                     if demos == 1 { "" } else { "s" },
-                    phase_text(phase),
+                    phase_description(phase),
                     paper_name(oracle)
                 );
                 let value = match (&cup, &grid) {

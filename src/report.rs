@@ -185,24 +185,33 @@ pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     Ok(summary)
 }
 
+/// A table's column as strings (nulls empty).
+pub fn string_column(df: &DataFrame, name: &str) -> Result<Vec<String>> {
+    Ok(df
+        .column(name)
+        .with_context(|| format!("no column {name}"))?
+        .cast(&DataType::String)?
+        .str()?
+        .iter()
+        .map(|v| v.unwrap_or_default().to_string())
+        .collect())
+}
+
+/// A table's column as numbers (`None` for nulls).
+pub fn number_column(df: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
+    Ok(df
+        .column(name)
+        .with_context(|| format!("no column {name}"))?
+        .cast(&DataType::Float64)?
+        .f64()?
+        .iter()
+        .collect())
+}
+
 /// The summary table's rows.
 pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
-    let s = |name: &str| -> Result<Vec<String>> {
-        Ok(summary
-            .column(name)?
-            .str()?
-            .iter()
-            .map(|v| v.unwrap_or_default().to_string())
-            .collect())
-    };
-    let f = |name: &str| -> Result<Vec<Option<f64>>> {
-        Ok(summary
-            .column(name)?
-            .cast(&DataType::Float64)?
-            .f64()?
-            .iter()
-            .collect())
-    };
+    let s = |name: &str| string_column(summary, name);
+    let f = |name: &str| number_column(summary, name);
     let (method, phase, density) = (s("method")?, s("phase")?, s("density")?);
     let instructions = s("instructions")?;
     let mask_source = s("mask_source")?;
