@@ -549,9 +549,10 @@ pub fn check(
         print!("{}", report.render());
         write_baseline(baseline, &dir, &b)?;
         println!(
-            "baseline of {} cells, {} orderings and {} runs written to {} (commit {})",
+            "baseline of {} cells, {} ordering{} and {} runs written to {} (commit {})",
             b.cells.len(),
             b.orderings.len(),
+            if b.orderings.len() == 1 { "" } else { "s" },
             b.runs.len(),
             baseline.display(),
             b.commit

@@ -86,14 +86,14 @@ fn baseline_copy(dir: &Path, drop: impl Fn(&RunResult) -> bool) -> usize {
     dropped
 }
 
-/// Two of the baseline's runs are trained again by the gate's own sweep (the other 46 are
+/// Two of the baseline's runs are trained again by the gate's own sweep (the other 38 are
 /// reused): on the baseline's machine kind their numbers must equal the baseline's bit for bit,
 /// and the gate must pass with every cell and ordering printed as ok.
 #[test]
 fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
     let (b, runs) = baseline();
     assert_eq!(runs.len(), b.runs.len());
-    let rerun = |r: &RunResult| r.spec.seed() == 16 && r.spec.method != "explicit-oracle";
+    let rerun = |r: &RunResult| r.spec.seed() == 20;
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("check");
     assert_eq!(baseline_copy(&out, rerun), 2);
@@ -106,7 +106,7 @@ fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
     ]);
     assert!(passed, "{text}");
     let (again, _) = load_results(&out).unwrap();
-    assert_eq!(again.len(), 48);
+    assert_eq!(again.len(), 40);
     let same_kind = check::platform() == b.platform;
     for r in runs.iter().filter(|r| rerun(r)) {
         let new = again
@@ -162,21 +162,49 @@ fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
     assert!(text.contains("Gate: passed"), "{text}");
 }
 
+/// The committed baseline's own statistics meet the gate's design: every cell detects a drop
+/// of 0.03 and "Masked IRL (oracle) above LC-RL on the train preferences after pretraining" is
+/// an ordering with a positive margin, at the family-wise false-alarm rate.
+#[test]
+fn the_baseline_supports_masked_irl_above_lcrl_and_detects_drops_of_003() {
+    let (b, runs) = baseline();
+    let own = check::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
+    assert!(own.passed());
+    for c in &own.cells {
+        assert!(
+            c.detectable_drop <= 0.03,
+            "{} {} {}: MDD {}",
+            c.method,
+            c.demos,
+            c.phase,
+            c.detectable_drop
+        );
+    }
+    let masked = own
+        .orderings
+        .iter()
+        .find(|o| o.claim.better == "masked-oracle (lambda 10)" && o.claim.worse == "lcrl")
+        .expect("the Masked IRL ordering is gated");
+    assert_eq!(masked.claim.phase, "pretrain");
+    assert!(masked.margin > 0.0, "{masked:?}");
+    assert!(check::unsupported_claims(&own).is_empty());
+}
+
 /// A results directory that lost half its runs fails the gate, which names how many and where.
 #[test]
 fn planned_runs_without_a_result_fail_the_gate_by_cell_and_seed() {
     let tmp = tempfile::tempdir().unwrap();
-    let lost = |r: &RunResult| r.spec.seed() > 8;
-    assert_eq!(baseline_copy(tmp.path(), lost), 24);
+    let lost = |r: &RunResult| r.spec.seed() > 10;
+    assert_eq!(baseline_copy(tmp.path(), lost), 20);
     let (passed, text) = gate(tmp.path());
     assert!(!passed, "{text}");
     assert!(
-        text.contains("MISSING RUNS: 24 of 48 planned runs have no result, in 3 cells:"),
+        text.contains("MISSING RUNS: 20 of 40 planned runs have no result, in 2 cells:"),
         "{text}"
     );
     assert!(
         text.contains(
-            "  masked-oracle (lambda 10) at 5 demos: seeds 9, 10, 11, 12, 13, 14, 15, 16"
+            "  masked-oracle (lambda 10) at 5 demos: seeds 11, 12, 13, 14, 15, 16, 17, 18, 19, 20"
         ),
         "{text}"
     );
@@ -187,7 +215,7 @@ fn planned_runs_without_a_result_fail_the_gate_by_cell_and_seed() {
     let (passed, text) = gate(tmp.path());
     assert!(!passed, "{text}");
     assert!(
-        text.contains("MISSING RUNS: 1 of 48 planned runs have no result, in 1 cell:")
+        text.contains("MISSING RUNS: 1 of 40 planned runs have no result, in 1 cell:")
             && text.contains("  lcrl at 5 demos: seed 4\n"),
         "{text}"
     );
@@ -229,7 +257,7 @@ fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
     let mut methods: Vec<String> = b.cells.iter().map(|c| c.method.clone()).collect();
     methods.sort();
     methods.dedup();
-    assert_eq!(methods.len(), 3, "{methods:?}");
+    assert_eq!(methods.len(), 2, "{methods:?}");
     for method in &methods {
         for (fraction, fails) in [(1.0, true), (0.5, false)] {
             let drops: Vec<(String, u64, f64)> = own
@@ -338,7 +366,7 @@ fn write_baseline_records_why_and_from_what_and_the_new_baseline_passes() {
     let (ok, text) = args(&["--write-baseline", "--reason", "a test of the rewrite"]);
     assert!(ok, "{text}");
     assert!(
-        text.contains("baseline of 9 cells, 2 orderings and 48 runs written"),
+        text.contains("baseline of 6 cells, 1 ordering and 40 runs written"),
         "{text}"
     );
     let b = check::load_baseline(&written).unwrap();
@@ -351,12 +379,12 @@ fn write_baseline_records_why_and_from_what_and_the_new_baseline_passes() {
     assert_eq!(b.cells, committed.cells);
     assert_eq!(b.orderings, committed.orderings);
     assert_eq!(b.runs, committed.runs);
-    assert_eq!(std::fs::read_dir(written.join("runs")).unwrap().count(), 48);
+    assert_eq!(std::fs::read_dir(written.join("runs")).unwrap().count(), 40);
     assert!(written.join("summary.md").is_file() && written.join("tables/summary.csv").is_file());
     // The new baseline passes the results it was written from, bit for bit.
     let (ok, text) = args(&[]);
     assert!(
-        ok && text.contains("Exactness: all 48 runs equal"),
+        ok && text.contains("Exactness: all 40 runs equal"),
         "{text}"
     );
 }
