@@ -549,85 +549,73 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
         path: clear.clone(),
     }
     .resolve(&all)?;
-    let pairs = |prefs: &[Preference]| -> Vec<(StateMask, StateMask)> {
-        prefs
-            .iter()
-            .map(|p| (table.get(p), p.oracle_mask()))
-            .collect()
+    // Each set of (preference, predicted mask) is built once: Table I's scores compare it with
+    // the oracle, the error attribution reads it per feature and dimension.
+    let vs_oracle = |set: &[(Preference, StateMask)]| -> Vec<(StateMask, StateMask)> {
+        set.iter().map(|(p, m)| (*m, p.oracle_mask())).collect()
     };
-    let src = "recorded GPT-4o (release)";
-    let errors = |instructions: &str, masks: Vec<(Preference, StateMask)>| MaskErrorsRow {
-        source: src.into(),
-        instructions: instructions.into(),
-        errors: MaskErrors::of(&masks),
-    };
+    let errors =
+        |source: &str, instructions: &str, set: &[(Preference, StateMask)]| MaskErrorsRow {
+            source: source.into(),
+            instructions: instructions.into(),
+            errors: MaskErrors::of(set),
+        };
     let of = |prefs: &[Preference]| -> Vec<(Preference, StateMask)> {
         prefs.iter().map(|p| (*p, table.get(p))).collect()
     };
+    let src = "recorded GPT-4o (release)";
+    let clear_all = of(&all);
     t.mask_errors
-        .push(errors("clear, all 242 preferences", of(&all)));
+        .push(errors(src, "clear, all 242 preferences", &clear_all));
     let split = dir.join(crate::assemble::SIM_SPLIT);
     let release = mirl_learn::protocol::PreferenceSplit::from_release_file(&split, 40)
         .with_context(|| format!("reading the release's split {}", split.display()))?;
     t.mask_errors.push(errors(
+        src,
         "clear, the release's 40 train preferences",
-        of(&release.train),
+        &of(&release.train),
     ));
     t.mask_errors.push(errors(
+        src,
         &format!(
             "clear, the release's {} test preferences",
             release.test.len()
         ),
-        of(&release.test),
+        &of(&release.test),
     ));
+    let rq2 = rq2_preferences();
     t.masks.extend(mask_row(
         src,
         "clear, RQ2 preferences",
-        &[pairs(&rq2_preferences())],
+        &[vs_oracle(&of(&rq2))],
         0,
     ));
-    let ambiguous = recorded::read_ambiguous_masks(&dir.join(recorded::GPT4O_AMBIGUOUS_MASKS))?;
-    let rq2 = rq2_preferences();
-    let amb: Vec<_> = ambiguous
-        .iter()
-        .filter(|m| rq2.contains(&m.preference))
-        .map(|m| (m.mask, m.preference.oracle_mask()))
-        .collect();
-    t.masks
-        .extend(mask_row(src, "ambiguous, RQ2 preferences", &[amb], 0));
-    t.mask_errors.push(errors(
-        "ambiguous, RQ2 preferences",
-        ambiguous
+    let ambiguous: Vec<(Preference, StateMask)> =
+        recorded::read_ambiguous_masks(&dir.join(recorded::GPT4O_AMBIGUOUS_MASKS))?
             .iter()
             .filter(|m| rq2.contains(&m.preference))
             .map(|m| (m.preference, m.mask))
-            .collect(),
-    ));
+            .collect();
+    let label = "ambiguous, RQ2 preferences";
+    t.masks
+        .extend(mask_row(src, label, &[vs_oracle(&ambiguous)], 0));
+    t.mask_errors.push(errors(src, label, &ambiguous));
     let per_demo = recorded::read_per_demo(&dir.join(recorded::GPT5_PER_DEMO))?;
-    let dis: Vec<_> = per_demo
+    let disambiguated: Vec<(Preference, StateMask)> = per_demo
         .iter()
-        .flat_map(|q| q.masks.iter().map(|m| (*m, q.preference.oracle_mask())))
+        .flat_map(|q| q.masks.iter().map(|m| (q.preference, *m)))
         .collect();
-    t.masks.extend(mask_row(
+    let (gpt5, label) = (
         "recorded GPT-5 + GPT-4o (release)",
         "disambiguated, RQ2 preferences",
-        &[dis],
-        0,
-    ));
-    t.mask_errors.push(MaskErrorsRow {
-        source: "recorded GPT-5 + GPT-4o (release)".into(),
-        instructions: "disambiguated, RQ2 preferences".into(),
-        errors: MaskErrors::of(
-            &per_demo
-                .iter()
-                .flat_map(|q| q.masks.iter().map(|m| (q.preference, *m)))
-                .collect::<Vec<_>>(),
-        ),
-    });
+    );
+    t.masks
+        .extend(mask_row(gpt5, label, &[vs_oracle(&disambiguated)], 0));
+    t.mask_errors.push(errors(gpt5, label, &disambiguated));
     t.masks.extend(mask_row(
         src,
         "clear, all 242 preferences",
-        &[pairs(&all)],
+        &[vs_oracle(&clear_all)],
         0,
     ));
     let answers: Answers = vec![

@@ -205,7 +205,7 @@ impl RunSpec {
 
     /// True when the run's LLM masks carry the scenario's `training.llm_mask_corrections`.
     pub fn corrected_masks(&self) -> bool {
-        self.preset().origin == MaskOrigin::Llm && !self.training.llm_mask_corrections.is_empty()
+        self.preset().reads_llm_masks() && !self.training.llm_mask_corrections.is_empty()
     }
 
     /// The mask source column of the tables: none, oracle, noisy_oracle, llm or llm_corrected.
