@@ -9,7 +9,7 @@ use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::{MaskOrigin, Preset};
-use mirl_learn::protocol::PhaseReport;
+use mirl_learn::protocol::{CurvePoint, PhaseReport};
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -245,6 +245,42 @@ pub struct RunResult {
     pub seconds: f64,
     /// Version of the harness that produced it.
     pub crate_version: String,
+    /// The commit the harness was built from (`+dirty` when its code had uncommitted changes),
+    /// when known; absent in run files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub commit: Option<String>,
+    /// Learning-curve points (`training.eval_every`), in the order they were measured; absent in
+    /// run files written before curves were recorded (an empty list: `eval_every = 0`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curves: Option<Vec<CurvePoint>>,
+}
+
+/// The commit this binary was built from, as `build.rs` found it (`+dirty` when the code had
+/// uncommitted changes), if it was built in a git checkout.
+pub fn build_commit() -> Option<String> {
+    option_env!("MIRL_BUILD_COMMIT")
+        .filter(|c| !c.is_empty())
+        .map(str::to_string)
+}
+
+impl RunResult {
+    /// The learner version the run was made with: the crate version and, when known, the
+    /// commit's first 12 digits (`0.1.0 3b52f59a1c2d`, `0.1.0 (commit unknown)`).
+    pub fn learner_version(&self) -> String {
+        match &self.commit {
+            Some(c) => {
+                let (hash, dirty) = c
+                    .split_once('+')
+                    .map_or((c.as_str(), ""), |(h, _)| (h, "+dirty"));
+                format!(
+                    "{} {}{dirty}",
+                    self.crate_version,
+                    &hash[..hash.len().min(12)]
+                )
+            }
+            None => format!("{} (commit unknown)", self.crate_version),
+        }
+    }
 }
 
 pub use mirl_sim::dataset::sha256_hex;

@@ -19,7 +19,7 @@ use mirl_learn::instructions::{
 };
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::{MaskUse, Preset};
-use mirl_learn::protocol::{Learner, LogEvent, Observer};
+use mirl_learn::protocol::{CurvePoint, Learner, LogEvent, Observer};
 use mirl_sim::dataset::{Dataset, Manifest};
 use mirl_sim::robot::PandaModel;
 use rayon::prelude::*;
@@ -346,7 +346,11 @@ pub fn execute(
         spec.training.settings,
         &labelling,
     )?;
-    let outcome = learner.run(observer).with_context(|| {
+    let mut recorder = CurveRecorder {
+        inner: observer,
+        curves: Vec::new(),
+    };
+    let outcome = learner.run(&mut recorder).with_context(|| {
         format!(
             "run {} ({} seed {} demos {})",
             spec.id(),
@@ -361,7 +365,28 @@ pub fn execute(
         reports: outcome.reports,
         seconds: start.elapsed().as_secs_f64(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
+        commit: crate::results::build_commit(),
+        curves: Some(recorder.curves),
     })
+}
+
+/// Passes a run's log events on and keeps its learning-curve points for the run file.
+struct CurveRecorder<'a> {
+    inner: &'a mut dyn Observer,
+    curves: Vec<CurvePoint>,
+}
+
+impl Observer for CurveRecorder<'_> {
+    fn log(&mut self, event: &LogEvent) -> mirl_learn::Result<()> {
+        if let LogEvent::Curve(point) = event {
+            self.curves.push(point.clone());
+        }
+        self.inner.log(event)
+    }
+
+    fn progress(&mut self, done: usize, total: usize) {
+        self.inner.progress(done, total);
+    }
 }
 
 /// Generates the scenario's dataset into `dir`, or loads it if it is already there (and was

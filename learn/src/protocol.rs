@@ -193,24 +193,29 @@ pub enum LogEvent {
         /// Masking-loss part (before lambda).
         mask: f32,
     },
-    /// A learning-curve point (`eval_every`): metrics over `preferences` (`train` or `test`)
-    /// after `epoch` epochs of `phase`, without the reward-variance noise.
-    Curve {
-        /// `pretrain` or `finetune`.
-        phase: String,
-        /// 1-based epoch.
-        epoch: usize,
-        /// `train` or `test` preferences.
-        preferences: String,
-        /// Mean win rate.
-        win_rate: f64,
-        /// Mean regret.
-        regret: f64,
-        /// Mean cost spread (near 0: a near-constant reward).
-        cost_spread: f64,
-    },
+    /// A learning-curve point (`eval_every`).
+    Curve(CurvePoint),
     /// Evaluation of one phase.
     Evaluation(PhaseReport),
+}
+
+/// A learning-curve point (`eval_every`): metrics over `preferences` (`train` or `test`) after
+/// `epoch` epochs of `phase`, without the reward-variance noise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurvePoint {
+    /// `pretrain` or `finetune`.
+    pub phase: String,
+    /// 1-based epoch.
+    pub epoch: usize,
+    /// `train` or `test` preferences.
+    pub preferences: String,
+    /// Mean win rate.
+    pub win_rate: f64,
+    /// Mean regret.
+    pub regret: f64,
+    /// Mean cost spread (near 0: a near-constant reward).
+    pub cost_spread: f64,
 }
 
 /// The two training phases of the protocol.
@@ -604,7 +609,7 @@ impl<'a> Learner<'a> {
                             continue;
                         }
                         let report = self.evaluate_with(model, phase.name(), set, false)?;
-                        observer.log(&LogEvent::Curve {
+                        observer.log(&LogEvent::Curve(CurvePoint {
                             phase: phase.name().to_string(),
                             epoch,
                             preferences: name.to_string(),
@@ -612,7 +617,7 @@ impl<'a> Learner<'a> {
                             regret: report.overall.regret,
                             // Always computed by this evaluation.
                             cost_spread: report.overall.cost_spread.unwrap_or(f64::NAN),
-                        })?;
+                        }))?;
                     }
                 }
                 observer.progress(progress_offset + epoch, progress_total);

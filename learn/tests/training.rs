@@ -539,19 +539,12 @@ fn eval_every_logs_learning_curves() {
         .0
         .iter()
         .filter_map(|e| match e {
-            LogEvent::Curve {
-                phase,
-                epoch,
-                preferences,
-                win_rate,
-                cost_spread,
-                ..
-            } => Some((
-                phase.clone(),
-                *epoch,
-                preferences.clone(),
-                *win_rate,
-                *cost_spread,
+            LogEvent::Curve(c) => Some((
+                c.phase.clone(),
+                c.epoch,
+                c.preferences.clone(),
+                c.win_rate,
+                c.cost_spread,
             )),
             _ => None,
         })
