@@ -344,16 +344,24 @@ fn missing(what: &str) -> (String, Verdict) {
 pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     let mut out = Vec::new();
     let table = |name: &str| LongTable::read(&root.join(name));
-    // The demonstration grid holds RQ1's runs at 10 demonstrations, with the current learner
-    // (`rq1/` predates the output-bias fix of issue #17).
-    let grid = table("rq1-demos")?;
-    rq1_orderings(grid.as_ref(), &mut out);
-    rq1_efficiency(&root.join("rq1-demos"), grid.as_ref(), &mut out)?;
+    // Fig. 3 and the data factors at the paper's protocol (1000 pretraining epochs, 5 seeds);
+    // the 300-epoch demonstration grid for the data factors as a demonstration-count picture
+    // and for the GPT-4o-mask methods from 1 to 50 demonstrations.
+    rq1_orderings(table(PROTOCOL)?.as_ref(), &mut out);
+    rq1_factors(&root.join(PROTOCOL), PROTOCOL, &mut out)?;
+    rq1_factors(&root.join(GRID), GRID, &mut out)?;
+    rq1_llm_gap(table(GRID)?.as_ref(), &mut out);
     rq2(table("rq2")?.as_ref(), &mut out);
     table1(&root.join("table1/table1.json"), &mut out)?;
     rq3(table("rq3")?.as_ref(), &mut out);
     Ok(out)
 }
+
+/// The results directory of RQ1 at the paper's protocol: Fig. 3 and the data-factor points at
+/// 1000 pretraining epochs and 5 seeds.
+const PROTOCOL: &str = "rq1-protocol";
+/// The demonstration grid at 300 pretraining epochs and 3 seeds (1 to 50 demonstrations).
+const GRID: &str = "rq1-demos";
 
 const RQ1_DEMOS: u64 = 10;
 const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
@@ -371,7 +379,7 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     phase_description(phase)
                 );
                 let (value, verdict) = match t {
-                    None => missing("rq1-demos"),
+                    None => missing(PROTOCOL),
                     Some(t) => {
                         let cell = |m| Cell {
                             density: Some(density),
@@ -392,13 +400,13 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     paper: "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks".into(),
                     value,
                     verdict,
-                    source: "rq1-demos".into(),
+                    source: PROTOCOL.into(),
                 });
             }
         }
     }
     let (value, verdict) = match best {
-        None => missing("rq1-demos"),
+        None => missing(PROTOCOL),
         Some((r, iv, cell, n)) => {
             let (v, side) = contains(iv, 0.15);
             (
@@ -418,11 +426,13 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         paper: "\"outperforms prior language-conditioned IRL methods by up to 15%\"".into(),
         value,
         verdict,
-        source: "rq1-demos".into(),
+        source: PROTOCOL.into(),
     });
 }
 
-fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Result<()> {
+/// The two data-factor claims, read from the runs of `dir` (`source` under the results root),
+/// labelled with the pretraining epochs those runs trained for.
+fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
     let runs = if dir.join("runs").is_dir() {
         let (runs, bad) = load_results(dir)?;
         if let Some((p, why)) = bad.first() {
@@ -433,6 +443,23 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
         Vec::new()
     };
     let e = efficiency::sample_efficiency(&efficiency::curves(&runs));
+    let mut epochs: Vec<usize> = runs
+        .iter()
+        .map(|r| r.spec.training.settings.epochs)
+        .collect();
+    epochs.sort_unstable();
+    epochs.dedup();
+    let epochs = match epochs.as_slice() {
+        [] => String::new(),
+        [e] => format!(", {e} pretraining epochs"),
+        many => format!(
+            ", {} pretraining epochs",
+            many.iter()
+                .map(|e| e.to_string())
+                .collect::<Vec<_>>()
+                .join(" to ")
+        ),
+    };
     for (baseline, paper_value, paper) in [
         (
             "lcrl",
@@ -451,7 +478,11 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
                 && f.baseline == paper_name(baseline)
         });
         let (value, verdict) = match row {
-            None => missing("rq1-demos curves of 3 or more demonstration counts"),
+            None => missing(&format!(
+                "{source}: Masked IRL (Oracle) at {} demonstrations and {} at 3 or more counts",
+                efficiency::TARGET_DEMOS,
+                paper_name(baseline)
+            )),
             Some(f) => {
                 let (lo, hi) = f.interval;
                 let bound = |d: DataFactor| match d {
@@ -475,18 +506,23 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
         out.push(Claim {
             section: "RQ1",
             claim: format!(
-                "Data factor of {} against Masked IRL (Oracle) at 5 demonstrations, train",
+                "Data factor of {} against Masked IRL (Oracle) at 5 demonstrations, train{epochs}",
                 paper_name(baseline)
             ),
             paper: paper.into(),
             value,
             verdict,
-            source: "rq1-demos".into(),
+            source: source.into(),
         });
     }
+    Ok(())
+}
+
+/// Explicit Mask (LLM) against Masked IRL (LLM) from 1 to 50 demonstrations (the grid).
+fn rq1_llm_gap(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     for phase in FIG3_PHASES {
         let (value, verdict) = match t {
-            None => missing("rq1-demos"),
+            None => missing(GRID),
             Some(t) => {
                 // Per seed: (Masked IRL (LLM) - Explicit Mask (LLM)) at 50 minus at 1.
                 let gap = |demos| {
@@ -513,10 +549,9 @@ fn rq1_efficiency(dir: &Path, t: Option<&LongTable>, out: &mut Vec<Claim>) -> Re
             paper: "\"Explicit masking with LLM masks performs poorly, especially as the number of demonstrations increases\"".into(),
             value,
             verdict,
-            source: "rq1-demos".into(),
+            source: GRID.into(),
         });
     }
-    Ok(())
 }
 
 fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {

@@ -60,8 +60,9 @@ impl Curve {
     }
 }
 
-/// The curves of `results` (runs without mask noise), one per label and phase, with at least
-/// [`MIN_COUNTS`] demonstration counts measured on a common set of seeds.
+/// The curves of `results` (runs without mask noise), one per label and phase, measured on a
+/// common set of seeds at [`MIN_COUNTS`] or more demonstration counts, or at [`TARGET_DEMOS`]
+/// (a target is read there only; baselines and areas need [`MIN_COUNTS`]).
 pub fn curves(results: &[RunResult]) -> Vec<Curve> {
     // (phase, label) -> (method, instructions, demos -> seed -> win rate)
     type Points = BTreeMap<u64, BTreeMap<u64, f64>>;
@@ -109,7 +110,7 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
             .into_iter()
             .filter(|s| by_demos.values().all(|m| m.contains_key(s)))
             .collect();
-        if demos.len() < MIN_COUNTS || seeds.is_empty() {
+        if seeds.is_empty() || (demos.len() < MIN_COUNTS && !demos.contains(&TARGET_DEMOS)) {
             continue;
         }
         let win = seeds
@@ -320,7 +321,8 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
             .position(|d| *d == TARGET_DEMOS)
             .expect("targets have 5");
         for base in curves.iter().filter(|c| {
-            c.label != target.label
+            c.demos.len() >= MIN_COUNTS
+                && c.label != target.label
                 && c.phase == target.phase
                 && c.instructions == target.instructions
         }) {
@@ -353,7 +355,8 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
             });
         }
     }
-    for c in curves {
+    let spanning = || curves.iter().filter(|c| c.demos.len() >= MIN_COUNTS);
+    for c in spanning() {
         let rows: Vec<&[f64]> = c.win.iter().map(|r| r.as_slice()).collect();
         let area_of = |idx: &[usize]| {
             let pick: Vec<&[f64]> = idx.iter().map(|i| rows[*i]).collect();
@@ -362,8 +365,7 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
         let all: Vec<usize> = (0..rows.len()).collect();
         let draws: Vec<f64> = resamples(rows.len()).iter().map(|i| area_of(i)).collect();
         let origin = preset(c).map(|p| p.origin);
-        let against = curves
-            .iter()
+        let against = spanning()
             .find(|t| {
                 t.label != c.label
                     && preset(t).is_some_and(|p| {
@@ -577,5 +579,39 @@ mod tests {
         let (t, d, (lo, hi)) = area.against.clone().expect("against masked");
         assert_eq!(t, "masked-oracle");
         assert!(d > 0.0 && lo <= d && d <= hi, "{d} in [{lo}, {hi}]");
+    }
+
+    #[test]
+    fn a_target_needs_only_its_count_of_5_and_a_baseline_three_counts() {
+        // Masked IRL at 5 and 10 only (the protocol grid); LC-RL at 5, 10, 20; Explicit Mask at
+        // 5 and 10: no factor from a two-count baseline, no area of a two-count curve.
+        let masked = curve("masked-oracle", "pretrain", &[5, 10], vec![vec![0.7, 0.75]]);
+        let lcrl = curve(
+            "lcrl",
+            "pretrain",
+            &[5, 10, 20],
+            vec![vec![0.6, 0.65, 0.72]],
+        );
+        let explicit = curve(
+            "explicit-oracle",
+            "pretrain",
+            &[5, 10],
+            vec![vec![0.6, 0.7]],
+        );
+        let e = sample_efficiency(&[masked, lcrl, explicit]);
+        assert_eq!(e.factors.len(), 1, "{:?}", e.factors);
+        let f = &e.factors[0];
+        assert_eq!(
+            (f.baseline.as_str(), f.target.as_str()),
+            ("lcrl", "masked-oracle")
+        );
+        // 0.70 lies between 0.65 at 10 and 0.72 at 20: 10 * 2^(5/7) demonstrations.
+        let DataFactor::Reached(x) = f.factor else {
+            panic!("{:?}", f.factor)
+        };
+        assert!((x - 2.0 * 2f64.powf(5.0 / 7.0)).abs() < 1e-12, "{x}");
+        assert_eq!(e.areas.len(), 1);
+        assert_eq!(e.areas[0].name, "lcrl");
+        assert_eq!(e.areas[0].against, None);
     }
 }

@@ -3,6 +3,7 @@
 //! curves (win rate against demonstrations per preference, log axis), Figs. 4 and 5, and the
 //! mask-noise figure. Methods carry the paper's names and fixed colours.
 
+use crate::curves::MeanCurve;
 use crate::inspect::register_fonts;
 use crate::labels::{DisplayNames, method_rank, phase_description};
 use crate::results::{SummaryRow, display_names};
@@ -440,6 +441,11 @@ enum Figure<'a> {
         rows: &'a [(SummaryRow, Option<f64>)],
         demos: u64,
     },
+    /// Win rate against epoch at one demonstration count, a panel per phase x preferences.
+    Curves {
+        curves: &'a [MeanCurve],
+        demos: usize,
+    },
 }
 
 fn draw_figure<DB: DrawingBackend>(
@@ -468,6 +474,7 @@ where
                 .collect();
             draw_fig5(root, &these)
         }
+        Figure::Curves { curves, demos } => draw_curves(root, curves, *demos),
     }
 }
 
@@ -806,6 +813,132 @@ fn render(rows: &[SummaryRow], figure: &Figure, stem: &Path) -> Result<()> {
     std::fs::rename(&tmp_png, &png).with_context(|| format!("writing {}", png.display()))?;
     std::fs::rename(&tmp_svg, &svg).with_context(|| format!("writing {}", svg.display()))?;
     Ok(())
+}
+
+/// Panels of the learning-curve figure, left to right: (phase, preferences, caption).
+const CURVE_PANELS: [(&str, &str, &str); 3] = [
+    ("pretrain", "train", "Train preferences, pretraining"),
+    (
+        "pretrain",
+        "test",
+        "Test preferences during pretraining (zero-shot)",
+    ),
+    ("finetune", "test", "Test preferences, fine-tuning"),
+];
+
+/// Win rate against epoch at one demonstration count: a line per method (mean over seeds, a
+/// shaded standard-error band), a panel per phase x preferences present.
+fn draw_curves<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    curves: &[MeanCurve],
+    demos: usize,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (legend, body) = frame(
+        root,
+        &format!(
+            "Learning curves, {demos} demonstrations per preference (win rate; mean ± standard error over seeds)"
+        ),
+    )?;
+    let these: Vec<&MeanCurve> = curves.iter().filter(|c| c.demos == demos).collect();
+    let mut lines: Vec<(String, String, RGBColor)> = Vec::new();
+    for c in &these {
+        if !lines.iter().any(|(l, _, _)| *l == c.label) {
+            lines.push((c.label.clone(), c.name.clone(), method_color(&c.method)));
+        }
+    }
+    let legend_entries: Vec<(String, RGBColor)> =
+        lines.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
+    draw_legend(&legend, &legend_entries)?;
+    let panels: Vec<(&str, &str, &str)> = CURVE_PANELS
+        .into_iter()
+        .filter(|(phase, prefs, _)| {
+            these
+                .iter()
+                .any(|c| c.phase == *phase && c.preferences == *prefs)
+        })
+        .collect();
+    let values = these
+        .iter()
+        .flat_map(|c| c.points.iter())
+        .flat_map(|p| [p.win_rate - p.win_rate_se, p.win_rate + p.win_rate_se])
+        .filter(|v| v.is_finite());
+    let (lo, hi) = values.fold((0.5f64, 0.5f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let y_min = ((lo - 0.02) * 10.0).floor().max(0.0) / 10.0;
+    let y_max = (((hi + 0.02) * 10.0).ceil() / 10.0).min(1.0);
+    for (k, (panel, (phase, prefs, caption))) in body
+        .split_evenly((1, panels.len().max(1)))
+        .iter()
+        .zip(&panels)
+        .enumerate()
+    {
+        let in_panel: Vec<&&MeanCurve> = these
+            .iter()
+            .filter(|c| c.phase == *phase && c.preferences == *prefs)
+            .collect();
+        let last = in_panel
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.epoch))
+            .max()
+            .unwrap_or(1) as f64;
+        let mut chart = ChartBuilder::on(panel)
+            .caption(*caption, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(if k == 0 { 60 } else { 40 })
+            .build_cartesian_2d(0.0..last, y_min..y_max)?;
+        chart
+            .configure_mesh()
+            .x_desc("epoch")
+            .y_desc(if k == 0 { "win rate" } else { "" })
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .x_max_light_lines(1)
+            .y_max_light_lines(1)
+            .light_line_style(RGBColor(238, 238, 238))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .draw()?;
+        chance_line(&mut chart, last)?;
+        for (label, _, color) in &lines {
+            let Some(c) = in_panel.iter().find(|c| &c.label == label) else {
+                continue;
+            };
+            let at = |e: usize, y: f64| (e as f64, y);
+            let band: Vec<(f64, f64)> = c
+                .points
+                .iter()
+                .map(|p| at(p.epoch, p.win_rate + p.win_rate_se))
+                .chain(
+                    c.points
+                        .iter()
+                        .rev()
+                        .map(|p| at(p.epoch, p.win_rate - p.win_rate_se)),
+                )
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                color.mix(0.18).filled(),
+            )))?;
+            chart.draw_series(LineSeries::new(
+                c.points.iter().map(|p| at(p.epoch, p.win_rate)),
+                color.stroke_width(3),
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The learning-curve figures, `dir/curves-demos<D>.{png,svg}` per demonstration count of
+/// `curves`; nothing when there is no curve.
+pub fn curves(curves: &[MeanCurve], dir: &Path) -> Result<()> {
+    let demos = curves.iter().map(|c| c.demos as u64);
+    per_demo_count(&[], demos, dir, "curves-demos", |demos| Figure::Curves {
+        curves,
+        demos: demos as usize,
+    })
 }
 
 /// The demonstration count the paper's Fig. 3 is drawn at.

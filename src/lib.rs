@@ -7,6 +7,7 @@ pub mod assemble;
 pub mod check;
 pub mod claims;
 pub mod commands;
+pub mod curves;
 pub mod efficiency;
 pub mod figures;
 pub mod inspect;

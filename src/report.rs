@@ -247,7 +247,8 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         .collect())
 }
 
-fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
+/// Writes `df` as `stem.csv` and `stem.parquet`, each through a temporary file and a rename.
+pub fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
     let csv = stem.with_extension("csv");
     let parquet = stem.with_extension("parquet");
     let tmp = |p: &Path| {
@@ -298,6 +299,9 @@ fn markdown(
         results.len(),
         planned.len()
     );
+    if !results.is_empty() {
+        let _ = writeln!(md, "Learner: {}.\n", learner_versions(results));
+    }
     let names = display_names(rows);
     for phase in PHASES {
         let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
@@ -386,6 +390,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     }
     let efficiency = efficiency::sample_efficiency(&efficiency::curves(results));
     md.push_str(&efficiency::markdown(&efficiency));
+    md.push_str(&crate::curves::markdown(results));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
         .filter_map(|p| {
@@ -433,6 +438,25 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
         let _ = writeln!(md);
     }
     md
+}
+
+/// The learner versions `results` were made with and how many runs each made, sorted:
+/// `0.1.0 7b99b2f4c755 (45 runs)`, `0.1.0 (commit unknown) (78 runs)`.
+pub fn learner_versions(results: &[RunResult]) -> String {
+    let mut versions: Vec<(String, usize)> = Vec::new();
+    for r in results {
+        let v = r.learner_version();
+        match versions.iter_mut().find(|(k, _)| *k == v) {
+            Some((_, n)) => *n += 1,
+            None => versions.push((v, 1)),
+        }
+    }
+    versions.sort();
+    versions
+        .iter()
+        .map(|(v, n)| format!("`{v}` ({n} runs)"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// What `report` found.
@@ -501,6 +525,9 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     let mut summary = summary_table(&long)?;
     write_frame(&mut long, &tables.join("runs_long"))?;
     write_frame(&mut summary, &tables.join("summary"))?;
+    if let Some(mut curves) = crate::curves::curve_table(&runs)? {
+        write_frame(&mut curves, &tables.join("curves"))?;
+    }
     let rows = summary_rows(&summary)?;
     let md = markdown(&rows, &planned, &runs, &unreadable);
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
@@ -508,6 +535,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     figures::mask_noise(&rows, &results.join("figures"))?;
     figures::fig4(&rows, &results.join("figures"))?;
     figures::fig5(&regret_reductions(&rows), &results.join("figures"))?;
+    figures::curves(&crate::curves::mean_curves(&runs), &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned
         .iter()

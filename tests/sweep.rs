@@ -777,3 +777,154 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
     let md = read(&out.join("summary.md"));
     assert!(md.contains("| Masked IRL (LLM) DI | 2 |"), "{md}");
 }
+
+/// Learning curves live in the run files: every `eval_every` point of both phases is kept, the
+/// report writes them as `tables/curves.csv` and a figure per demonstration count, reads how far
+/// a curve moved after 300 epochs and over its last 100 (paired over seeds, t interval), and
+/// names run files written before curves were recorded.
+#[test]
+fn learning_curves_are_kept_in_the_run_files_and_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = tiny_scenario(tmp.path(), 6);
+    let text = read(&scenario).replace("[training]\n", "[training]\neval_every = 2\n");
+    std::fs::write(&scenario, text).unwrap();
+    let out = tmp.path().join("results");
+    ok(&sweep(&scenario, &out));
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 8);
+    let mut runs: Vec<serde_json::Value> = files
+        .iter()
+        .map(|f| serde_json::from_str(&read(f)).unwrap())
+        .collect();
+    for run in &runs {
+        // Pretraining: epochs 2, 4, 6 on the train and the test preferences; fine-tuning:
+        // epoch 2 on the test preferences.
+        let points: Vec<(String, u64, String)> = run["curves"]
+            .as_array()
+            .expect("curves in the run file")
+            .iter()
+            .map(|p| {
+                (
+                    p["phase"].as_str().unwrap().to_string(),
+                    p["epoch"].as_u64().unwrap(),
+                    p["preferences"].as_str().unwrap().to_string(),
+                )
+            })
+            .collect();
+        let expected: Vec<(String, u64, String)> = [
+            ("pretrain", 2, "train"),
+            ("pretrain", 2, "test"),
+            ("pretrain", 4, "train"),
+            ("pretrain", 4, "test"),
+            ("pretrain", 6, "train"),
+            ("pretrain", 6, "test"),
+            ("finetune", 2, "test"),
+        ]
+        .iter()
+        .map(|(a, e, p)| (a.to_string(), *e, p.to_string()))
+        .collect();
+        assert_eq!(points, expected);
+        // The commit the binary was built from, when it was built in a checkout.
+        if let Some(c) = run.get("commit") {
+            let c = c.as_str().unwrap();
+            let hash = c.strip_suffix("+dirty").unwrap_or(c);
+            assert!(
+                hash.len() == 40 && hash.chars().all(|x| x.is_ascii_hexdigit()),
+                "{c}"
+            );
+        }
+    }
+    // The table holds every point of every run, as the run files give them.
+    let csv = read(&out.join("tables/curves.csv"));
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "run_id,method,label,seed,demos,phase,epoch,preferences,win_rate,regret,cost_spread"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8 * 7);
+    for run in &runs {
+        let id = run["id"].as_str().unwrap();
+        let mine: Vec<&Vec<&str>> = rows.iter().filter(|r| r[0] == id).collect();
+        assert_eq!(mine.len(), 7);
+        for (row, point) in mine.iter().zip(run["curves"].as_array().unwrap()) {
+            assert_eq!(
+                row[6].parse::<u64>().unwrap(),
+                point["epoch"].as_u64().unwrap()
+            );
+            let win: f64 = row[8].parse().unwrap();
+            assert_eq!(win, point["win_rate"].as_f64().unwrap());
+        }
+    }
+    for f in ["figures/curves-demos2.png", "figures/curves-demos4.svg"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let md = read(&out.join("summary.md"));
+    assert!(
+        md.contains("8 of 8 runs carry learning-curve points"),
+        "{md}"
+    );
+    // 6 epochs: nothing measured past 300 or over a last 100 epochs, so no convergence table.
+    assert!(!md.contains("| at 300 |"), "{md}");
+
+    // The two LC-RL runs at 2 demonstrations, given curves to 500 epochs: the convergence
+    // table pairs their seeds.
+    let lcrl: Vec<usize> = (0..8)
+        .filter(|&i| runs[i]["spec"]["method"] == "lcrl" && runs[i]["spec"]["demos"] == 2)
+        .collect();
+    assert_eq!(lcrl.len(), 2);
+    // (epoch, train win rate) per seed: changes 500 - 300 of +0.10 and +0.06, 500 - 400 of
+    // +0.01 and +0.02.
+    let curves = [
+        [(300, 0.60), (400, 0.69), (500, 0.70)],
+        [(300, 0.62), (400, 0.66), (500, 0.68)],
+    ];
+    for (&i, points) in lcrl.iter().zip(curves) {
+        runs[i]["curves"] = points
+            .iter()
+            .map(|&(epoch, win)| {
+                serde_json::json!({"phase": "pretrain", "epoch": epoch, "preferences": "train",
+                    "win_rate": win, "regret": 0.1, "cost_spread": 1.0})
+            })
+            .collect();
+        std::fs::write(&files[i], serde_json::to_string_pretty(&runs[i]).unwrap()).unwrap();
+    }
+    // A run file from before curves were recorded (no `curves`, no `commit`) still reads;
+    // the table then holds the 5 untouched runs, the 2 rewritten ones and none of it.
+    let old = (0..8)
+        .find(|&i| runs[i]["spec"]["method"] == "masked-oracle")
+        .unwrap();
+    let obj = runs[old].as_object_mut().unwrap();
+    obj.remove("curves");
+    obj.remove("commit");
+    std::fs::write(
+        &files[old],
+        serde_json::to_string_pretty(&runs[old]).unwrap(),
+    )
+    .unwrap();
+    let stdout = ok(&mirl(&["report", s(&out)]));
+    assert!(stdout.contains("8 runs in the tables"), "{stdout}");
+    let md = read(&out.join("summary.md"));
+    assert!(
+        md.contains("7 of 8 runs carry learning-curve points")
+            && md.contains(
+                "1 run files were written before curves were recorded and have none (masked-oracle 1)"
+            ),
+        "{md}"
+    );
+    // Mean change +0.08, sd 0.028284, t(0.95, 1) = 6.313752: half-width 0.126275.
+    assert!(
+        md.contains(
+            "| LC-RL | 2 | train | 500 | 0.610 | +0.080 [-0.046, +0.206] | 0.690 | +0.015 [-0.017, +0.047] | 2 (0.028) |"
+        ),
+        "{md}"
+    );
+    assert_eq!(
+        read(&out.join("tables/curves.csv")).lines().count(),
+        1 + 5 * 7 + 2 * 3
+    );
+}

@@ -575,3 +575,39 @@ fn eval_every_logs_learning_curves() {
     let spread = out.reports[0].overall.cost_spread.expect("a cost spread");
     assert!((curves[4].4 - spread).abs() < 1e-12);
 }
+
+/// A longer run begins as the shorter one: nothing in the first epochs depends on how many
+/// follow, so the 1000-epoch protocol runs' points at 300 epochs are the 300-epoch runs'
+/// results (README, "RQ1 at the paper's protocol"). Here a 6-epoch run's curve at 4 epochs is
+/// a 4-epoch run's pretraining and zero-shot evaluation, bit for bit.
+#[test]
+fn a_longer_run_passes_through_the_shorter_runs_result() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let method = Method::preset("masked-oracle", None, 10.0).unwrap();
+    let mut long = settings(6);
+    long.eval_every = 2;
+    long.finetune_epochs = 0;
+    let mut rec = Recorder(vec![]);
+    Learner::new(data, &method, &HashEncoder, &split, long)
+        .unwrap()
+        .run(&mut rec)
+        .unwrap();
+    let at4 = |prefs: &str| {
+        rec.0
+            .iter()
+            .find_map(|e| match e {
+                LogEvent::Curve(c) if c.epoch == 4 && c.preferences == prefs => Some(c.win_rate),
+                _ => None,
+            })
+            .unwrap()
+    };
+    let mut short = long;
+    short.epochs = 4;
+    let out = Learner::new(data, &method, &HashEncoder, &split, short)
+        .unwrap()
+        .run(&mut Recorder(vec![]))
+        .unwrap();
+    assert_eq!(at4("train"), out.reports[0].overall.win_rate);
+    assert_eq!(at4("test"), out.reports[1].overall.win_rate);
+}
