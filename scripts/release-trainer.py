@@ -315,11 +315,27 @@ def real(args):
     opt = Adam(params, args.lr)
     nd, npool, bs = len(demo_traj), len(pool) * len(train_keys), args.batch_size
     masked = args.method == "masked-oracle"
+    rec = args.record
+    steps = []
+    if rec:
+        # The run in the layout of release-trainer-real/ (README there), so that this project's
+        # replay of that fixture can replay it: inputs, initial parameters, every draw, the loss
+        # terms of every step and the parameters after each recorded epoch.
+        position = {int(t): k for k, t in enumerate(pool)}
+        save = lambda arr, *parts: (os.makedirs(os.path.join(rec, *parts[:-1]), exist_ok=True),
+                                    np.save(os.path.join(rec, *parts), arr))
+        save(train_states[pool].astype(np.float64), "inputs", "pool_states.npy")
+        save(pref_emb.astype(np.float64), "inputs", "instruction_embeddings.npy")
+        save(np.stack([[position[int(t)] for t in demo_traj], demo_pref], 1).astype(np.int64),
+             "inputs", "demos.npy")
+        save(pref_mask.astype(np.float64), "inputs", "masks.npy")
+        for k, v in params.items():
+            save(v.astype(np.float64), "init", k + ".npy")
     for epoch in range(args.epochs):
         demo_perm = rng.permutation(nd)
         train_perm = rng.permutation(npool)
         losses = []
-        for i in range(0, nd, bs):
+        for b, i in enumerate(range(0, nd, bs)):
             d = demo_perm[i:i + bs]
             s = train_perm[i:i + bs]
             if len(s) < bs:
@@ -327,12 +343,24 @@ def real(args):
             st, sp = pool[s % len(pool)], s // len(pool)
             noise = rng.standard_normal((10 * len(d), 21, 19)) if masked else None
             if noise is not None:
-                noise = noise.astype(args.dtype)
+                # As the release-trainer-real fixture: values rounded to float32 before use.
+                noise = noise.astype(np.float32).astype(args.dtype) if rec else noise.astype(args.dtype)
+            if rec and epoch < args.record_epochs:
+                draw = os.path.join("draws", f"e{epoch}b{b}")
+                save(d.astype(np.int64), draw, "demos.npy")
+                save(np.stack([s % len(pool), s // len(pool)], 1).astype(np.int64), draw,
+                     "samples.npy")
+                save(noise.reshape(10, len(d), 21, 19).astype(np.float32), draw, "noise.npy")
             irl, mask, total, grads, _ = batch_step(
                 net, train_states[demo_traj[d]], pref_emb[demo_pref[d]], pref_mask[demo_pref[d]],
                 train_states[st], pref_emb[sp], noise, args.lam if masked else 0.0)
             opt.step(grads)
             losses.append((irl, mask))
+            steps.append({"demos": int(len(d)), "maxent_loss": float(irl),
+                          "masked_loss": float(mask), "loss": float(total)})
+        if rec and epoch < args.record_epochs:
+            for k, v in params.items():
+                save(v.astype(np.float64), f"after-epoch{epoch}", k + ".npy")
         if (epoch + 1) % 10 == 0:
             irl, mask = np.mean(losses, axis=0)
             print(f"epoch {epoch + 1}: L_IRL {irl:.4f}, masking loss {mask:.3e}", file=sys.stderr,
@@ -340,6 +368,16 @@ def real(args):
     prefs = lambda keys: [(k, parse(k)) for k in keys]
     pre = win_rates(net, test_states, test_features, prefs(train_keys), embed)
     zero = win_rates(net, test_states, test_features, prefs(test_keys), embed)
+    if rec:
+        n = min(args.epochs, args.record_epochs)
+        json.dump({
+            "epochs": n, "batch_size": bs, "lambda": args.lam if masked else 0.0,
+            "mask_repeats": 10, "lr": args.lr, "steps": steps[: n * len(range(0, nd, bs))],
+            "instructions": [instruction(t) for t in thetas], "thetas": [list(t) for t in thetas],
+            "test_thetas": [list(parse(k)) for k in test_keys],
+            "win_rate_after_last_epoch": {"train": pre, "test": zero} if n == args.epochs else None,
+            "seed": args.seed, "dtype": args.dtype,
+        }, open(os.path.join(rec, "expected.json"), "w"))
     print(json.dumps({
         "method": args.method, "seed": args.seed, "dtype": args.dtype, "epochs": args.epochs, "demos": int(nd),
         "pretrain": float(np.mean(list(pre.values()))),
@@ -369,6 +407,10 @@ def main():
     r.add_argument("--dtype", choices=["float64", "float32"], default="float64",
                    help="float64 as the release; float32 runs the network and Adam in f32 "
                         "(loss reductions stay float64, as this project's learner)")
+    r.add_argument("--record", help="write the run's inputs, draws, loss terms and parameters "
+                   "here, in the layout of release-trainer-real/")
+    r.add_argument("--record-epochs", type=int, default=1 << 30,
+                   help="record the draws and parameters of the first N epochs only")
     a = ap.parse_args()
     check(a.dir) if a.cmd == "check" else real(a)
 

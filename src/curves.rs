@@ -467,6 +467,7 @@ pub fn markdown(results: &[RunResult]) -> String {
         let spread = r
             .after_stops
             .first()
+            .filter(|c| c.seeds >= 2)
             .map_or(String::new(), |c| format!(" ({:.3})", c.sd));
         let _ = writeln!(
             md,
