@@ -26,6 +26,10 @@ fn the_committed_claims_table_is_regenerated_from_the_committed_results() {
         "up to 15%",
         "(4.7x)",
         "(1.33x)",
+        // The data factors at the paper's protocol and on the 300-epoch grid, each labelled.
+        "Data factor of LC-RL against Masked IRL (Oracle) at 5 demonstrations, train, 1000 pretraining epochs",
+        "Data factor of Explicit Mask (Oracle) against Masked IRL (Oracle) at 5 demonstrations, train, 300 pretraining epochs",
+        "`results/rq1-protocol`",
         "especially as the number of demonstrations increases",
         "Masked IRL (LLM): disambiguated above ambiguous",
         "21.4%",

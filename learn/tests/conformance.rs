@@ -1075,7 +1075,21 @@ struct MultiBatchReplay {
     model: RewardModel,
 }
 
-fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
+/// The inputs of a fixture in the layout of `release-trainer-real/` (or a run recorded in it):
+/// pool states, preferences, instructions (their masks the oracle's), demonstrations, the
+/// Masked IRL method at the fixture's lambda, and its batch size, epochs and learning rate.
+struct Recording {
+    states: Vec<f32>,
+    prefs: Vec<Preference>,
+    instructions: Vec<Instruction>,
+    demos: Vec<Demo>,
+    method: Method,
+    batch_size: usize,
+    epochs: usize,
+    lr: f64,
+}
+
+fn load_recording(dir: &Path) -> Recording {
     let e = json(&dir.join("expected.json"));
     let states = f32s(&dir.join("inputs/pool_states.npy"));
     let masks = f64s(&dir.join("inputs/masks.npy"));
@@ -1096,24 +1110,47 @@ fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
         }
         other => panic!("masked-oracle uses masks {other:?}"),
     }
-    let batch_size = e["batch_size"].as_u64().unwrap() as usize;
-    let trainer = Trainer {
-        states: &states,
-        instructions: &instructions,
-        method: &method,
-        batch_size,
-    };
-    let epochs = e["epochs"].as_u64().unwrap() as usize;
-    let batches = demos.len().div_ceil(batch_size);
-    let mut draws = RecordedMultiBatch {
-        dir: dir.to_path_buf(),
-        batches,
-        epoch: None,
-        noise: Vec::new(),
-        noise_demos: 0,
+    Recording {
+        batch_size: e["batch_size"].as_u64().unwrap() as usize,
+        epochs: e["epochs"].as_u64().unwrap() as usize,
+        lr: e["lr"].as_f64().unwrap(),
+        states,
         prefs,
-        reverse_samples,
-    };
+        instructions,
+        demos,
+        method,
+    }
+}
+
+impl Recording {
+    fn trainer(&self) -> Trainer<'_> {
+        Trainer {
+            states: &self.states,
+            instructions: &self.instructions,
+            method: &self.method,
+            batch_size: self.batch_size,
+        }
+    }
+
+    /// Draws that replay the recording's own.
+    fn recorded_draws(&self, dir: &Path, reverse_samples: bool) -> RecordedMultiBatch {
+        RecordedMultiBatch {
+            dir: dir.to_path_buf(),
+            batches: self.demos.len().div_ceil(self.batch_size),
+            epoch: None,
+            noise: Vec::new(),
+            noise_demos: 0,
+            prefs: self.prefs.clone(),
+            reverse_samples,
+        }
+    }
+}
+
+fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
+    let rec = load_recording(dir);
+    let (trainer, demos, batch_size) = (rec.trainer(), &rec.demos, rec.batch_size);
+    let batches = demos.len().div_ceil(batch_size);
+    let mut draws = rec.recorded_draws(dir, reverse_samples);
     let mut model = load_model(&dir.join("init"));
     let (mut steps, mut drifts, mut whole) = (Vec::new(), Vec::new(), Vec::new());
     let mut record = |epoch: usize, m: &RewardModel, l: &EpochLoss| {
@@ -1138,9 +1175,15 @@ fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
         whole.push(relative_l2(&all_got, &all_want));
         Ok(())
     };
-    let lr = e["lr"].as_f64().unwrap();
     trainer
-        .train(&mut model, &demos, epochs, lr, &mut draws, &mut record)
+        .train(
+            &mut model,
+            demos,
+            rec.epochs,
+            rec.lr,
+            &mut draws,
+            &mut record,
+        )
         .unwrap();
     MultiBatchReplay {
         steps,
@@ -1400,24 +1443,8 @@ fn train_a_recording_with_this_learners_parts() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(12345);
     let dir = PathBuf::from(dir);
-    let e = json(&dir.join("expected.json"));
-    let states = f32s(&dir.join("inputs/pool_states.npy"));
-    let masks = f64s(&dir.join("inputs/masks.npy"));
-    let prefs = fixture_preferences(&e);
-    let instructions =
-        fixture_instructions(&e, &dir, |k| mask_of(&masks.data[k * 19..(k + 1) * 19]));
-    let demos = pair_demos(&i64s(&dir.join("inputs/demos.npy")).data, &prefs);
-    let lambda = e["lambda"].as_f64().unwrap() as f32;
-    let method = Method::preset("masked-oracle", None, lambda).unwrap();
-    let batch_size = e["batch_size"].as_u64().unwrap() as usize;
-    let trainer = Trainer {
-        states: &states,
-        instructions: &instructions,
-        method: &method,
-        batch_size,
-    };
-    let epochs = e["epochs"].as_u64().unwrap() as usize;
-    let lr = e["lr"].as_f64().unwrap();
+    let rec = load_recording(&dir);
+    let (trainer, epochs, lr, batch_size) = (rec.trainer(), rec.epochs, rec.lr, rec.batch_size);
     let mut ignore = |_: usize, _: &RewardModel, _: &EpochLoss| Ok(());
     let model = match variant.as_str() {
         "rust-draws" | "rust-both" => {
@@ -1426,9 +1453,9 @@ fn train_a_recording_with_this_learners_parts() {
             } else {
                 load_model(&dir.join("init"))
             };
-            let pool: Vec<usize> = (0..states.len() / (21 * 19)).collect();
+            let pool: Vec<usize> = (0..rec.states.len() / (21 * 19)).collect();
             let carried: Vec<(Preference, usize)> =
-                prefs.iter().copied().zip(0..prefs.len()).collect();
+                rec.prefs.iter().copied().zip(0..rec.prefs.len()).collect();
             let mut draws = SeededDraws::new(
                 SeededDraws::stream(seed, 1 << 20),
                 pool,
@@ -1437,30 +1464,22 @@ fn train_a_recording_with_this_learners_parts() {
             )
             .unwrap();
             trainer
-                .train(&mut model, &demos, epochs, lr, &mut draws, &mut ignore)
+                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
                 .unwrap();
             model
         }
         "rust-init" => {
             let mut model = RewardModel::new(seed);
-            let mut draws = RecordedMultiBatch {
-                dir: dir.clone(),
-                batches: demos.len().div_ceil(batch_size),
-                epoch: None,
-                noise: Vec::new(),
-                noise_demos: 0,
-                prefs: prefs.clone(),
-                reverse_samples: false,
-            };
+            let mut draws = rec.recorded_draws(&dir, false);
             trainer
-                .train(&mut model, &demos, epochs, lr, &mut draws, &mut ignore)
+                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
                 .unwrap();
             model
         }
         other => panic!("MIRL_REPLAY_VARIANT {other:?}: rust-draws or rust-init"),
     };
     let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
-    let win = fixture_win_rates(&dir, &model, &prefs, &emb);
+    let win = fixture_win_rates(&dir, &model, &rec.prefs, &emb);
     println!(
         "{variant} (seed {seed}): train win rate after {epochs} epochs {:.4}",
         win.iter().sum::<f64>() / win.len() as f64
