@@ -21,7 +21,7 @@
 //!   run's numbers are compared bit for bit with the baseline's digests; a change that alters
 //!   numbers without rewriting the baseline is reported.
 
-use crate::results::{PlannedRun, RunResult, RunSpec};
+use crate::results::{PlannedRun, RunResult};
 use crate::stats;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
@@ -166,19 +166,7 @@ pub struct Provenance {
 
 /// The label of a run's method, as the summary tables write it.
 pub fn method_label(r: &RunResult) -> String {
-    spec_label(&r.spec)
-}
-
-/// The label of a planned run's method, as the summary tables write it.
-pub fn spec_label(spec: &RunSpec) -> String {
-    crate::labels::label(
-        &spec.method,
-        spec.lambda().map(crate::labels::lambda_value),
-        spec.mask_noise
-            .map(|n| (n.false_positive, n.false_negative)),
-        spec.corrected_masks(),
-        spec.instructions().name(),
-    )
+    r.spec.label()
 }
 
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
@@ -492,7 +480,7 @@ impl MissingRuns {
             if !have.contains(run.id.as_str()) {
                 missing
                     .cells
-                    .entry((spec_label(&run.spec), run.spec.demos() as u64))
+                    .entry((run.spec.label(), run.spec.demos() as u64))
                     .or_default()
                     .push(run.spec.seed());
             }

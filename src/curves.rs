@@ -4,7 +4,7 @@
 //! `figures/curves-demos<D>` draw ([`MeanCurve`]), and how far each pretraining curve still
 //! moved after the epochs other grids stop at ([`Convergence`], a section of `summary.md`).
 
-use crate::labels::{DisplayNames, label, lambda_value, method_rank};
+use crate::labels::{DisplayNames, lambda_value, method_rank};
 use crate::results::RunResult;
 use crate::stats;
 use anyhow::Result;
@@ -22,23 +22,6 @@ pub const LAST_STRETCH: usize = 100;
 /// Confidence of the change intervals (two-sided, t over the paired seeds).
 pub const CONFIDENCE: f64 = 0.90;
 
-/// The curve identity of a run: its label (method, lambda, mask noise, corrections,
-/// instructions), the method (for its colour and order) and its demonstration count.
-fn identity(r: &RunResult) -> (String, String, usize) {
-    let s = &r.spec;
-    (
-        label(
-            &s.method,
-            s.lambda().map(lambda_value),
-            s.mask_noise.map(|n| (n.false_positive, n.false_negative)),
-            s.corrected_masks(),
-            s.instructions().name(),
-        ),
-        s.method.clone(),
-        s.demos(),
-    )
-}
-
 /// One row per run x curve point: run, method, labels, seed, demonstrations, phase, epoch, the
 /// preferences measured and their win rate, regret and cost spread. `None` when no run carries
 /// a point.
@@ -55,13 +38,13 @@ pub fn curve_table(results: &[RunResult]) -> Result<Option<DataFrame>> {
     let mut regret = Vec::new();
     let mut cost_spread = Vec::new();
     for r in results {
-        let (l, m, d) = identity(r);
+        let l = r.spec.label();
         for p in r.curves.iter().flatten() {
             run_id.push(r.id.clone());
-            method.push(m.clone());
+            method.push(r.spec.method.clone());
             label_col.push(l.clone());
             seed.push(r.spec.seed());
-            demos.push(d as u64);
+            demos.push(r.spec.demos() as u64);
             phase.push(p.phase.clone());
             epoch.push(p.epoch as u64);
             preferences.push(p.preferences.clone());
@@ -147,19 +130,36 @@ pub struct MeanCurve {
     pub points: Vec<MeanPoint>,
 }
 
-/// Per curve (label, demonstrations, phase, preferences), each run's points by epoch.
-type PerRun<'a> =
-    BTreeMap<(usize, String, usize, String, String), Vec<BTreeMap<usize, (f64, f64)>>>;
+/// Per curve (method rank, label, demonstrations, phase, preferences), each run's points by
+/// epoch.
+type PerRun = BTreeMap<(usize, String, usize, String, String), Vec<BTreeMap<usize, (f64, f64)>>>;
 
-fn per_run(results: &[RunResult]) -> (PerRun<'_>, BTreeMap<String, String>) {
+/// The points of the runs of `results` that carry any, grouped by curve, and per label its
+/// method preset and the name tables and figures show.
+fn per_run(results: &[RunResult]) -> (PerRun, BTreeMap<String, (String, String)>) {
+    let names = DisplayNames::new(
+        results
+            .iter()
+            .map(|r| (r.spec.method.as_str(), r.spec.lambda().map(lambda_value))),
+    );
     let mut out: PerRun = BTreeMap::new();
-    let mut methods = BTreeMap::new();
+    let mut labels = BTreeMap::new();
     for r in results {
         let Some(points) = r.curves.as_ref().filter(|p| !p.is_empty()) else {
             continue;
         };
-        let (l, m, d) = identity(r);
-        methods.insert(l.clone(), m.clone());
+        let s = &r.spec;
+        let l = s.label();
+        labels.entry(l.clone()).or_insert_with(|| {
+            let name = names.full(
+                &s.method,
+                s.lambda().map(lambda_value),
+                s.mask_noise.map(|n| (n.false_positive, n.false_negative)),
+                s.corrected_masks(),
+                s.instructions().name(),
+            );
+            (s.method.clone(), name)
+        });
         let mut mine: BTreeMap<(String, String), BTreeMap<usize, (f64, f64)>> = BTreeMap::new();
         for p in points {
             mine.entry((p.phase.clone(), p.preferences.clone()))
@@ -167,28 +167,18 @@ fn per_run(results: &[RunResult]) -> (PerRun<'_>, BTreeMap<String, String>) {
                 .insert(p.epoch, (p.win_rate, p.regret));
         }
         for ((phase, prefs), by_epoch) in mine {
-            out.entry((method_rank(&m), l.clone(), d, phase, prefs))
+            out.entry((method_rank(&s.method), l.clone(), s.demos(), phase, prefs))
                 .or_default()
                 .push(by_epoch);
         }
     }
-    (out, methods)
+    (out, labels)
 }
 
 /// The seed-mean curves of `results` (runs without points left out), in the paper's method
 /// order, then by demonstrations, phase (pretraining first) and preferences.
 pub fn mean_curves(results: &[RunResult]) -> Vec<MeanCurve> {
-    let names = DisplayNames::new(
-        results
-            .iter()
-            .map(|r| (r.spec.method.as_str(), r.spec.lambda().map(lambda_value))),
-    );
-    let with_lambda: BTreeMap<String, Option<f64>> = results
-        .iter()
-        .map(|r| (identity(r).0, r.spec.lambda().map(lambda_value)))
-        .collect();
-    let named: BTreeMap<String, &RunResult> = results.iter().map(|r| (identity(r).0, r)).collect();
-    let (groups, methods) = per_run(results);
+    let (groups, labels) = per_run(results);
     let mut out: Vec<MeanCurve> = groups
         .into_iter()
         .map(|((_, label, demos, phase, preferences), runs)| {
@@ -209,17 +199,7 @@ pub fn mean_curves(results: &[RunResult]) -> Vec<MeanCurve> {
                     }
                 })
                 .collect();
-            let method = methods[&label].clone();
-            let run = named[&label];
-            let name = names.full(
-                &method,
-                with_lambda[&label],
-                run.spec
-                    .mask_noise
-                    .map(|n| (n.false_positive, n.false_negative)),
-                run.spec.corrected_masks(),
-                run.spec.instructions().name(),
-            );
+            let (method, name) = labels[&label].clone();
             MeanCurve {
                 label,
                 method,
@@ -318,8 +298,7 @@ fn change(runs: &[BTreeMap<usize, (f64, f64)>], from: usize, end: usize) -> Opti
 /// The convergence readout of every pretraining curve of `results` that is measured past an
 /// earlier stop or over a last stretch.
 pub fn convergence(results: &[RunResult]) -> Vec<Convergence> {
-    let curves = mean_curves(results);
-    let (groups, methods) = per_run(results);
+    let (groups, labels) = per_run(results);
     let mut out = Vec::new();
     for ((_, label, demos, phase, preferences), runs) in &groups {
         if phase != "pretrain" {
@@ -345,13 +324,10 @@ pub fn convergence(results: &[RunResult]) -> Vec<Convergence> {
             .iter()
             .filter_map(|r| r.get(&end).map(|p| p.0))
             .collect();
-        let name = curves
-            .iter()
-            .find(|c| &c.label == label)
-            .map_or_else(|| label.clone(), |c| c.name.clone());
+        let (method, name) = labels[label].clone();
         out.push(Convergence {
             label: label.clone(),
-            method: methods[label].clone(),
+            method,
             name,
             demos: *demos,
             preferences: preferences.clone(),

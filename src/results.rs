@@ -208,6 +208,19 @@ impl RunSpec {
         self.preset().reads_llm_masks() && !self.training.llm_mask_corrections.is_empty()
     }
 
+    /// The label of the run's method, as the summary tables and the gate write it (method,
+    /// lambda, mask noise, corrected masks, instructions: `masked-oracle (lambda 10) AI`).
+    pub fn label(&self) -> String {
+        label(
+            &self.method,
+            self.lambda().map(crate::labels::lambda_value),
+            self.mask_noise
+                .map(|n| (n.false_positive, n.false_negative)),
+            self.corrected_masks(),
+            self.instructions().name(),
+        )
+    }
+
     /// The mask source column of the tables: none, oracle, noisy_oracle, llm or llm_corrected.
     pub fn mask_source(&self) -> &'static str {
         match self.preset().origin {
