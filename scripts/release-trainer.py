@@ -4,9 +4,10 @@
 losses"), written for this project to measure the release's algorithm on inputs this project
 builds, without PyTorch. It is a measurement tool, not part of the harness.
 
-  check DIR     replay `release-trainer-multibatch/` (DIR) with its recorded draws and print the
+  check DIR     replay a recorded fixture (`release-trainer-multibatch/`, or with
+                --float32-condition `release-trainer-real/`) with its recorded draws and print the
                 relative error of every step's loss terms and of the parameters after each epoch
-                against the release's own numbers (it must be ~1e-12: float64 on both sides).
+                against the release's own numbers, and fail past float64 precision (see check()).
   real ...      train one method on an imported real-robot dataset (`mirl import --layout
                 real-robot`) with the release's protocol (its own NumPy draws), then print the
                 win rates after pretraining (train preferences) and zero-shot (test preferences)
@@ -76,15 +77,23 @@ def instruction(theta):
 
 
 class Network:
-    def __init__(self, params):
+    """The network on `params`. The condition layer runs in its parameters' dtype: float32 cond.*
+    are the release's real-robot language encoder, a float32 Linear whose output is cast to the
+    float64 of the rest (its gradient cast back to float32)."""
+
+    def __init__(self, params, reverse_condition_rows=False):
         self.p = params
+        # Sum the condition layer's gradient over the rows in reverse: the same gradient in exact
+        # arithmetic, another float32 rounding (check --reverse-condition-rows: the f32 floor).
+        self.reverse = reverse_condition_rows
 
     def forward(self, states, emb):
         """Per-state costs (n, T) of states (n, T, 19) under embeddings (n, 384), with the
         activations the backward pass needs."""
         p = self.p
         n, t, _ = states.shape
-        cond = emb @ p["cond.weight"].T + p["cond.bias"]
+        emb = emb.astype(p["cond.weight"].dtype)
+        cond = (emb @ p["cond.weight"].T + p["cond.bias"]).astype(states.dtype)
         gamma = cond @ p["film_scale.weight"].T + p["film_scale.bias"]
         beta = cond @ p["film_shift.weight"].T + p["film_shift.bias"]
         x = (gamma[:, None, :] * states + beta[:, None, :]).reshape(n * t, 19)
@@ -121,13 +130,20 @@ class Network:
         g["film_shift.weight"] = gbeta.T @ cond
         g["film_shift.bias"] = gbeta.sum(0)
         gcond = ggamma @ p["film_scale.weight"] + gbeta @ p["film_shift.weight"]
+        gcond = gcond.astype(p["cond.weight"].dtype)
+        if self.reverse:
+            gcond, emb = gcond[::-1], emb[::-1]
         g["cond.weight"] = gcond.T @ emb
         g["cond.bias"] = gcond.sum(0)
         return g
 
 
 class Adam:
-    """torch.optim.Adam with its defaults (betas 0.9 / 0.999, eps 1e-8, no weight decay)."""
+    """torch.optim.Adam with its defaults (betas 0.9 / 0.999, eps 1e-8, no weight decay), in
+    each parameter's dtype. Its single-tensor CPU update, operation by operation (so that float32
+    parameters round as torch rounds them): m.lerp_(g, 1 - beta1); v.mul_(beta2).addcmul_(g, g,
+    1 - beta2); denom = v.sqrt() / sqrt(1 - beta2^t) + eps; p.addcdiv_(m, denom, -lr / (1 -
+    beta1^t)), the Python-float scalars cast to the parameter's dtype."""
 
     def __init__(self, params, lr):
         self.p, self.lr, self.t = params, lr, 0
@@ -138,10 +154,12 @@ class Adam:
         self.t += 1
         c1, c2 = 1.0 - 0.9 ** self.t, 1.0 - 0.999 ** self.t
         for k, gk in grads.items():
-            self.m[k] = 0.9 * self.m[k] + 0.1 * gk
-            self.v[k] = 0.999 * self.v[k] + 0.001 * gk * gk
-            denom = np.sqrt(self.v[k]) / math.sqrt(c2) + 1e-8
-            self.p[k] = self.p[k] - (self.lr / c1) * self.m[k] / denom
+            f = self.p[k].dtype.type
+            gk = gk.astype(self.p[k].dtype)
+            self.m[k] = self.m[k] + f(1.0 - 0.9) * (gk - self.m[k])
+            self.v[k] = self.v[k] * f(0.999) + f(1.0 - 0.999) * gk * gk
+            denom = np.sqrt(self.v[k]) / f(math.sqrt(c2)) + f(1e-8)
+            self.p[k] = self.p[k] + f(-self.lr / c1) * self.m[k] / denom
 
 
 def log_mean_exp(v):
@@ -205,7 +223,14 @@ def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb
     return irl, mask_loss, irl + lam * mask_loss, grads, bias_noise
 
 
-def check(directory):
+def check(directory, float32_condition, reverse_condition_rows, embeddings):
+    """Replays DIR and fails past its precision. Float64 throughout (release-trainer-multibatch/):
+    loss terms and parameters to 1e-9, out.bias to its rounding bound. With the release's float32
+    condition layer (release-trainer-real/), its f32 rounding reaches everything after the first
+    step, and Adam's per-entry normalisation amplifies it where a gradient entry nearly cancels;
+    the tolerances are set from that floor, measured with --reverse-condition-rows (the same
+    gradient summed in another order): loss terms 1.6e-5, cond.weight 3.8e-5, cond.bias 1.7e-5,
+    every other parameter 6.4e-6 (this run, NumPy's order: 1.6e-6, 7.0e-6, 6.0e-7, 5.6e-8)."""
     e = json.load(open(os.path.join(directory, "expected.json")))
     load = lambda *parts: np.load(os.path.join(directory, *parts))
     pool = load("inputs", "pool_states.npy")
@@ -213,8 +238,12 @@ def check(directory):
     masks = load("inputs", "masks.npy")
     demos = load("inputs", "demos.npy")
     params = {k: load("init", k + ".npy").astype(np.float64) for k in PARAMS}
-    net = Network(params)
+    if float32_condition:
+        for k in ("cond.weight", "cond.bias"):
+            params[k] = params[k].astype(np.float32)
+    net = Network(params, reverse_condition_rows)
     opt = Adam(params, e["lr"])
+    loss_tol, cond_tol, param_tol = (5e-5, 1e-4, 2e-5) if float32_condition else (1e-9, 1e-9, 1e-9)
     worst_loss, k = 0.0, 0
     worst_noise, bias_drift_bound = 0.0, 0.0
     for epoch in range(e["epochs"]):
@@ -248,17 +277,45 @@ def check(directory):
         print(f"after epoch {epoch}: " + ", ".join(f"{n} {r:.1e}" for n, r in zip(PARAMS, errors)))
         # out.bias: its exact gradient is 0, so both sides feed Adam rounding alone and it
         # drifts differently on each side (with this NumPy and CPU by 1e-6 relative); it is
-        # checked against the drift bound, every other parameter to 1e-9.
+        # checked against the drift bound, every other parameter to its tolerance.
         for name, r in zip(PARAMS, errors):
-            if name != "out.bias" and r > 1e-9:
-                sys.exit(f"{name} after epoch {epoch} differs: {r:.2e}")
+            tol = cond_tol if name.startswith("cond.") else param_tol
+            if name != "out.bias" and r > tol:
+                sys.exit(f"{name} after epoch {epoch} differs: {r:.2e} (tolerance {tol:.0e})")
         gap = abs(float(params["out.bias"][0] - load(f"after-epoch{epoch}", "out.bias.npy")[0]))
         print(f"after epoch {epoch}: out.bias apart by {gap:.1e}, rounding bound {bias_drift_bound:.1e}")
         if gap > bias_drift_bound:
             sys.exit(f"out.bias after epoch {epoch} differs by {gap:.2e}, more than rounding "
                      f"({bias_drift_bound:.2e})")
-    if worst_loss > 1e-9:
-        sys.exit(f"loss terms differ: {worst_loss:.2e}")
+    if worst_loss > loss_tol:
+        sys.exit(f"loss terms differ: {worst_loss:.2e} (tolerance {loss_tol:.0e})")
+    wins = e.get("win_rate_after_last_epoch")
+    if wins:
+        # The release's evaluate() with the replayed parameters: per preference, its win rate to
+        # one test pair. A pair's order flips at a near-tie of its two costs; at the f32 floor
+        # (--reverse-condition-rows) 2 of the 43 x 165 orders flip, one pair each in two test
+        # preferences; in NumPy's order none does. The train preferences' instructions are the
+        # fixture's; the test ones' need --embeddings.
+        states = load("inputs", "test_states.npy")
+        features = load("inputs", "test_features.npy")
+        embed = dict(zip(e["instructions"], emb))
+        if embeddings:
+            texts = json.load(open(embeddings + ".json"))["texts"]
+            embed.update(zip(texts, np.load(embeddings + ".npy").astype(np.float64)))
+        sets = [("train_preferences", e["thetas"])]
+        if embeddings:
+            sets.append(("test_preferences", e["test_thetas"]))
+        for name, thetas in sets:
+            prefs = [("_".join(str(int(v)) for v in t), tuple(t)) for t in thetas]
+            got = list(win_rates(net, states, features, prefs, embed).values())
+            want = wins[name]
+            pairs = len(states) // 2
+            off = [(k, g, w) for k, (g, w) in enumerate(zip(got, want)) if g != w]
+            print(f"win rates after epoch {e['epochs']} ({name}): {len(got) - len(off)} of "
+                  f"{len(got)} equal, mean {np.mean(got):.4f} vs {np.mean(want):.4f}")
+            if len(got) != len(want) or any(abs(g - w) * pairs > 1 + 1e-9 for _, g, w in off):
+                sys.exit(f"{name}: win rates differ by more than one pair (index, got, want): "
+                         f"{off}")
     print("release-trainer check: passed")
 
 
@@ -311,6 +368,8 @@ def real(args):
     pref_mask = np.stack([oracle_mask(t) for t in thetas])
     rng = np.random.default_rng(args.seed)
     params = {k: v.astype(args.dtype) for k, v in init_params(rng).items()}
+    for k in ("cond.weight", "cond.bias"):  # the release's float32 language encoder
+        params[k] = params[k].astype(np.float32)
     net = Network(params)
     opt = Adam(params, args.lr)
     nd, npool, bs = len(demo_traj), len(pool) * len(train_keys), args.batch_size
@@ -391,6 +450,14 @@ def main():
     sub = ap.add_subparsers(dest="cmd", required=True)
     c = sub.add_parser("check")
     c.add_argument("dir")
+    c.add_argument("--float32-condition", action="store_true",
+                   help="run the condition layer in float32, as the release's real-robot "
+                        "language encoder (release-trainer-real/)")
+    c.add_argument("--embeddings", help="embedding table path without extension: also check the "
+                   "test preferences' win rates (their instructions are not in the fixture)")
+    c.add_argument("--reverse-condition-rows", action="store_true",
+                   help="sum the condition layer's gradient in reverse row order (measures the "
+                        "float32 floor the tolerances are set from)")
     r = sub.add_parser("real")
     r.add_argument("--data", required=True, help="an imported real-robot dataset directory")
     r.add_argument("--split", required=True,
@@ -412,7 +479,10 @@ def main():
     r.add_argument("--record-epochs", type=int, default=1 << 30,
                    help="record the draws and parameters of the first N epochs only")
     a = ap.parse_args()
-    check(a.dir) if a.cmd == "check" else real(a)
+    if a.cmd == "check":
+        check(a.dir, a.float32_condition, a.reverse_condition_rows, a.embeddings)
+    else:
+        real(a)
 
 
 if __name__ == "__main__":
