@@ -13,6 +13,159 @@ pub use crate::network::{
     EmbedDim, EmbeddingsTensor, Network, RewardNetwork, StateDim, StatesTensor, Waypoints,
 };
 
+/// The reference's (PyTorch) names of the parameters, in its order: the condition Linear
+/// (`cond`), the FiLM scale and shift Linears, `fc1`..`fc3` and `out`; weights (out, in).
+pub const PARAMETER_NAMES: [&str; 14] = [
+    "cond.weight",
+    "cond.bias",
+    "film_scale.weight",
+    "film_scale.bias",
+    "film_shift.weight",
+    "film_shift.bias",
+    "fc1.weight",
+    "fc1.bias",
+    "fc2.weight",
+    "fc2.bias",
+    "fc3.weight",
+    "fc3.bias",
+    "out.weight",
+    "out.bias",
+];
+
+/// Runs `$body` with `$t` bound to the parameter tensor named `$name` (see [`PARAMETER_NAMES`]),
+/// or evaluates `$unknown` for another name.
+macro_rules! with_parameter {
+    (ref $net:expr, $name:expr, |$t:ident| $body:expr, $unknown:expr) => {
+        match $name {
+            "cond.weight" => {
+                let $t = &$net.0.weight;
+                $body
+            }
+            "cond.bias" => {
+                let $t = &$net.0.bias;
+                $body
+            }
+            "film_scale.weight" => {
+                let $t = &$net.1.weight;
+                $body
+            }
+            "film_scale.bias" => {
+                let $t = &$net.1.bias;
+                $body
+            }
+            "film_shift.weight" => {
+                let $t = &$net.2.weight;
+                $body
+            }
+            "film_shift.bias" => {
+                let $t = &$net.2.bias;
+                $body
+            }
+            "fc1.weight" => {
+                let $t = &$net.3.0.0.weight;
+                $body
+            }
+            "fc1.bias" => {
+                let $t = &$net.3.0.0.bias;
+                $body
+            }
+            "fc2.weight" => {
+                let $t = &$net.3.1.0.weight;
+                $body
+            }
+            "fc2.bias" => {
+                let $t = &$net.3.1.0.bias;
+                $body
+            }
+            "fc3.weight" => {
+                let $t = &$net.3.2.0.weight;
+                $body
+            }
+            "fc3.bias" => {
+                let $t = &$net.3.2.0.bias;
+                $body
+            }
+            "out.weight" => {
+                let $t = &$net.3.3.weight;
+                $body
+            }
+            "out.bias" => {
+                let $t = &$net.3.3.bias;
+                $body
+            }
+            _ => $unknown,
+        }
+    };
+    (mut $net:expr, $name:expr, |$t:ident| $body:expr, $unknown:expr) => {
+        match $name {
+            "cond.weight" => {
+                let $t = &mut $net.0.weight;
+                $body
+            }
+            "cond.bias" => {
+                let $t = &mut $net.0.bias;
+                $body
+            }
+            "film_scale.weight" => {
+                let $t = &mut $net.1.weight;
+                $body
+            }
+            "film_scale.bias" => {
+                let $t = &mut $net.1.bias;
+                $body
+            }
+            "film_shift.weight" => {
+                let $t = &mut $net.2.weight;
+                $body
+            }
+            "film_shift.bias" => {
+                let $t = &mut $net.2.bias;
+                $body
+            }
+            "fc1.weight" => {
+                let $t = &mut $net.3.0.0.weight;
+                $body
+            }
+            "fc1.bias" => {
+                let $t = &mut $net.3.0.0.bias;
+                $body
+            }
+            "fc2.weight" => {
+                let $t = &mut $net.3.1.0.weight;
+                $body
+            }
+            "fc2.bias" => {
+                let $t = &mut $net.3.1.0.bias;
+                $body
+            }
+            "fc3.weight" => {
+                let $t = &mut $net.3.2.0.weight;
+                $body
+            }
+            "fc3.bias" => {
+                let $t = &mut $net.3.2.0.bias;
+                $body
+            }
+            "out.weight" => {
+                let $t = &mut $net.3.3.weight;
+                $body
+            }
+            "out.bias" => {
+                let $t = &mut $net.3.3.bias;
+                $body
+            }
+            _ => $unknown,
+        }
+    };
+}
+
+fn unknown_parameter(name: &str) -> LearnError {
+    LearnError::invalid(
+        "parameter",
+        format!("{name:?} is not one of {}", PARAMETER_NAMES.join(", ")),
+    )
+}
+
 /// The reward model and the device it lives on.
 #[derive(Clone, Debug)]
 pub struct RewardModel {
@@ -101,5 +254,42 @@ impl RewardModel {
                 message: format!("not a reward-model checkpoint: {e:?}"),
             })?;
         Ok(model)
+    }
+
+    /// The values of parameter `name` (a [`PARAMETER_NAMES`] entry), row-major as the reference
+    /// stores it.
+    pub fn parameter(&self, name: &str) -> Result<Vec<f32>> {
+        with_parameter!(ref self.net, name, |t| Ok(t.as_vec()), Err(unknown_parameter(name)))
+    }
+
+    /// Sets parameter `name` (a [`PARAMETER_NAMES`] entry) to `values`, row-major as the
+    /// reference stores it; an unknown name or a wrong length is an error.
+    pub fn set_parameter(&mut self, name: &str, values: &[f32]) -> Result<()> {
+        with_parameter!(
+            mut self.net,
+            name,
+            |t| {
+                let want = t.shape().num_elements();
+                if values.len() != want {
+                    return Err(LearnError::invalid(
+                        "parameter",
+                        format!("{name} has {want} values, got {}", values.len()),
+                    ));
+                }
+                t.copy_from(values);
+                Ok(())
+            },
+            Err(unknown_parameter(name))
+        )
+    }
+
+    /// The gradient of parameter `name` (a [`PARAMETER_NAMES`] entry) in `grads`.
+    pub fn gradient(&self, grads: &Gradients<f32, Cpu>, name: &str) -> Result<Vec<f32>> {
+        with_parameter!(
+            ref self.net,
+            name,
+            |t| Ok(grads.get(t).as_vec()),
+            Err(unknown_parameter(name))
+        )
     }
 }

@@ -16,7 +16,7 @@
 
 use dfdx::prelude::*;
 use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MaskUse, Method};
-use mirl_learn::model::{Network, RewardModel};
+use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{
     ContrastPlan, Demo, Draws, EpochLoss, Instruction, SeededDraws, StepTerms, Trainer,
 };
@@ -24,198 +24,17 @@ use mirl_sim::npy;
 use mirl_sim::preferences::{Preference, StateMask};
 use std::path::{Path, PathBuf};
 
-const TRAJ: usize = 21 * 19;
+mod support;
+use support::{
+    RecordedDraws, TRAJ, add_recorded_noise, f32s, f64s, i64s, json, load_model, pair_demos, param,
+    parameter_drift, reference, relative_l2, set_param,
+};
 
 /// The reference parameters' names (PyTorch layout, weight (out, in), as dfdx's).
-const PARAMS: [&str; 14] = [
-    "cond.weight",
-    "cond.bias",
-    "film_scale.weight",
-    "film_scale.bias",
-    "film_shift.weight",
-    "film_shift.bias",
-    "fc1.weight",
-    "fc1.bias",
-    "fc2.weight",
-    "fc2.bias",
-    "fc3.weight",
-    "fc3.bias",
-    "out.weight",
-    "out.bias",
-];
+const PARAMS: [&str; 14] = mirl_learn::model::PARAMETER_NAMES;
 
-/// Applies `$body` to the network tensor that reference parameter `$name` is.
-macro_rules! with_param {
-    ($net:expr, $name:expr, |$t:ident| $body:expr) => {
-        match $name {
-            "cond.weight" => {
-                let $t = &$net.0.weight;
-                $body
-            }
-            "cond.bias" => {
-                let $t = &$net.0.bias;
-                $body
-            }
-            "film_scale.weight" => {
-                let $t = &$net.1.weight;
-                $body
-            }
-            "film_scale.bias" => {
-                let $t = &$net.1.bias;
-                $body
-            }
-            "film_shift.weight" => {
-                let $t = &$net.2.weight;
-                $body
-            }
-            "film_shift.bias" => {
-                let $t = &$net.2.bias;
-                $body
-            }
-            "fc1.weight" => {
-                let $t = &$net.3.0.0.weight;
-                $body
-            }
-            "fc1.bias" => {
-                let $t = &$net.3.0.0.bias;
-                $body
-            }
-            "fc2.weight" => {
-                let $t = &$net.3.1.0.weight;
-                $body
-            }
-            "fc2.bias" => {
-                let $t = &$net.3.1.0.bias;
-                $body
-            }
-            "fc3.weight" => {
-                let $t = &$net.3.2.0.weight;
-                $body
-            }
-            "fc3.bias" => {
-                let $t = &$net.3.2.0.bias;
-                $body
-            }
-            "out.weight" => {
-                let $t = &$net.3.3.weight;
-                $body
-            }
-            "out.bias" => {
-                let $t = &$net.3.3.bias;
-                $body
-            }
-            other => panic!("unknown parameter {other}"),
-        }
-    };
-}
-
-/// The same, mutably.
-macro_rules! with_param_mut {
-    ($net:expr, $name:expr, |$t:ident| $body:expr) => {
-        match $name {
-            "cond.weight" => {
-                let $t = &mut $net.0.weight;
-                $body
-            }
-            "cond.bias" => {
-                let $t = &mut $net.0.bias;
-                $body
-            }
-            "film_scale.weight" => {
-                let $t = &mut $net.1.weight;
-                $body
-            }
-            "film_scale.bias" => {
-                let $t = &mut $net.1.bias;
-                $body
-            }
-            "film_shift.weight" => {
-                let $t = &mut $net.2.weight;
-                $body
-            }
-            "film_shift.bias" => {
-                let $t = &mut $net.2.bias;
-                $body
-            }
-            "fc1.weight" => {
-                let $t = &mut $net.3.0.0.weight;
-                $body
-            }
-            "fc1.bias" => {
-                let $t = &mut $net.3.0.0.bias;
-                $body
-            }
-            "fc2.weight" => {
-                let $t = &mut $net.3.1.0.weight;
-                $body
-            }
-            "fc2.bias" => {
-                let $t = &mut $net.3.1.0.bias;
-                $body
-            }
-            "fc3.weight" => {
-                let $t = &mut $net.3.2.0.weight;
-                $body
-            }
-            "fc3.bias" => {
-                let $t = &mut $net.3.2.0.bias;
-                $body
-            }
-            "out.weight" => {
-                let $t = &mut $net.3.3.weight;
-                $body
-            }
-            "out.bias" => {
-                let $t = &mut $net.3.3.bias;
-                $body
-            }
-            other => panic!("unknown parameter {other}"),
-        }
-    };
-}
-
-fn param(net: &Network, name: &str) -> Vec<f32> {
-    with_param!(net, name, |t| t.as_vec())
-}
-
-fn set_param(net: &mut Network, name: &str, v: &[f32]) {
-    with_param_mut!(net, name, |t| t.copy_from(v))
-}
-
-fn grad(grads: &Gradients<f32, Cpu>, net: &Network, name: &str) -> Vec<f32> {
-    with_param!(net, name, |t| grads.get(t).as_vec())
-}
-
-/// The reference data directory, or None (with a message) when `MIRL_REFERENCE_DATA` is unset.
-fn reference(sub: &str) -> Option<PathBuf> {
-    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return None;
-    };
-    let dir = dir.join(sub);
-    assert!(
-        dir.is_dir(),
-        "MIRL_REFERENCE_DATA is set but {} is missing",
-        dir.display()
-    );
-    Some(dir)
-}
-
-fn f64s(path: &Path) -> npy::NdArray<f64> {
-    npy::read::<f64>(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn f32s(path: &Path) -> Vec<f32> {
-    f64s(path).data.iter().map(|v| *v as f32).collect()
-}
-
-fn i64s(path: &Path) -> npy::NdArray<i64> {
-    npy::read::<i64>(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
+fn grad(grads: &Gradients<f32, Cpu>, model: &RewardModel, name: &str) -> Vec<f32> {
+    model.gradient(grads, name).unwrap()
 }
 
 fn numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
@@ -225,27 +44,6 @@ fn numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect()
-}
-
-/// A model holding the reference parameters of `dir` (`init/`, `after20/`, ...).
-fn load_model(dir: &Path) -> RewardModel {
-    let mut model = RewardModel::new(0);
-    for name in PARAMS {
-        let v = f32s(&dir.join(format!("{name}.npy")));
-        assert_eq!(v.len(), param(&model.net, name).len(), "{name}: wrong size");
-        set_param(&mut model.net, name, &v);
-    }
-    model
-}
-
-fn relative_l2(got: &[f32], want: &[f32]) -> f64 {
-    let num: f64 = got
-        .iter()
-        .zip(want)
-        .map(|(a, b)| (*a as f64 - *b as f64).powi(2))
-        .sum();
-    let den: f64 = want.iter().map(|b| (*b as f64).powi(2)).sum();
-    (num / den.max(1e-300)).sqrt()
 }
 
 /// The error of a parameter's gradient: relative L2, except for the output bias, whose exact
@@ -280,7 +78,7 @@ fn gradient_report(
             let want = f32s(&dir.join(format!("{name}.npy")));
             (
                 *name,
-                gradient_error(name, &grad(grads, &model.net, name), &want, state_grad),
+                gradient_error(name, &grad(grads, model, name), &want, state_grad),
             )
         })
         .collect();
@@ -305,24 +103,6 @@ fn mask_of(values: &[f64]) -> StateMask {
         *a = if *b > 0.5 { 1 } else { 0 };
     }
     m
-}
-
-/// Adds the reference's recorded masking noise (repeat-major: copy `repeat` of demonstration
-/// `demo` of a batch of `demos` is `noise[repeat * demos + demo]`) on the irrelevant dimensions.
-fn add_recorded_noise(
-    noise: &[f32],
-    demos: usize,
-    demo: usize,
-    repeat: usize,
-    irrelevant: &[usize],
-    states: &mut [f32],
-) {
-    let base = (repeat * demos + demo) * TRAJ;
-    for (k, v) in states.iter_mut().enumerate() {
-        if irrelevant.contains(&(k % 19)) {
-            *v += noise[base + k];
-        }
-    }
 }
 
 /// The golden step's draws: the recorded masking noise (repeat r of demonstration d adds
@@ -598,7 +378,7 @@ fn golden_step_adam_curves_track_the_reference() {
             .iter()
             .map(|name| {
                 let w = f32s(&fx.dir.join(after).join(format!("{name}.npy")));
-                format!("{name} {:.1e}", relative_l2(&param(&model.net, name), &w))
+                format!("{name} {:.1e}", relative_l2(&param(&model, name), &w))
             })
             .collect();
         println!(
@@ -649,18 +429,6 @@ fn fixture_instructions(
             text: texts[k].as_str().unwrap().to_string(),
             embedding: emb[k * 384..(k + 1) * 384].to_vec(),
             mask: mask(k),
-        })
-        .collect()
-}
-
-/// Demonstrations (or contrast samples) of flat (trajectory, preference index) pairs.
-fn pair_demos(pairs: &[i64], prefs: &[Preference]) -> Vec<Demo> {
-    pairs
-        .chunks_exact(2)
-        .map(|p| Demo {
-            trajectory: p[0] as usize,
-            preference: prefs[p[1] as usize],
-            instruction: p[1] as usize,
         })
         .collect()
 }
@@ -748,7 +516,7 @@ fn golden_loop_replays_fifty_lcrl_epochs() {
         .iter()
         .map(|name| {
             let w = f32s(&dir.join("after").join(format!("{name}.npy")));
-            format!("{name} {:.1e}", relative_l2(&param(&model.net, name), &w))
+            format!("{name} {:.1e}", relative_l2(&param(&model, name), &w))
         })
         .collect();
     println!(
@@ -943,7 +711,7 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
                             .total
                     };
                     for (name, take) in checked {
-                        let g = grad(&grads, &model.net, name);
+                        let g = grad(&grads, &model, name);
                         let mut idx: Vec<usize> = (0..g.len()).collect();
                         idx.sort_by(|a, b| g[*b].abs().total_cmp(&g[*a].abs()));
                         let mut taken = 0;
@@ -951,16 +719,16 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
                             if taken == take {
                                 break;
                             }
-                            let original = param(&model.net, name);
+                            let original = param(&model, name);
                             let h = 1e-2f32 * original[k].abs().max(0.1);
                             let mut at = |delta: f32| {
                                 let mut v = original.clone();
                                 v[k] += delta;
-                                set_param(&mut model.net, name, &v);
+                                set_param(&mut model, name, &v);
                                 loss_at(&model)
                             };
                             let (up, mid, down) = (at(h), at(0.0), at(-h));
-                            set_param(&mut model.net, name, &original);
+                            set_param(&mut model, name, &original);
                             let (forward, backward) =
                                 ((up - mid) / h as f64, (mid - down) / h as f64);
                             // An |x| kink of the masking loss inside [-h, h] makes the one-sided
@@ -993,73 +761,6 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
     // Kinks: ReLU and |x| of the masking loss; a fifth of the entries at most.
     assert!(kinks <= cases / 5, "{kinks} kinks in {cases} checks");
     assert_eq!(cases, (4 * 3 + 4 * 2 * 2) * 11);
-}
-
-/// The multi-batch fixture's draws: per epoch, the demonstrations of each mini-batch (their
-/// concatenation is the epoch's order), its contrast samples and its masking noise (repeat r of
-/// the mini-batch's demonstration j adds `noise[r, j]` on the irrelevant dimensions).
-struct RecordedMultiBatch {
-    dir: PathBuf,
-    batches: usize,
-    epoch: Option<usize>,
-    noise: Vec<f32>,
-    noise_demos: usize,
-    prefs: Vec<Preference>,
-    /// Hands each mini-batch's contrast samples over in reverse order: the same loss in exact
-    /// arithmetic, another order of f32 sums (the f32 floor of the comparison).
-    reverse_samples: bool,
-}
-
-impl RecordedMultiBatch {
-    fn draw(&self, epoch: usize, batch: usize, file: &str) -> PathBuf {
-        self.dir.join(format!("draws/e{epoch}b{batch}")).join(file)
-    }
-}
-
-impl Draws for RecordedMultiBatch {
-    fn begin_epoch(&mut self, demos: usize) -> Vec<usize> {
-        let e = self.epoch.map_or(0, |e| e + 1);
-        self.epoch = Some(e);
-        let order: Vec<usize> = (0..self.batches)
-            .flat_map(|b| i64s(&self.draw(e, b, "demos.npy")).data)
-            .map(|i| i as usize)
-            .collect();
-        assert_eq!(order.len(), demos, "epoch {e}: recorded order");
-        order
-    }
-    fn contrast(&mut self, batch: usize, demos: usize) -> Vec<Demo> {
-        let e = self.epoch.unwrap();
-        let noise = npy::read::<f32>(&self.draw(e, batch, "noise.npy")).unwrap();
-        assert_eq!(
-            noise.shape[1], demos,
-            "e{e}b{batch}: noise for {demos} demos"
-        );
-        self.noise_demos = demos;
-        self.noise = noise.data;
-        let mut samples = pair_demos(&i64s(&self.draw(e, batch, "samples.npy")).data, &self.prefs);
-        if self.reverse_samples {
-            samples.reverse();
-        }
-        samples
-    }
-    fn perturb(
-        &mut self,
-        form: MaskLossForm,
-        demo: usize,
-        repeat: usize,
-        irrelevant: &[usize],
-        states: &mut [f32],
-    ) {
-        assert_eq!(form, MaskLossForm::Release);
-        add_recorded_noise(
-            &self.noise,
-            self.noise_demos,
-            demo,
-            repeat,
-            irrelevant,
-            states,
-        );
-    }
 }
 
 /// One replay of the multi-batch fixture through [`Trainer::train`]: the terms of every step,
@@ -1133,16 +834,14 @@ impl Recording {
     }
 
     /// Draws that replay the recording's own.
-    fn recorded_draws(&self, dir: &Path, reverse_samples: bool) -> RecordedMultiBatch {
-        RecordedMultiBatch {
-            dir: dir.to_path_buf(),
-            batches: self.demos.len().div_ceil(self.batch_size),
-            epoch: None,
-            noise: Vec::new(),
-            noise_demos: 0,
-            prefs: self.prefs.clone(),
-            reverse_samples,
-        }
+    fn recorded_draws(&self, dir: &Path, reverse_samples: bool) -> RecordedDraws {
+        let mut draws = RecordedDraws::of_fixture(
+            dir,
+            self.demos.len().div_ceil(self.batch_size),
+            self.prefs.clone(),
+        );
+        draws.reverse_samples = reverse_samples;
+        draws
     }
 }
 
@@ -1159,20 +858,9 @@ fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
         if !after.is_dir() {
             return Ok(());
         }
-        let (mut all_got, mut all_want) = (Vec::new(), Vec::new());
-        let drift: Vec<(&'static str, f64)> = PARAMS
-            .iter()
-            .map(|name| {
-                let want = f32s(&after.join(format!("{name}.npy")));
-                let got = param(&m.net, name);
-                let r = relative_l2(&got, &want);
-                all_got.extend(got);
-                all_want.extend(want);
-                (*name, r)
-            })
-            .collect();
+        let (drift, all) = parameter_drift(m, &after);
         drifts.push(drift);
-        whole.push(relative_l2(&all_got, &all_want));
+        whole.push(all);
         Ok(())
     };
     trainer
@@ -1325,9 +1013,9 @@ fn every_loss_is_invariant_to_the_output_bias() {
                             .unwrap()
                     };
                     let (base, grads) = loss(&model);
-                    assert_eq!(grad(&grads, &model.net, "out.bias"), vec![0.0]);
-                    let b = param(&model.net, "out.bias")[0];
-                    set_param(&mut model.net, "out.bias", &[b + 0.5]);
+                    assert_eq!(grad(&grads, &model, "out.bias"), vec![0.0]);
+                    let b = param(&model, "out.bias")[0];
+                    set_param(&mut model, "out.bias", &[b + 0.5]);
                     let (shifted, _) = loss(&model);
                     let r = relative(shifted.loss.total, base.loss.total);
                     assert!(
