@@ -223,7 +223,7 @@ def batch_step(net, demo_states, demo_emb, demo_masks, sample_states, sample_emb
     return irl, mask_loss, irl + lam * mask_loss, grads, bias_noise
 
 
-def check(directory, float32_condition, reverse_condition_rows, embeddings):
+def check(directory, float32_condition, reverse_condition_rows, embeddings, float32=False):
     """Replays DIR and fails past its precision. Float64 throughout (release-trainer-multibatch/):
     loss terms and parameters to 1e-9, out.bias to its rounding bound. With the release's float32
     condition layer (release-trainer-real/), its f32 rounding reaches everything after the first
@@ -238,12 +238,21 @@ def check(directory, float32_condition, reverse_condition_rows, embeddings):
     masks = load("inputs", "masks.npy")
     demos = load("inputs", "demos.npy")
     params = {k: load("init", k + ".npy").astype(np.float64) for k in PARAMS}
-    if float32_condition:
+    noise_dtype = np.float64
+    if float32:
+        # The release's arithmetic in float32 (cost reductions float64, as `real --dtype
+        # float32`): a measurement of what f32 alone does to these numbers, never a failure.
+        params = {k: v.astype(np.float32) for k, v in params.items()}
+        pool, emb, masks = (a.astype(np.float32) for a in (pool, emb, masks))
+        noise_dtype = np.float32
+    elif float32_condition:
         for k in ("cond.weight", "cond.bias"):
             params[k] = params[k].astype(np.float32)
     net = Network(params, reverse_condition_rows)
     opt = Adam(params, e["lr"])
     loss_tol, cond_tol, param_tol = (5e-5, 1e-4, 2e-5) if float32_condition else (1e-9, 1e-9, 1e-9)
+    if float32:
+        loss_tol = cond_tol = param_tol = math.inf
     worst_loss, k = 0.0, 0
     worst_noise, bias_drift_bound = 0.0, 0.0
     for epoch in range(e["epochs"]):
@@ -251,7 +260,7 @@ def check(directory, float32_condition, reverse_condition_rows, embeddings):
         while os.path.isdir(os.path.join(directory, "draws", f"e{epoch}b{b}")):
             d = load("draws", f"e{epoch}b{b}", "demos.npy")
             s = load("draws", f"e{epoch}b{b}", "samples.npy")
-            noise = load("draws", f"e{epoch}b{b}", "noise.npy").astype(np.float64)
+            noise = load("draws", f"e{epoch}b{b}", "noise.npy").astype(noise_dtype)
             noise = noise.reshape(-1, *noise.shape[2:])
             pairs = demos[d]
             irl, mask, total, grads, bias_noise = batch_step(
@@ -284,7 +293,7 @@ def check(directory, float32_condition, reverse_condition_rows, embeddings):
                 sys.exit(f"{name} after epoch {epoch} differs: {r:.2e} (tolerance {tol:.0e})")
         gap = abs(float(params["out.bias"][0] - load(f"after-epoch{epoch}", "out.bias.npy")[0]))
         print(f"after epoch {epoch}: out.bias apart by {gap:.1e}, rounding bound {bias_drift_bound:.1e}")
-        if gap > bias_drift_bound:
+        if gap > bias_drift_bound and not float32:
             sys.exit(f"out.bias after epoch {epoch} differs by {gap:.2e}, more than rounding "
                      f"({bias_drift_bound:.2e})")
     if worst_loss > loss_tol:
@@ -455,6 +464,9 @@ def main():
                         "language encoder (release-trainer-real/)")
     c.add_argument("--embeddings", help="embedding table path without extension: also check the "
                    "test preferences' win rates (their instructions are not in the fixture)")
+    c.add_argument("--float32", action="store_true",
+                   help="every array in float32 (cost reductions float64): print what float32 "
+                        "arithmetic alone misses the fixture by, without failing")
     c.add_argument("--reverse-condition-rows", action="store_true",
                    help="sum the condition layer's gradient in reverse row order (measures the "
                         "float32 floor the tolerances are set from)")
@@ -480,7 +492,7 @@ def main():
                    help="record the draws and parameters of the first N epochs only")
     a = ap.parse_args()
     if a.cmd == "check":
-        check(a.dir, a.float32_condition, a.reverse_condition_rows, a.embeddings)
+        check(a.dir, a.float32_condition, a.reverse_condition_rows, a.embeddings, a.float32)
     else:
         real(a)
 

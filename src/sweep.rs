@@ -290,6 +290,92 @@ impl Observer for Quiet {
     }
 }
 
+/// What a planned run trains with, built from its spec and scenario: the method (with its mask
+/// noise), the language encoder, the preference split and the instruction labelling. The one
+/// place a run's learner is assembled; [`execute`] trains it.
+pub struct RunParts<'a> {
+    /// The method, its masks as the spec says (mask noise applied).
+    pub method: mirl_learn::method::Method,
+    /// The instruction encoder.
+    pub encoder: Box<dyn mirl_lang::encoder::LanguageEncoder>,
+    /// The train and test preferences.
+    pub split: mirl_learn::protocol::PreferenceSplit,
+    /// How demonstrations are paired with instructions.
+    pub labelling: Labelling<'a>,
+    /// The training settings.
+    pub settings: mirl_learn::protocol::TrainSettings,
+}
+
+impl<'a> RunParts<'a> {
+    /// Assembles the parts of `spec` on `dataset`, checking that the recorded files and the
+    /// preference split are still the ones the run was planned with.
+    pub fn new(
+        spec: &RunSpec,
+        scenario: &Scenario,
+        scenario_file: Option<&Path>,
+        dataset: &'a Dataset,
+    ) -> Result<Self> {
+        let mut run_scenario = scenario.clone();
+        run_scenario.training = spec.training.clone();
+        let masks = llm_mask_file(scenario, scenario_file, None);
+        if spec.preset().reads_llm_masks() {
+            let path = masks.as_deref().context("no recorded LLM masks")?;
+            if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
+                bail!(
+                    "the LLM mask file {} changed since the run was planned",
+                    path.display()
+                );
+            }
+        }
+        let mut method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
+        if let Some(noise) = spec.mask_noise {
+            match &mut method.masks {
+                MaskUse::Explicit { source } | MaskUse::Implicit { source, .. }
+                    if *source == MaskSource::Oracle =>
+                {
+                    *source = MaskSource::NoisyOracle {
+                        false_positive: noise.false_positive,
+                        false_negative: noise.false_negative,
+                        seed: spec.seed(),
+                    };
+                }
+                _ => bail!(
+                    "mask noise applies to oracle-mask methods, not {}",
+                    spec.method
+                ),
+            }
+        }
+        let table = (spec.training.encoder == EncoderChoice::Minilm)
+            .then(|| table_path(scenario, scenario_file));
+        let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
+        let split = preference_split(&run_scenario, spec.seed())?;
+        let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
+        if keys != spec.train_preferences {
+            bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
+        }
+        let labelling = labelling(spec, scenario, scenario_file, dataset)?;
+        Ok(RunParts {
+            method,
+            encoder,
+            split,
+            labelling,
+            settings: spec.training.settings,
+        })
+    }
+
+    /// The learner of these parts on `dataset` (the dataset the parts were assembled on).
+    pub fn learner(&self, dataset: &'a Dataset) -> Result<Learner<'_>> {
+        Ok(Learner::with_labelling(
+            dataset,
+            &self.method,
+            self.encoder.as_ref(),
+            &self.split,
+            self.settings,
+            &self.labelling,
+        )?)
+    }
+}
+
 /// Trains and evaluates one planned run on `dataset`.
 pub fn execute(
     spec: &RunSpec,
@@ -299,53 +385,8 @@ pub fn execute(
     observer: &mut dyn Observer,
 ) -> Result<RunResult> {
     let start = Instant::now();
-    let mut run_scenario = scenario.clone();
-    run_scenario.training = spec.training.clone();
-    let masks = llm_mask_file(scenario, scenario_file, None);
-    if spec.preset().reads_llm_masks() {
-        let path = masks.as_deref().context("no recorded LLM masks")?;
-        if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
-            bail!(
-                "the LLM mask file {} changed since the run was planned",
-                path.display()
-            );
-        }
-    }
-    let mut method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
-    if let Some(noise) = spec.mask_noise {
-        match &mut method.masks {
-            MaskUse::Explicit { source } | MaskUse::Implicit { source, .. }
-                if *source == MaskSource::Oracle =>
-            {
-                *source = MaskSource::NoisyOracle {
-                    false_positive: noise.false_positive,
-                    false_negative: noise.false_negative,
-                    seed: spec.seed(),
-                };
-            }
-            _ => bail!(
-                "mask noise applies to oracle-mask methods, not {}",
-                spec.method
-            ),
-        }
-    }
-    let table = (spec.training.encoder == EncoderChoice::Minilm)
-        .then(|| table_path(scenario, scenario_file));
-    let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
-    let split = preference_split(&run_scenario, spec.seed())?;
-    let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
-    if keys != spec.train_preferences {
-        bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
-    }
-    let labelling = labelling(spec, scenario, scenario_file, dataset)?;
-    let learner = Learner::with_labelling(
-        dataset,
-        &method,
-        encoder.as_ref(),
-        &split,
-        spec.training.settings,
-        &labelling,
-    )?;
+    let parts = RunParts::new(spec, scenario, scenario_file, dataset)?;
+    let learner = parts.learner(dataset)?;
     let mut recorder = CurveRecorder {
         inner: observer,
         curves: Vec::new(),
