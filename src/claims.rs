@@ -430,6 +430,9 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     });
 }
 
+/// Seeds a data factor's verdict needs.
+const MIN_FACTOR_SEEDS: usize = 3;
+
 /// The two data-factor claims, read from the runs of `dir` (`source` under the results root),
 /// labelled with the pretraining epochs those runs trained for.
 fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
@@ -483,6 +486,15 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                 efficiency::TARGET_DEMOS,
                 paper_name(baseline)
             )),
+            // An interval over fewer seeds is no answer (a sweep still running commits its
+            // runs as they finish).
+            Some(f) if f.seeds < MIN_FACTOR_SEEDS => (
+                format!(
+                    "{} from {} seed(s) so far; a verdict needs {MIN_FACTOR_SEEDS}",
+                    f.factor, f.seeds
+                ),
+                Verdict::NotMeasured,
+            ),
             Some(f) => {
                 let (lo, hi) = f.interval;
                 let bound = |d: DataFactor| match d {

@@ -593,13 +593,14 @@ mod tests {
         );
         for name in [
             "paper",
-            "paper-rq1",
             "paper-rq1-demos",
+            "paper-rq1-protocol",
             "paper-rq1-cup",
             "paper-rq2",
             "smoke",
             "ci",
             "mask-noise",
+            "paper-rq3-real",
         ] {
             let path =
                 PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
@@ -647,7 +648,7 @@ mod tests {
         assert!(e.contains("irl_form") || e.contains("broadcast"), "{e}");
         // The committed RQ1 scenario is at the paper's lambda with the reference's learner.
         let rq1 = Scenario::from_file(
-            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-rq1.toml"),
+            &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-rq1-demos.toml"),
         )
         .unwrap();
         assert_eq!(rq1.training.lambda, 10.0);
