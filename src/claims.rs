@@ -7,9 +7,10 @@
 //!   (seeds matched); a one-sided paired t test at 0.05. *holds*: the 90% two-sided t interval
 //!   of the mean difference lies above 0; *does not hold*: it lies below 0; otherwise *not
 //!   measured at this scale* (the seeds do not separate the two).
-//! - **Numbers** (a relative change, a data factor): a 90% paired bootstrap interval over seeds
-//!   (every resample for up to 6 seeds). *holds*: the interval contains the paper's value;
-//!   otherwise *does not hold*, with the side it falls on.
+//! - **Numbers** (a relative change, a data factor): a relative change with Fieller's 90%
+//!   interval of the ratio of paired means; a data factor with the inverted paired t test of
+//!   [`efficiency::factor_interval`] (censored ends stay censored), from 3 seeds. *holds*: the
+//!   interval contains the paper's value; otherwise *does not hold*, with the side it falls on.
 //! - **Table I F1**: the release's recorded masks are one fixed round, so the value has no
 //!   interval; *holds* when it is within 2 of the paper's standard errors of the paper's value.
 //! - Anything whose results are not committed, or have fewer than 2 matched seeds, is *not
@@ -19,7 +20,7 @@ use crate::efficiency::{self, COVERAGE, DataFactor};
 use crate::labels::{paper_name, phase_description};
 use crate::report::{number_column, string_column};
 use crate::results::load_results;
-use crate::stats::{mean, std_err, t_quantile};
+use crate::stats::{fieller_ratio, mean, std_err, t_quantile};
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -271,22 +272,47 @@ pub fn ordering(a: &[f64], b: &[f64]) -> Option<Ordering> {
     })
 }
 
-/// mean(a) / mean(b) - 1 over seeds, with its 90% paired bootstrap interval (`None` for fewer
-/// than 2 matched pairs).
-pub fn relative_change(a: &[f64], b: &[f64]) -> Option<(f64, (f64, f64))> {
-    let n = a.len().min(b.len());
-    if n < 2 {
-        return None;
+/// A relative change and its interval (`None`: unbounded).
+pub type RelativeChange = (f64, Option<(f64, f64)>);
+
+/// mean(a) / mean(b) - 1 over paired seeds, with Fieller's 90% interval of the ratio (shifted by
+/// -1; its coverage at 3 and 5 seeds is simulated in `stats`). `None` for fewer than 2 matched
+/// pairs; the interval is `None` (unbounded) when mean(b) is not separated from 0.
+pub fn relative_change(a: &[f64], b: &[f64]) -> Option<RelativeChange> {
+    let (r, iv) = fieller_ratio(a, b, COVERAGE)?;
+    Some((r - 1.0, iv.map(|(lo, hi)| (lo - 1.0, hi - 1.0))))
+}
+
+/// A relative change's value, its interval's verdict against `paper` (`None`: no verdict) and
+/// text: "+x% [lo, hi], n seeds" (an unbounded interval decides nothing).
+fn relative_value(
+    change: RelativeChange,
+    seeds: usize,
+    paper: f64,
+    extra: &str,
+) -> (String, Verdict) {
+    match change {
+        (r, Some(iv)) => {
+            let (v, side) = contains(iv, paper);
+            (
+                format!(
+                    "{} [{}, {}], {seeds} seeds{extra}{side}",
+                    percent(r),
+                    percent(iv.0),
+                    percent(iv.1)
+                ),
+                v,
+            )
+        }
+        (r, None) => (
+            format!(
+                "{}, {seeds} seeds{extra}; interval unbounded (the baseline is not separated \
+                 from 0)",
+                percent(r)
+            ),
+            Verdict::NotMeasured,
+        ),
     }
-    let of = |idx: &[usize]| {
-        let (sa, sb) = idx
-            .iter()
-            .fold((0.0, 0.0), |(x, y), i| (x + a[*i], y + b[*i]));
-        sa / sb - 1.0
-    };
-    let all: Vec<usize> = (0..n).collect();
-    let draws: Vec<f64> = efficiency::resamples(n).iter().map(|i| of(i)).collect();
-    Some((of(&all), efficiency::interval(draws, |x| *x)))
 }
 
 /// Holds when `interval` contains `paper`; otherwise does not hold, with the side.
@@ -369,7 +395,7 @@ const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
 
 fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     // The largest relative advantage over LC-RL among the Fig. 3 cells ("up to 15%").
-    let mut best: Option<(f64, (f64, f64), String, usize)> = None;
+    let mut best: Option<(RelativeChange, String, usize)> = None;
     for masked in ["masked-oracle", "masked-llm"] {
         for phase in FIG3_PHASES {
             for density in DENSITIES {
@@ -387,9 +413,9 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                         };
                         let (a, b) = t.paired(cell(masked), cell("lcrl"), Metric::WinRate);
                         if let Some((r, iv)) = relative_change(&a, &b)
-                            && best.as_ref().is_none_or(|x| r > x.0)
+                            && best.as_ref().is_none_or(|x| r > x.0.0)
                         {
-                            best = Some((r, iv, claim.clone(), a.len()));
+                            best = Some(((r, iv), claim.clone(), a.len()));
                         }
                         ordering_value(&a, &b, &format!("{masked} and lcrl on 2 matched seeds"))
                     }
@@ -407,17 +433,9 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     }
     let (value, verdict) = match best {
         None => missing(PROTOCOL),
-        Some((r, iv, cell, n)) => {
-            let (v, side) = contains(iv, 0.15);
-            (
-                format!(
-                    "largest: {} [{}, {}], {n} seeds ({cell}){side}",
-                    percent(r),
-                    percent(iv.0),
-                    percent(iv.1)
-                ),
-                v,
-            )
+        Some(((r, iv), cell, n)) => {
+            let (text, v) = relative_value((r, iv), n, 0.15, &format!(" ({cell})"));
+            (format!("largest: {text}"), v)
         }
     };
     out.push(Claim {
@@ -496,18 +514,17 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                 Verdict::NotMeasured,
             ),
             Some(f) => {
+                // Censored ends stay censored: "<= x" as a lower end is 0, "> x" as an upper
+                // end unbounded; "> x" as a lower end is x, "<= x" as an upper end x.
                 let (lo, hi) = f.interval;
-                let bound = |d: DataFactor| match d {
-                    DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
-                    DataFactor::MoreThan(_) => f64::INFINITY,
+                let lo_v = match lo {
+                    DataFactor::AtMost(_) => 0.0,
+                    DataFactor::Reached(x) | DataFactor::MoreThan(x) => x,
                 };
-                let (lo_v, hi_v) = (
-                    match lo {
-                        DataFactor::AtMost(_) => 0.0,
-                        d => bound(d),
-                    },
-                    bound(hi),
-                );
+                let hi_v = match hi {
+                    DataFactor::MoreThan(_) => f64::INFINITY,
+                    DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
+                };
                 let (v, side) = contains((lo_v, hi_v), paper_value);
                 (
                     format!("{} [{}, {}], {} seeds{side}", f.factor, lo, hi, f.seeds),
@@ -605,20 +622,12 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                 Metric::WinRate,
             );
             match relative_change(&a, &b) {
-                Some((r, iv)) => {
-                    let (v, side) = contains(iv, 0.214);
-                    (
-                        format!(
-                            "{} [{}, {}], {} seeds (absolute {}){side}",
-                            percent(r),
-                            percent(iv.0),
-                            percent(iv.1),
-                            a.len(),
-                            signed(mean(&a) - mean(&b))
-                        ),
-                        v,
-                    )
-                }
+                Some(change) => relative_value(
+                    change,
+                    a.len(),
+                    0.214,
+                    &format!(" (absolute {})", signed(mean(&a) - mean(&b))),
+                ),
                 None => missing("masked-llm DI and lcrl AI on 2 matched seeds"),
             }
         }
@@ -767,19 +776,7 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     Metric::Regret,
                 );
                 match relative_change(&a, &b) {
-                    Some((r, iv)) => {
-                        let (v, side) = contains(iv, paper_value);
-                        (
-                            format!(
-                                "{} [{}, {}], {} seeds{side}",
-                                percent(r),
-                                percent(iv.0),
-                                percent(iv.1),
-                                a.len()
-                            ),
-                            v,
-                        )
-                    }
+                    Some(change) => relative_value(change, a.len(), paper_value, ""),
                     None => missing(&format!("{masked} and lcrl on 2 matched seeds")),
                 }
             }
@@ -868,23 +865,24 @@ pub fn findings(root: &Path) -> Result<Vec<Finding>> {
                                 mean(&p)
                             ),
                             Some(gain) => {
-                                let share = |idx: &[usize]| {
-                                    let m = |v: &[f64]| idx.iter().map(|i| v[*i]).sum::<f64>();
-                                    (m(&f) - m(&p)) / (m(&o) - m(&p))
+                                // The share closed, (corrected - uncorrected) / (oracle -
+                                // uncorrected): a ratio of paired means, Fieller's interval.
+                                let gained: Vec<f64> =
+                                    f.iter().zip(&p).map(|(x, y)| x - y).collect();
+                                let gap: Vec<f64> = o.iter().zip(&p).map(|(x, y)| x - y).collect();
+                                let (share, iv) = fieller_ratio(&gained, &gap, COVERAGE)
+                                    .expect("2 or more seeds");
+                                let interval = match iv {
+                                    Some((lo, hi)) => {
+                                        format!("[{}, {}]", percent_plain(lo), percent_plain(hi))
+                                    }
+                                    None => "(interval unbounded)".into(),
                                 };
-                                let all: Vec<usize> = (0..seeds.len()).collect();
-                                let draws: Vec<f64> = efficiency::resamples(seeds.len())
-                                    .iter()
-                                    .map(|i| share(i))
-                                    .collect();
-                                let (lo, hi) = efficiency::interval(draws, |x| *x);
                                 format!(
-                                    "gain {} ({}); gap closed {} [{}, {}] (uncorrected {:.3}, corrected {:.3}, oracle {:.3})",
+                                    "gain {} ({}); gap closed {} {interval} (uncorrected {:.3}, corrected {:.3}, oracle {:.3})",
                                     ordering_text(&gain),
                                     gain.verdict.name(),
-                                    percent_plain(share(&all)),
-                                    percent_plain(lo),
-                                    percent_plain(hi),
+                                    percent_plain(share),
                                     mean(&p),
                                     mean(&f),
                                     mean(&o)
@@ -920,8 +918,10 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
          - **Orderings** (\"A above B\"): per seed, the difference of the mean win rates (or the metric named); one-sided paired t test at 0.05. \
          *holds*: the 90% two-sided t interval of the mean difference (shown) lies above 0; *does not hold*: below 0; \
          otherwise *not measured at this scale* (these seeds do not separate the two).\n\
-         - **Numbers** (relative changes, data factors): 90% paired bootstrap interval over seeds (every resample for up to 6 seeds). \
-         *holds*: the interval contains the paper's value; otherwise *does not hold*, with the side. Relative changes are mean(A) / mean(B) - 1.\n\
+         - **Numbers** (relative changes, data factors): relative changes (mean(A) / mean(B) - 1) with Fieller's 90% interval of the ratio of paired means \
+         (unbounded, and no verdict, when mean(B) is not separated from 0); data factors with the counts at which a paired t test does not separate the baseline from the target \
+         (ends at the smallest or largest count measured censored there), from 3 seeds. Both cover 90% at 3 and 5 seeds on normal data (simulated in the tests). \
+         *holds*: the interval contains the paper's value; otherwise *does not hold*, with the side.\n\
          - **Table I F1**: the release's recorded masks are one round, so the value has no interval; *holds*: within 2 of the paper's standard errors.\n\
          - Results not committed, or fewer than 2 matched seeds: *not measured at this scale*, naming what is missing.\n\n",
     );
@@ -1007,10 +1007,17 @@ mod tests {
     }
 
     #[test]
-    fn relative_changes_carry_a_paired_bootstrap_interval() {
-        let (r, (lo, hi)) = relative_change(&[0.6, 0.66, 0.63], &[0.5, 0.55, 0.52]).unwrap();
+    fn relative_changes_carry_fiellers_interval() {
+        let (r, iv) = relative_change(&[0.6, 0.66, 0.63], &[0.5, 0.55, 0.52]).unwrap();
+        let (lo, hi) = iv.unwrap();
         assert!((r - (1.89 / 1.57 - 1.0)).abs() < 1e-12);
-        assert!(lo <= r && r <= hi && lo > 0.15 && hi < 0.25, "{lo} {hi}");
+        // Hand-computed: a - rho b has mean 0.63 - 0.52333 rho and variance 0.0009 - 0.0015 rho
+        // + 0.000633 rho^2 over 3 seeds; with t(0.95, 2)^2 / 3 = 2.84211 the quadratic
+        // 0.272078 rho^2 - 0.655137 rho + 0.394342 <= 0 has roots 1.192715 and 1.215188.
+        assert!(
+            (lo - 0.192715).abs() < 1e-5 && (hi - 0.215188).abs() < 1e-5,
+            "{lo} {hi}"
+        );
         assert_eq!(contains((lo, hi), 0.2).0, Verdict::Holds);
         assert_eq!(
             contains((lo, hi), 0.3),

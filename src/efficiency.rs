@@ -1,31 +1,30 @@
 //! Sample efficiency of a demonstration sweep, the paper's way: the data factor of a baseline
 //! (the demonstrations per preference at which its win-rate curve reaches Masked IRL's win rate
 //! at 5 demonstrations, divided by 5) and the area under each method's win rate against
-//! log-demonstrations curve, each with a bootstrap interval over seeds.
+//! log-demonstrations curve, each with a 90% interval over seeds whose coverage at 3 and 5
+//! seeds is simulated in the tests.
 //!
 //! A curve is one method (label) in one phase on all preferences: per seed, the win rate at
 //! each demonstration count. Between measured counts a curve is linear in log demonstrations.
 //! Only seeds measured at every count of a curve enter it; a comparison of two curves uses the
-//! seeds both have, resampled jointly (paired), so that a seed's draw moves both curves.
+//! seeds both have, paired. The factor is read from the baseline's seed-mean curve made
+//! non-decreasing (isotonic), its interval by inverting a paired t test: the counts at which the
+//! baseline's win rate is not separated from the target's. Areas are means of per-seed areas,
+//! with t intervals.
 
 use crate::labels::{DisplayNames, PHASES, label, lambda_value, method_rank, phase_description};
 use crate::results::RunResult;
+use crate::stats::{mean, std_err, t_interval, t_quantile};
 use mirl_learn::method::{MaskOrigin, Preset};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::fmt;
 
 /// The demonstration count the target method is read at (the paper: 5).
 pub const TARGET_DEMOS: u64 = 5;
-/// Two-sided coverage of the bootstrap intervals.
+/// Two-sided coverage of the intervals.
 pub const COVERAGE: f64 = 0.90;
-/// Resamples drawn when the seeds are too many to enumerate every resample.
-pub const BOOTSTRAP_DRAWS: usize = 4000;
-/// Seed of the sampled bootstrap (more than [`MAX_ENUMERATED_SEEDS`] seeds).
-pub const BOOTSTRAP_SEED: u64 = 0x5eed_eff1;
-/// Up to this many seeds every one of the n^n resamples is evaluated (the exact bootstrap).
-pub const MAX_ENUMERATED_SEEDS: usize = 6;
+/// Points per measured interval of log demonstrations at which the factor's test is inverted.
+const GRID_STEPS: usize = 200;
 /// Fewest demonstration counts a curve needs for sample efficiency to be computed.
 pub const MIN_COUNTS: usize = 3;
 
@@ -149,16 +148,6 @@ pub enum DataFactor {
     MoreThan(f64),
 }
 
-impl DataFactor {
-    /// A sort key: bounds sort at their bound, "more than" after every number.
-    fn key(&self) -> f64 {
-        match self {
-            DataFactor::Reached(x) | DataFactor::AtMost(x) => *x,
-            DataFactor::MoreThan(_) => f64::INFINITY,
-        }
-    }
-}
-
 impl fmt::Display for DataFactor {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -207,38 +196,101 @@ fn mean_curve(rows: &[&[f64]]) -> Vec<f64> {
         .collect()
 }
 
-/// Every bootstrap resample of `n` seeds, as index lists: all n^n when n is at most
-/// [`MAX_ENUMERATED_SEEDS`], otherwise [`BOOTSTRAP_DRAWS`] seeded draws.
-pub fn resamples(n: usize) -> Vec<Vec<usize>> {
-    if n <= MAX_ENUMERATED_SEEDS {
-        let total = n.pow(n as u32);
-        (0..total)
-            .map(|mut code| {
-                (0..n)
-                    .map(|_| {
-                        let i = code % n;
-                        code /= n;
-                        i
-                    })
-                    .collect()
-            })
-            .collect()
-    } else {
-        let mut rng = ChaCha8Rng::seed_from_u64(BOOTSTRAP_SEED);
-        (0..BOOTSTRAP_DRAWS)
-            .map(|_| (0..n).map(|_| rng.random_range(0..n)).collect())
-            .collect()
+/// The non-decreasing curve closest to `win` in least squares (pool adjacent violators, equal
+/// weights): a win rate that falls with more demonstrations is read as noise about a level.
+pub fn isotonic(win: &[f64]) -> Vec<f64> {
+    // Blocks of (sum, count), merged while a block's mean is below its predecessor's.
+    let mut blocks: Vec<(f64, usize)> = Vec::new();
+    for w in win {
+        blocks.push((*w, 1));
+        while blocks.len() > 1 {
+            let (s1, n1) = blocks[blocks.len() - 1];
+            let (s0, n0) = blocks[blocks.len() - 2];
+            if s0 / n0 as f64 <= s1 / n1 as f64 {
+                break;
+            }
+            blocks.pop();
+            *blocks.last_mut().expect("two blocks") = (s0 + s1, n0 + n1);
+        }
     }
+    blocks
+        .iter()
+        .flat_map(|(s, n)| std::iter::repeat_n(s / *n as f64, *n))
+        .collect()
 }
 
-/// The (1 - COVERAGE)/2 and (1 + COVERAGE)/2 order statistics of `values` sorted by `key`
-/// (nearest rank).
-pub fn interval<T: Copy>(mut values: Vec<T>, key: impl Fn(&T) -> f64) -> (T, T) {
-    values.sort_by(|a, b| key(a).total_cmp(&key(b)));
-    let last = (values.len() - 1) as f64;
-    let lo = (0.5 * (1.0 - COVERAGE) * last).floor() as usize;
-    let hi = (0.5 * (1.0 + COVERAGE) * last).ceil() as usize;
-    (values[lo], values[hi])
+/// `win` (over `demos`) at `log_demos`, linear in log demonstrations between measured counts.
+fn at(demos: &[u64], win: &[f64], log_demos: f64) -> f64 {
+    let k = demos
+        .windows(2)
+        .position(|w| log_demos <= (w[1] as f64).ln())
+        .unwrap_or(demos.len() - 2);
+    let (l0, l1) = ((demos[k] as f64).ln(), (demos[k + 1] as f64).ln());
+    let t = ((log_demos - l0) / (l1 - l0)).clamp(0.0, 1.0);
+    win[k] + t * (win[k + 1] - win[k])
+}
+
+/// The [`COVERAGE`] interval of the data factor of the baseline curves `base` (per seed, over
+/// `demos`) against the per-seed goals `goal` (the target's win rate at [`TARGET_DEMOS`]): the
+/// demonstration counts x at which a paired two-sided t test does not separate base(x) from the
+/// goal, from the smallest such x to the largest (on a grid of [`GRID_STEPS`] points per measured
+/// interval). An end at the smallest (largest) count is censored: "<=" ("> ") that count. When
+/// no count is accepted, both ends are the side the curve lies on. Exact at the true factor on
+/// normal seeds (the t test's level), so it covers at least [`COVERAGE`].
+pub fn factor_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (DataFactor, DataFactor) {
+    let scale = TARGET_DEMOS as f64;
+    let n = goal.len();
+    let q = (n >= 2).then(|| t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64));
+    let (first, last) = ((demos[0] as f64).ln(), (demos[demos.len() - 1] as f64).ln());
+    let steps = GRID_STEPS * (demos.len() - 1);
+    let mut accepted: Vec<usize> = Vec::new();
+    let mut below = true;
+    for i in 0..=steps {
+        let x = first + (last - first) * i as f64 / steps as f64;
+        let d: Vec<f64> = base
+            .iter()
+            .zip(goal)
+            .map(|(b, g)| at(demos, b, x) - g)
+            .collect();
+        let m = mean(&d);
+        below &= m < 0.0;
+        let keep = match q {
+            Some(q) => m.abs() <= q * std_err(&d),
+            None => m == 0.0,
+        };
+        if keep {
+            accepted.push(i);
+        }
+    }
+    let x = |i: usize| (first + (last - first) * i as f64 / steps as f64).exp() / scale;
+    let (lo_end, hi_end) = (
+        demos[0] as f64 / scale,
+        demos[demos.len() - 1] as f64 / scale,
+    );
+    match (accepted.first(), accepted.last()) {
+        (Some(&lo), Some(&hi)) => (
+            if lo == 0 {
+                DataFactor::AtMost(lo_end)
+            } else {
+                DataFactor::Reached(x(lo))
+            },
+            if hi == steps {
+                DataFactor::MoreThan(hi_end)
+            } else {
+                DataFactor::Reached(x(hi))
+            },
+        ),
+        _ if below => (DataFactor::MoreThan(hi_end), DataFactor::MoreThan(hi_end)),
+        _ => {
+            // Above the goal somewhere and never accepted: above everywhere, or a crossing
+            // sharper than the seeds' spread (then the point itself).
+            let mean_base: Vec<f64> = (0..demos.len())
+                .map(|k| base.iter().map(|b| b[k]).sum::<f64>() / base.len() as f64)
+                .collect();
+            let f = data_factor(demos, &mean_base, mean(goal));
+            (f, f)
+        }
+    }
 }
 
 /// A baseline's data factor against a target method in one phase.
@@ -250,13 +302,13 @@ pub struct FactorRow {
     pub target: String,
     /// The baseline's name.
     pub baseline: String,
-    /// Seeds of the paired bootstrap.
+    /// Seeds both curves have.
     pub seeds: usize,
     /// The target's mean win rate at [`TARGET_DEMOS`].
     pub target_win_rate: f64,
-    /// The factor of the seed means.
+    /// The factor of the baseline's seed-mean curve made non-decreasing ([`isotonic`]).
     pub factor: DataFactor,
-    /// The bootstrap interval's ends.
+    /// Its interval's ends ([`factor_interval`]).
     pub interval: (DataFactor, DataFactor),
 }
 
@@ -273,10 +325,10 @@ pub struct AreaRow {
     pub seeds: usize,
     /// The area of the seed-mean curve, over the log10 range (a mean win rate).
     pub area: f64,
-    /// Its bootstrap interval.
+    /// Its t interval over the per-seed areas (the area is linear in the curve).
     pub interval: (f64, f64),
     /// The target (Masked IRL, same instructions and mask source family) this area is compared
-    /// with, and the paired difference target - this with its bootstrap interval, when both
+    /// with, and the paired difference target - this with its paired t interval, when both
     /// curves span the same demonstration range.
     pub against: Option<(String, f64, (f64, f64))>,
 }
@@ -332,38 +384,22 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
             }
             let t_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| target.seed_row(*s)).collect();
             let b_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| base.seed_row(*s)).collect();
-            let factor_of = |idx: &[usize]| {
-                let t: Vec<&[f64]> = idx.iter().map(|i| t_rows[*i]).collect();
-                let b: Vec<&[f64]> = idx.iter().map(|i| b_rows[*i]).collect();
-                let goal = mean_curve(&t)[k5];
-                (goal, data_factor(&base.demos, &mean_curve(&b), goal))
-            };
-            let all: Vec<usize> = (0..seeds.len()).collect();
-            let (goal, factor) = factor_of(&all);
-            let draws: Vec<DataFactor> = resamples(seeds.len())
-                .iter()
-                .map(|idx| factor_of(idx).1)
-                .collect();
+            let goals: Vec<f64> = t_rows.iter().map(|r| r[k5]).collect();
+            let goal = mean(&goals);
             out.factors.push(FactorRow {
                 phase: target.phase.clone(),
                 target: target.name.clone(),
                 baseline: base.name.clone(),
                 seeds: seeds.len(),
                 target_win_rate: goal,
-                factor,
-                interval: interval(draws, DataFactor::key),
+                factor: data_factor(&base.demos, &isotonic(&mean_curve(&b_rows)), goal),
+                interval: factor_interval(&base.demos, &b_rows, &goals),
             });
         }
     }
     let spanning = || curves.iter().filter(|c| c.demos.len() >= MIN_COUNTS);
     for c in spanning() {
-        let rows: Vec<&[f64]> = c.win.iter().map(|r| r.as_slice()).collect();
-        let area_of = |idx: &[usize]| {
-            let pick: Vec<&[f64]> = idx.iter().map(|i| rows[*i]).collect();
-            log_area(&c.demos, &mean_curve(&pick))
-        };
-        let all: Vec<usize> = (0..rows.len()).collect();
-        let draws: Vec<f64> = resamples(rows.len()).iter().map(|i| area_of(i)).collect();
+        let areas: Vec<f64> = c.win.iter().map(|r| log_area(&c.demos, r)).collect();
         let origin = preset(c).map(|p| p.origin);
         let against = spanning()
             .find(|t| {
@@ -377,28 +413,31 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
                     && t.demos.last() == c.demos.last()
             })
             .and_then(|t| {
-                let seeds = common_seeds(t, c);
-                if seeds.is_empty() {
-                    return None;
-                }
-                let t_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| t.seed_row(*s)).collect();
-                let c_rows: Vec<&[f64]> = seeds.iter().filter_map(|s| c.seed_row(*s)).collect();
-                let diff = |idx: &[usize]| {
-                    let a: Vec<&[f64]> = idx.iter().map(|i| t_rows[*i]).collect();
-                    let b: Vec<&[f64]> = idx.iter().map(|i| c_rows[*i]).collect();
-                    log_area(&t.demos, &mean_curve(&a)) - log_area(&c.demos, &mean_curve(&b))
+                let d: Vec<f64> = common_seeds(t, c)
+                    .iter()
+                    .filter_map(|s| {
+                        Some(
+                            log_area(&t.demos, t.seed_row(*s)?)
+                                - log_area(&c.demos, c.seed_row(*s)?),
+                        )
+                    })
+                    .collect();
+                let (m, iv) = match t_interval(&d, COVERAGE) {
+                    Some(x) => x,
+                    None if d.len() == 1 => (d[0], (f64::NEG_INFINITY, f64::INFINITY)),
+                    None => return None,
                 };
-                let all: Vec<usize> = (0..seeds.len()).collect();
-                let d: Vec<f64> = resamples(seeds.len()).iter().map(|i| diff(i)).collect();
-                Some((t.name.clone(), diff(&all), interval(d, |x| *x)))
+                Some((t.name.clone(), m, iv))
             });
+        let (area, interval) =
+            t_interval(&areas, COVERAGE).unwrap_or((areas[0], (f64::NEG_INFINITY, f64::INFINITY)));
         out.areas.push(AreaRow {
             phase: c.phase.clone(),
             name: c.name.clone(),
             demos: (c.demos[0], c.demos[c.demos.len() - 1]),
-            seeds: rows.len(),
-            area: area_of(&all),
-            interval: interval(draws, |x| *x),
+            seeds: areas.len(),
+            area,
+            interval,
             against,
         });
     }
@@ -419,10 +458,12 @@ pub fn markdown(e: &SampleEfficiency) -> String {
             "Data factor of a method: the demonstrations per preference at which its win rate \
              (all preferences of the phase; linear in log demonstrations between measured \
              counts) reaches Masked IRL's win rate at {TARGET_DEMOS} demonstrations, divided by \
-             {TARGET_DEMOS} (the paper, train: LC-RL 4.7x, Explicit Mask 1.33x). \"> x\": not \
-             reached at the largest count measured; \"<= x\": reached already at the smallest. \
-             Interval: {:.0}% bootstrap over seeds, paired (one resample of the seeds for both \
-             methods; every one of the n^n resamples for n <= {MAX_ENUMERATED_SEEDS}).\n",
+             {TARGET_DEMOS} (the paper, train: LC-RL 4.7x, Explicit Mask 1.33x), read from its \
+             seed-mean curve made non-decreasing. \"> x\": not reached at the largest count \
+             measured; \"<= x\": reached already at the smallest. Interval ({:.0}%): the counts \
+             at which a paired t test over seeds does not separate the method's win rate from \
+             Masked IRL's at {TARGET_DEMOS}; an end at the smallest or largest count measured is \
+             censored there.\n",
             100.0 * COVERAGE
         );
         let _ = writeln!(
@@ -451,7 +492,8 @@ pub fn markdown(e: &SampleEfficiency) -> String {
         "Area: the area under the win rate against log10 demonstrations (trapezoids between \
          measured counts) divided by the log10 range, i.e. the mean win rate over log \
          demonstrations; the difference is Masked IRL (same mask source) minus the method, \
-         paired over seeds, where both curves span the same range (LC-RL against the oracle one).\n"
+         paired over seeds, where both curves span the same range (LC-RL against the oracle one). \
+         Intervals: t over the per-seed areas and their paired differences.\n"
     );
     let _ = writeln!(
         md,
@@ -517,13 +559,102 @@ mod tests {
     }
 
     #[test]
-    fn small_seed_sets_enumerate_every_resample() {
-        let r = resamples(3);
-        assert_eq!(r.len(), 27);
-        assert!(r.contains(&vec![0, 0, 0]) && r.contains(&vec![2, 1, 0]));
-        let big = resamples(8);
-        assert_eq!(big.len(), BOOTSTRAP_DRAWS);
-        assert_eq!(big, resamples(8));
+    fn a_falling_curve_is_pooled_before_it_is_inverted() {
+        assert_eq!(
+            isotonic(&[0.25, 0.75, 0.5, 1.0]),
+            vec![0.25, 0.625, 0.625, 1.0]
+        );
+        assert_eq!(isotonic(&[0.75, 0.5, 0.25]), vec![0.5, 0.5, 0.5]);
+        assert_eq!(isotonic(&[0.5, 0.625]), vec![0.5, 0.625]);
+        // A near-tie: 0.7432 at 10 and 0.7429 at 20 against a target of 0.7431. The raw curve
+        // first reaches it just below 10 (1.997x); pooled, 10 and 20 read 0.74305, below the
+        // target, and the crossing lies between 20 and 50: 20 * 2.5^(0.00005 / 0.01695) =
+        // 20.054 demonstrations, 4.011x.
+        let demos = [5, 10, 20, 50];
+        let raw = [0.70, 0.7432, 0.7429, 0.76];
+        let DataFactor::Reached(x) = data_factor(&demos, &raw, 0.7431) else {
+            panic!()
+        };
+        assert!((x - 1.9968).abs() < 1e-3, "{x}");
+        let DataFactor::Reached(x) = data_factor(&demos, &isotonic(&raw), 0.7431) else {
+            panic!()
+        };
+        assert!((x - 4.0108).abs() < 1e-3, "{x}");
+    }
+
+    #[test]
+    fn the_factor_interval_covers_what_it_claims_at_three_and_five_seeds() {
+        use rand::SeedableRng;
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::{Distribution, StandardNormal};
+        // A baseline linear in log demonstrations, 0.60 at 5 and +0.05 per e-fold, seeds with
+        // SD 0.02 at each count; a target whose mean at 5 is 0.70: the true factor is e^2 =
+        // 7.39 (between 20 and 50). Required at least 85% of 2,000 simulated experiments;
+        // measured 91.2% and 89.4% at 3 and 5 seeds.
+        let demos = [1, 3, 5, 10, 20, 50];
+        let truth = std::f64::consts::E.powi(2);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for n in [3, 5] {
+            let mut covered = 0;
+            for _ in 0..2000 {
+                let mut z = || -> f64 {
+                    let x: f64 = StandardNormal.sample(&mut rng);
+                    0.02 * x
+                };
+                let base: Vec<Vec<f64>> = (0..n)
+                    .map(|_| {
+                        demos
+                            .iter()
+                            .map(|d| 0.60 + 0.05 * (*d as f64 / 5.0).ln() + z())
+                            .collect()
+                    })
+                    .collect();
+                let goal: Vec<f64> = (0..n).map(|_| 0.70 + z()).collect();
+                let rows: Vec<&[f64]> = base.iter().map(|r| r.as_slice()).collect();
+                let (lo, hi) = factor_interval(&demos, &rows, &goal);
+                let lo_ok = match lo {
+                    DataFactor::Reached(x) => x <= truth,
+                    DataFactor::AtMost(_) => true,
+                    DataFactor::MoreThan(_) => false,
+                };
+                let hi_ok = match hi {
+                    DataFactor::Reached(x) => x >= truth,
+                    DataFactor::MoreThan(_) => true,
+                    DataFactor::AtMost(_) => false,
+                };
+                covered += usize::from(lo_ok && hi_ok);
+            }
+            let c = covered as f64 / 2000.0;
+            println!("factor interval at {n} seeds covers {:.1}%", 100.0 * c);
+            assert!(c >= 0.85, "{n} seeds: {c}");
+        }
+    }
+
+    #[test]
+    fn the_factor_interval_is_censored_where_the_curve_runs_out() {
+        let demos = [1, 5, 10];
+        // Far below the goal at every count, tightly: more than 2x, both ends.
+        let base: Vec<&[f64]> = vec![&[0.5, 0.55, 0.6], &[0.51, 0.56, 0.61], &[0.5, 0.56, 0.6]];
+        let goal = [0.8, 0.81, 0.8];
+        assert_eq!(
+            factor_interval(&demos, &base, &goal),
+            (DataFactor::MoreThan(2.0), DataFactor::MoreThan(2.0))
+        );
+        // Level with the goal at 10 but never above: the lower end is a number, the upper end
+        // censored (the crossing may lie beyond 10), never "everything".
+        let goal = [0.58, 0.63, 0.59];
+        let (lo, hi) = factor_interval(&demos, &base, &goal);
+        assert!(
+            matches!(lo, DataFactor::Reached(x) if x > 1.0 && x < 2.0),
+            "{lo:?}"
+        );
+        assert_eq!(hi, DataFactor::MoreThan(2.0));
+        // Above at every count: at most 0.2x, both ends.
+        let goal = [0.3, 0.31, 0.3];
+        assert_eq!(
+            factor_interval(&demos, &base, &goal),
+            (DataFactor::AtMost(0.2), DataFactor::AtMost(0.2))
+        );
     }
 
     fn curve(method: &str, phase: &str, demos: &[u64], win: Vec<Vec<f64>>) -> Curve {
@@ -573,8 +704,10 @@ mod tests {
         assert!((row.target_win_rate - 0.72).abs() < 1e-12);
         // Mean LC-RL curve: 0.5, 0.6, 0.7267: 0.72 reached between 5 and 10.
         assert!(matches!(row.factor, DataFactor::Reached(x) if x > 1.0 && x < 2.0));
-        // Some resamples (e.g. seed 1 thrice: target 0.74, LC-RL 0.7 at 10) never reach it.
+        // At 10 LC-RL (0.75, 0.70, 0.73) is not separated from the goals (0.72, 0.75, 0.73), so
+        // the crossing may lie beyond 10: the upper end is censored.
         assert!(matches!(row.interval.1, DataFactor::MoreThan(x) if x == 2.0));
+        assert!(matches!(row.interval.0, DataFactor::Reached(x) if x > 1.0 && x < 2.0));
         let area = e.areas.iter().find(|a| a.name == "lcrl").expect("an area");
         let (t, d, (lo, hi)) = area.against.clone().expect("against masked");
         assert_eq!(t, "masked-oracle");

@@ -1,5 +1,7 @@
-//! The few statistics the regression gate needs: Student's t distribution (CDF and quantiles)
-//! and means, standard deviations and two-sample standard errors of per-seed values.
+//! Statistics over per-seed values, for the regression gate, the claims table and the summaries:
+//! Student's t distribution (CDF and quantiles), means, standard deviations and standard errors,
+//! t intervals of a mean and Fieller's interval of a ratio of paired means. Each interval's
+//! coverage at 3 and 5 seeds is simulated in this module's tests.
 
 /// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 terms; relative error below 1e-13).
 pub fn ln_gamma(x: f64) -> f64 {
@@ -52,8 +54,22 @@ pub fn t_cdf(x: f64, df: f64) -> f64 {
 }
 
 /// The `p` quantile of Student's t with `df` degrees of freedom, for 0.5 <= p < 1 (bisection on
-/// [`t_cdf`] to 1e-10).
+/// [`t_cdf`] to 1e-10; each (p, df) computed once per thread).
 pub fn t_quantile(p: f64, df: f64) -> f64 {
+    thread_local! {
+        static KNOWN: std::cell::RefCell<std::collections::HashMap<(u64, u64), f64>> =
+            Default::default();
+    }
+    let key = (p.to_bits(), df.to_bits());
+    if let Some(q) = KNOWN.with(|k| k.borrow().get(&key).copied()) {
+        return q;
+    }
+    let q = t_quantile_uncached(p, df);
+    KNOWN.with(|k| k.borrow_mut().insert(key, q));
+    q
+}
+
+fn t_quantile_uncached(p: f64, df: f64) -> f64 {
     assert!(
         (0.5..1.0).contains(&p) && df >= 1.0,
         "t quantile of p {p}, df {df}"
@@ -111,9 +127,161 @@ pub fn pooled_diff_se(a: &[f64], b: &[f64]) -> (f64, f64) {
     ((pooled * (1.0 / na + 1.0 / nb)).sqrt(), df)
 }
 
+/// The two-sided `coverage` t interval of the mean of `v`: (mean, (lo, hi)); `None` for fewer
+/// than two values. Exact on normal data at any n.
+pub fn t_interval(v: &[f64], coverage: f64) -> Option<(f64, (f64, f64))> {
+    if v.len() < 2 {
+        return None;
+    }
+    let m = mean(v);
+    let half = t_quantile(0.5 + coverage / 2.0, (v.len() - 1) as f64) * std_err(v);
+    Some((m, (m - half, m + half)))
+}
+
+/// mean(a) / mean(b) over paired values with Fieller's two-sided `coverage` interval: the ratios
+/// r for which a paired t test of mean(a - r b) = 0 does not reject. `None` for fewer than two
+/// pairs; the interval is `None` (unbounded) when mean(b) is not itself separated from 0. Exact
+/// on bivariate normal data at any n (simulated in the tests).
+pub fn fieller_ratio(a: &[f64], b: &[f64], coverage: f64) -> Option<(f64, Option<(f64, f64)>)> {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return None;
+    }
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ma, mb) = (mean(a), mean(b));
+    let cov = |x: &[f64], mx: f64, y: &[f64], my: f64| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - mx) * (q - my))
+            .sum::<f64>()
+            / (n - 1) as f64
+    };
+    let (saa, sbb, sab) = (cov(a, ma, a, ma), cov(b, mb, b, mb), cov(a, ma, b, mb));
+    let t = t_quantile(0.5 + coverage / 2.0, (n - 1) as f64);
+    let q = t * t / n as f64;
+    // (ma - r mb)^2 <= q (saa - 2 r sab + r^2 sbb): A r^2 - 2 B r + C <= 0.
+    let (qa, qb, qc) = (mb * mb - q * sbb, ma * mb - q * sab, ma * ma - q * saa);
+    let interval = (qa > 0.0).then(|| {
+        let root = (qb * qb - qa * qc).max(0.0).sqrt();
+        ((qb - root) / qa, (qb + root) / qa)
+    });
+    Some((ma / mb, interval))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// The share of `draws` simulated samples of `n` seeds whose interval contains the truth.
+    fn coverage(n: usize, draws: usize, one: impl Fn(&mut ChaCha8Rng, usize) -> bool) -> f64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(0xc0e5);
+        (0..draws).filter(|_| one(&mut rng, n)).count() as f64 / draws as f64
+    }
+
+    fn normal(rng: &mut ChaCha8Rng) -> f64 {
+        StandardNormal.sample(rng)
+    }
+
+    /// Paired per-seed values like two methods' win rates: means 0.66 and 0.60, SD 0.03 and
+    /// 0.02, correlation 0.5.
+    fn pair(rng: &mut ChaCha8Rng, n: usize) -> (Vec<f64>, Vec<f64>) {
+        (0..n)
+            .map(|_| {
+                let (z1, z2) = (normal(rng), normal(rng));
+                let b = 0.60 + 0.02 * z1;
+                let a = 0.66 + 0.03 * (0.5 * z1 + 0.75f64.sqrt() * z2);
+                (a, b)
+            })
+            .unzip()
+    }
+
+    #[test]
+    fn intervals_cover_what_they_claim_at_three_and_five_seeds() {
+        // Nominal 90%; required at least 85% (20,000 simulated experiments: the simulation's own
+        // SE is 0.2%). Measured: t 90.1% and 90.0%, Fieller 90.0% and 89.6% at 3 and 5 seeds;
+        // the percentile bootstrap over every resample (what the claims used before) 61.2% and
+        // 77.8%.
+        for n in [3, 5] {
+            let t = coverage(n, 20_000, |rng, n| {
+                let v: Vec<f64> = (0..n).map(|_| 0.7 + 0.02 * normal(rng)).collect();
+                let (_, (lo, hi)) = t_interval(&v, 0.9).unwrap();
+                lo <= 0.7 && 0.7 <= hi
+            });
+            let fieller = coverage(n, 20_000, |rng, n| {
+                let (a, b) = pair(rng, n);
+                match fieller_ratio(&a, &b, 0.9).unwrap() {
+                    (_, Some((lo, hi))) => lo <= 1.1 && 1.1 <= hi,
+                    // Unbounded: contains the truth.
+                    (_, None) => true,
+                }
+            });
+            let bootstrap = coverage(n, 2_000, |rng, n| {
+                let v: Vec<f64> = (0..n).map(|_| 0.7 + 0.02 * normal(rng)).collect();
+                // Every one of the n^n resamples, nearest-rank 5% and 95% order statistics.
+                let mut means: Vec<f64> = (0..n.pow(n as u32))
+                    .map(|mut code| {
+                        (0..n)
+                            .map(|_| {
+                                let i = code % n;
+                                code /= n;
+                                v[i]
+                            })
+                            .sum::<f64>()
+                            / n as f64
+                    })
+                    .collect();
+                means.sort_by(f64::total_cmp);
+                let last = (means.len() - 1) as f64;
+                let (lo, hi) = (
+                    means[(0.05 * last).floor() as usize],
+                    means[(0.95 * last).ceil() as usize],
+                );
+                lo <= 0.7 && 0.7 <= hi
+            });
+            println!(
+                "{n} seeds: t {:.1}%, Fieller {:.1}%, percentile bootstrap {:.1}%",
+                100.0 * t,
+                100.0 * fieller,
+                100.0 * bootstrap
+            );
+            assert!(t >= 0.85, "t interval at {n} seeds covers {t}");
+            assert!(
+                fieller >= 0.85,
+                "Fieller interval at {n} seeds covers {fieller}"
+            );
+            // Why the bootstrap is not used at these seed counts.
+            assert!(
+                bootstrap < 0.85,
+                "bootstrap at {n} seeds covers {bootstrap}"
+            );
+        }
+    }
+
+    #[test]
+    fn fieller_intervals_are_the_hand_computed_ones() {
+        // a = (2, 4, 6), b = (1, 2, 3): the ratio is exactly 2 at every seed, so the interval
+        // collapses to it.
+        let (r, iv) = fieller_ratio(&[2.0, 4.0, 6.0], &[1.0, 2.0, 3.0], 0.9).unwrap();
+        let (lo, hi) = iv.unwrap();
+        assert!((r - 2.0).abs() < 1e-12 && (lo - 2.0).abs() < 1e-9 && (hi - 2.0).abs() < 1e-9);
+        // a = (1, 2), b = (1, 1): b has no spread, so the interval is the t interval of mean(a)
+        // divided by 1: 1.5 +- t(0.95, 1) * 0.5 = 1.5 +- 3.1569.
+        let (r, iv) = fieller_ratio(&[1.0, 2.0], &[1.0, 1.0], 0.9).unwrap();
+        let (lo, hi) = iv.unwrap();
+        let half = 6.313_751_5 * 0.5;
+        assert!((r - 1.5).abs() < 1e-12);
+        assert!((lo - (1.5 - half)).abs() < 1e-5 && (hi - (1.5 + half)).abs() < 1e-5);
+        // A denominator not separated from 0: unbounded.
+        let (_, iv) = fieller_ratio(&[1.0, 1.1, 0.9], &[0.1, -0.1, 0.05], 0.9).unwrap();
+        assert!(iv.is_none());
+        assert!(fieller_ratio(&[1.0], &[1.0], 0.9).is_none());
+        let (m, (lo, hi)) = t_interval(&[1.0, 2.0, 3.0], 0.9).unwrap();
+        // 2 +- t(0.95, 2) * 1 / sqrt(3) = 2 +- 2.919986 * 0.577350.
+        assert!((m - 2.0).abs() < 1e-12 && (hi - lo - 2.0 * 2.919_986 * 0.577_350).abs() < 1e-5);
+    }
 
     #[test]
     fn t_quantiles_match_the_tables() {
