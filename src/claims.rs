@@ -2,18 +2,21 @@
 //! table (`results/CLAIMS.md`): the claim, the paper's statement and number, this harness's value
 //! with its uncertainty, a verdict by a stated rule, and the results directory it came from.
 //!
-//! Rules (also in the file's header and the README):
+//! Rules (also in the file's header and the README), in four levels:
 //! - **Orderings** ("A above B"): per seed the difference of the two methods' mean win rates
-//!   (seeds matched); a one-sided paired t test at 0.05. *holds*: the 90% two-sided t interval
-//!   of the mean difference lies above 0; *does not hold*: it lies below 0; otherwise *not
-//!   measured at this scale* (the seeds do not separate the two).
+//!   (seeds matched); the 90% two-sided t interval of the mean difference. *confirmed*: it lies
+//!   above 0; *contradicted*: below 0; otherwise *inconclusive*, with the largest difference the
+//!   interval rules out (an equivalence bound).
 //! - **Numbers** (a relative change, a data factor): a relative change with Fieller's 90%
 //!   interval of the ratio of paired means; a data factor with the inverted paired t test of
-//!   [`efficiency::factor_interval`] (censored ends stay censored), from 3 seeds. *holds*: the
-//!   interval contains the paper's value; otherwise *does not hold*, with the side it falls on.
-//! - **Table I F1**: the release's recorded masks are one fixed round, so the value has no
-//!   interval; *holds* when it is within 2 of the paper's standard errors of the paper's value.
-//! - Anything whose results are not committed, or have fewer than 2 matched seeds, is *not
+//!   [`efficiency::factor_interval`] (censored ends stay censored), from 3 seeds. *confirmed*:
+//!   the interval contains the paper's value and meets the kind's [`Precision`] (relative
+//!   change: half-width at most 5 points; factor: upper / lower at most 2); *consistent but
+//!   imprecise*: contains it, misses the target; *contradicted*: excludes it, with the side.
+//! - **Table I F1**: the release's recorded masks are one round, compared with one round's 90%
+//!   spread about the paper's mean of 5 rounds ([`table1_bands`]): *confirmed* inside it,
+//!   *contradicted* outside.
+//! - Anything whose results are not committed, or have too few matched seeds, is *not
 //!   measured*, with what is missing.
 
 use crate::efficiency::{self, COVERAGE, DataFactor};
@@ -27,27 +30,71 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The verdict on one claim.
+/// The verdict on one claim, in four levels (and "not measured" where the runs are missing).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
-    /// The rule confirms the claim.
-    Holds,
-    /// The rule contradicts it.
-    DoesNotHold,
-    /// Not committed, too few seeds, or the seeds do not separate the methods.
+    /// A number: the interval contains the paper's value (widened by the paper's SE where it
+    /// gives one) and meets the claim kind's [`Precision`]. An ordering: the interval lies on
+    /// the claimed side of 0.
+    Confirmed,
+    /// A number: the interval contains the paper's value but misses the precision target.
+    Imprecise,
+    /// A number: the interval excludes the paper's value. An ordering: the interval lies on the
+    /// other side of 0.
+    Contradicted,
+    /// An ordering the seeds do not separate (its text states the largest effect they rule out).
+    Inconclusive,
+    /// Not committed, or too few seeds.
     NotMeasured,
 }
 
 impl Verdict {
+    /// Every verdict, in the order the summary line counts them.
+    pub const ALL: [Verdict; 5] = [
+        Verdict::Confirmed,
+        Verdict::Imprecise,
+        Verdict::Contradicted,
+        Verdict::Inconclusive,
+        Verdict::NotMeasured,
+    ];
+
     /// The verdict as the table writes it.
     pub fn name(self) -> &'static str {
         match self {
-            Verdict::Holds => "holds",
-            Verdict::DoesNotHold => "does not hold",
+            Verdict::Confirmed => "confirmed",
+            Verdict::Imprecise => "consistent but imprecise",
+            Verdict::Contradicted => "contradicted",
+            Verdict::Inconclusive => "inconclusive",
             Verdict::NotMeasured => "not measured at this scale",
         }
     }
 }
+
+/// The precision a number's interval must reach for a verdict of [`Verdict::Confirmed`],
+/// declared per kind of claim.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Precision {
+    /// Half the interval's width at most this (relative changes: 0.05, five points of the
+    /// relative change).
+    HalfWidth(f64),
+    /// Both ends finite and positive, upper / lower at most this (data factors: 2).
+    Ratio(f64),
+}
+
+impl Precision {
+    /// Whether `interval` meets the target.
+    pub fn met(self, (lo, hi): (f64, f64)) -> bool {
+        match self {
+            Precision::HalfWidth(w) => (hi - lo) / 2.0 <= w,
+            Precision::Ratio(r) => lo > 0.0 && hi.is_finite() && hi / lo <= r,
+        }
+    }
+}
+
+/// The precision target of a relative change (a half-width of 5 points).
+pub const RELATIVE_PRECISION: Precision = Precision::HalfWidth(0.05);
+/// The precision target of a data factor (upper / lower at most 2).
+pub const FACTOR_PRECISION: Precision = Precision::Ratio(2.0);
 
 /// One claim, checked.
 #[derive(Clone, Debug, PartialEq)]
@@ -243,7 +290,8 @@ pub struct Ordering {
     pub interval: (f64, f64),
     /// Matched seeds.
     pub seeds: usize,
-    /// Holds when the interval lies above 0, does not hold when below.
+    /// Confirmed when the interval lies above 0, contradicted when below, otherwise
+    /// inconclusive.
     pub verdict: Verdict,
 }
 
@@ -258,11 +306,11 @@ pub fn ordering(a: &[f64], b: &[f64]) -> Option<Ordering> {
     let half = t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64) * std_err(&d);
     let (lo, hi) = (m - half, m + half);
     let verdict = if lo > 0.0 {
-        Verdict::Holds
+        Verdict::Confirmed
     } else if hi < 0.0 {
-        Verdict::DoesNotHold
+        Verdict::Contradicted
     } else {
-        Verdict::NotMeasured
+        Verdict::Inconclusive
     };
     Some(Ordering {
         diff: m,
@@ -293,7 +341,7 @@ fn relative_value(
 ) -> (String, Verdict) {
     match change {
         (r, Some(iv)) => {
-            let (v, side) = contains(iv, paper);
+            let (v, side) = judge(iv, paper, RELATIVE_PRECISION);
             (
                 format!(
                     "{} [{}, {}], {seeds} seeds{extra}{side}",
@@ -315,14 +363,22 @@ fn relative_value(
     }
 }
 
-/// Holds when `interval` contains `paper`; otherwise does not hold, with the side.
-fn contains(interval: (f64, f64), paper: f64) -> (Verdict, &'static str) {
+/// A number's verdict: confirmed when `interval` contains `paper` and meets `precision`,
+/// consistent but imprecise when it contains it without, otherwise contradicted, with the side.
+fn judge(interval: (f64, f64), paper: f64, precision: Precision) -> (Verdict, &'static str) {
     if interval.0 <= paper && paper <= interval.1 {
-        (Verdict::Holds, "")
+        if precision.met(interval) {
+            (Verdict::Confirmed, "")
+        } else {
+            (
+                Verdict::Imprecise,
+                "; the interval misses the precision target",
+            )
+        }
     } else if interval.0 > paper {
-        (Verdict::DoesNotHold, "; above the paper's value")
+        (Verdict::Contradicted, "; above the paper's value")
     } else {
-        (Verdict::DoesNotHold, "; below the paper's value")
+        (Verdict::Contradicted, "; below the paper's value")
     }
 }
 
@@ -338,9 +394,17 @@ fn ordering_text(o: &Ordering) -> String {
     ordering_text_with(o, signed)
 }
 
+/// "d [lo, hi], n seeds"; when the seeds do not separate the two, the equivalence bound too:
+/// the largest difference either way that the interval rules out.
 fn ordering_text_with(o: &Ordering, number: fn(f64) -> String) -> String {
+    let bound = if o.verdict == Verdict::Inconclusive {
+        let b = o.interval.0.abs().max(o.interval.1.abs());
+        format!("; rules out a difference beyond ±{}", &number(b)[1..])
+    } else {
+        String::new()
+    };
     format!(
-        "{} [{}, {}], {} seeds",
+        "{} [{}, {}], {} seeds{bound}",
         number(o.diff),
         number(o.interval.0),
         number(o.interval.1),
@@ -525,7 +589,7 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                     DataFactor::MoreThan(_) => f64::INFINITY,
                     DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
                 };
-                let (v, side) = contains((lo_v, hi_v), paper_value);
+                let (v, side) = judge((lo_v, hi_v), paper_value, FACTOR_PRECISION);
                 (
                     format!("{} [{}, {}], {} seeds{side}", f.factor, lo, hi, f.seeds),
                     v,
@@ -642,6 +706,19 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     });
 }
 
+/// The rounds the paper's Table I averages ("standard errors across five runs").
+const TABLE1_ROUNDS: usize = 5;
+
+/// The 90% band of one round about the mean of [`TABLE1_ROUNDS`] rounds whose reported ± is `pm`:
+/// a prediction interval, t(0.95, n - 1) s sqrt(1 + 1/n) with s the rounds' SD. Reading ± as
+/// the SE (the paper's words), s = pm sqrt(n), so the band is t pm sqrt(n + 1); reading it as
+/// the SD, t pm sqrt(1 + 1/n). Returns (SE reading, SD reading).
+pub fn table1_bands(pm: f64) -> (f64, f64) {
+    let n = TABLE1_ROUNDS as f64;
+    let t = t_quantile(0.95, n - 1.0);
+    (t * pm * (n + 1.0).sqrt(), t * pm * (1.0 + 1.0 / n).sqrt())
+}
+
 fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
     let rows: Option<serde_json::Value> = if path.is_file() {
         let text =
@@ -676,14 +753,16 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
         }) {
             None => missing(&format!("table1 row {source:?}, {want:?}")),
             Some((ours, precision, recall, masks)) => {
-                let verdict = if (ours - f1).abs() <= 2.0 * se {
-                    Verdict::Holds
+                let (band_se, band_sd) = table1_bands(se);
+                let verdict = if (ours - f1).abs() <= band_se {
+                    Verdict::Confirmed
                 } else {
-                    Verdict::DoesNotHold
+                    Verdict::Contradicted
                 };
                 (
                     format!(
-                        "{ours:.3} (precision {precision:.3}, recall {recall:.3}; {masks} masks, one recorded round; {} from the paper's)",
+                        "{ours:.3} (precision {precision:.3}, recall {recall:.3}; {masks} masks, one recorded round; {} from the paper's; \
+                         one round's 90% band ±{band_se:.3} reading ± as the SE of {TABLE1_ROUNDS} rounds, ±{band_sd:.3} reading it as their SD)",
                         signed(ours - f1)
                     ),
                     verdict,
@@ -735,14 +814,16 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     } else {
                         let tests: Vec<(String, Ordering)> =
                             tests.into_iter().map(|(n, o)| (n, o.unwrap())).collect();
-                        let verdict =
-                            if tests.iter().any(|(_, o)| o.verdict == Verdict::DoesNotHold) {
-                                Verdict::DoesNotHold
-                            } else if tests.iter().all(|(_, o)| o.verdict == Verdict::Holds) {
-                                Verdict::Holds
-                            } else {
-                                Verdict::NotMeasured
-                            };
+                        let verdict = if tests
+                            .iter()
+                            .any(|(_, o)| o.verdict == Verdict::Contradicted)
+                        {
+                            Verdict::Contradicted
+                        } else if tests.iter().all(|(_, o)| o.verdict == Verdict::Confirmed) {
+                            Verdict::Confirmed
+                        } else {
+                            Verdict::Inconclusive
+                        };
                         let number = if higher { signed } else { scientific };
                         let text: Vec<String> = tests
                             .iter()
@@ -914,16 +995,17 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
     md.push_str(
         "Written by `mirl claims` from the committed results (`results/`); a test regenerates it and fails when it differs. \
          Values are over seeds, paired where the seeds match (every run of a comparison shares its seeds).\n\n\
-         Rules:\n\
-         - **Orderings** (\"A above B\"): per seed, the difference of the mean win rates (or the metric named); one-sided paired t test at 0.05. \
-         *holds*: the 90% two-sided t interval of the mean difference (shown) lies above 0; *does not hold*: below 0; \
-         otherwise *not measured at this scale* (these seeds do not separate the two).\n\
+         Rules, in four levels (each level's count is in the last line):\n\
+         - **Orderings** (\"A above B\"): per seed, the difference of the mean win rates (or the metric named), seeds matched; its 90% two-sided t interval (shown). \
+         *confirmed*: the interval lies above 0; *contradicted*: below 0; otherwise *inconclusive*, with the largest difference either way the interval rules out.\n\
          - **Numbers** (relative changes, data factors): relative changes (mean(A) / mean(B) - 1) with Fieller's 90% interval of the ratio of paired means \
          (unbounded, and no verdict, when mean(B) is not separated from 0); data factors with the counts at which a paired t test does not separate the baseline from the target \
          (ends at the smallest or largest count measured censored there), from 3 seeds. Both cover 90% at 3 and 5 seeds on normal data (simulated in the tests). \
-         *holds*: the interval contains the paper's value; otherwise *does not hold*, with the side.\n\
-         - **Table I F1**: the release's recorded masks are one round, so the value has no interval; *holds*: within 2 of the paper's standard errors.\n\
-         - Results not committed, or fewer than 2 matched seeds: *not measured at this scale*, naming what is missing.\n\n",
+         *confirmed*: the interval contains the paper's value and meets the precision target (relative change: half-width at most 5 points; data factor: upper / lower at most 2); \
+         *consistent but imprecise*: contains it and misses the target; *contradicted*: excludes it, with the side.\n\
+         - **Table I F1**: the release's recorded masks are one round, compared with one round's 90% spread about the paper's mean of 5 rounds, t(0.95, 4) × SE × sqrt(6) \
+         reading the paper's ± as standard errors (its words; the SD reading's band is shown too): *confirmed* inside, *contradicted* outside.\n\
+         - Results not committed, or too few matched seeds: *not measured at this scale*, naming what is missing.\n\n",
     );
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
     for (i, c) in claims.iter().enumerate() {
@@ -939,15 +1021,7 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
             c.source
         );
     }
-    let count = |v| claims.iter().filter(|c| c.verdict == v).count();
-    let _ = writeln!(
-        md,
-        "\n{} claims: {} hold, {} do not hold, {} not measured at this scale.",
-        claims.len(),
-        count(Verdict::Holds),
-        count(Verdict::DoesNotHold),
-        count(Verdict::NotMeasured)
-    );
+    let _ = writeln!(md, "\n{}", summary_line(claims));
     if !findings.is_empty() {
         md.push_str(
             "\n## Beyond the paper: the GPT-4o masks with the cup's R20 restored\n\n\
@@ -969,6 +1043,18 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
         }
     }
     md
+}
+
+/// "N claims: a confirmed, b consistent but imprecise, ...": each level's count.
+pub fn summary_line(claims: &[Claim]) -> String {
+    let counts: Vec<String> = Verdict::ALL
+        .iter()
+        .map(|v| {
+            let n = claims.iter().filter(|c| c.verdict == *v).count();
+            format!("{n} {}", v.name())
+        })
+        .collect();
+    format!("{} claims: {}.", claims.len(), counts.join(", "))
 }
 
 /// `mirl claims`: checks every claim against `root` and writes the table to `out` (through a
@@ -993,16 +1079,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn orderings_hold_fail_or_are_unresolved_by_the_t_interval() {
+    fn orderings_are_confirmed_contradicted_or_inconclusive_by_the_t_interval() {
         let o = ordering(&[0.8, 0.81, 0.79], &[0.7, 0.72, 0.69]).unwrap();
-        assert_eq!(o.verdict, Verdict::Holds);
+        assert_eq!(o.verdict, Verdict::Confirmed);
         assert!((o.diff - 0.0966667).abs() < 1e-6);
         // t(0.95, 2) = 2.92: a 3-seed difference of mean 0.01 and sd 0.01 is not resolved.
         let o = ordering(&[0.71, 0.72, 0.70], &[0.70, 0.70, 0.70]).unwrap();
-        assert_eq!(o.verdict, Verdict::NotMeasured);
+        assert_eq!(o.verdict, Verdict::Inconclusive);
         assert!(o.interval.0 < 0.0 && o.interval.1 > 0.0);
+        // Differences 0.01, 0.02, 0: mean 0.01, SE 0.00577, half-width 2.919986 * 0.00577 =
+        // 0.01686: [-0.0069, +0.0269], so a gap beyond 0.027 either way is ruled out.
+        assert!((o.interval.1 - 0.026858).abs() < 1e-5, "{:?}", o.interval);
+        assert!(
+            ordering_text(&o).ends_with("3 seeds; rules out a difference beyond ±0.027"),
+            "{}",
+            ordering_text(&o)
+        );
         let o = ordering(&[0.6, 0.61, 0.6], &[0.7, 0.7, 0.72]).unwrap();
-        assert_eq!(o.verdict, Verdict::DoesNotHold);
+        assert_eq!(o.verdict, Verdict::Contradicted);
         assert!(ordering(&[0.6], &[0.5]).is_none());
     }
 
@@ -1018,14 +1112,84 @@ mod tests {
             (lo - 0.192715).abs() < 1e-5 && (hi - 0.215188).abs() < 1e-5,
             "{lo} {hi}"
         );
-        assert_eq!(contains((lo, hi), 0.2).0, Verdict::Holds);
+        // Half-width 0.011 <= 0.05: precise.
         assert_eq!(
-            contains((lo, hi), 0.3),
-            (Verdict::DoesNotHold, "; below the paper's value")
+            judge((lo, hi), 0.2, RELATIVE_PRECISION).0,
+            Verdict::Confirmed
         );
         assert_eq!(
-            contains((lo, hi), 0.1),
-            (Verdict::DoesNotHold, "; above the paper's value")
+            judge((lo, hi), 0.3, RELATIVE_PRECISION),
+            (Verdict::Contradicted, "; below the paper's value")
+        );
+        assert_eq!(
+            judge((lo, hi), 0.1, RELATIVE_PRECISION),
+            (Verdict::Contradicted, "; above the paper's value")
+        );
+        // The same value, an interval of half-width 0.10: consistent but imprecise.
+        assert_eq!(
+            judge((0.1, 0.3), 0.2, RELATIVE_PRECISION).0,
+            Verdict::Imprecise
+        );
+        // Exactly at the target is precise; a hair wider is not.
+        assert!(RELATIVE_PRECISION.met((0.1, 0.2)));
+        assert!(!RELATIVE_PRECISION.met((0.1, 0.2001)));
+    }
+
+    #[test]
+    fn data_factor_verdicts_keep_censored_ends_censored() {
+        // [1.2x, 2.4x] contains 1.33x and spans a ratio of exactly 2: confirmed.
+        assert_eq!(
+            judge((1.2, 2.4), 4.0 / 3.0, FACTOR_PRECISION).0,
+            Verdict::Confirmed
+        );
+        // Claim 15's shape at 300 epochs: [<= 0.2x, 6.92x] (lower end censored to 0) contains
+        // 1.33x but rules out nothing below it: imprecise, not confirmed.
+        assert_eq!(
+            judge((0.0, 6.92), 4.0 / 3.0, FACTOR_PRECISION).0,
+            Verdict::Imprecise
+        );
+        // "[> 10x, > 10x]" is [10, inf): 4.7x lies below it.
+        assert_eq!(
+            judge((10.0, f64::INFINITY), 4.7, FACTOR_PRECISION),
+            (Verdict::Contradicted, "; above the paper's value")
+        );
+        // "[3x, > 10x]" contains 4.7x, unbounded above: imprecise.
+        assert_eq!(
+            judge((3.0, f64::INFINITY), 4.7, FACTOR_PRECISION).0,
+            Verdict::Imprecise
+        );
+    }
+
+    #[test]
+    fn table_one_compares_one_round_with_one_rounds_spread() {
+        // t(0.95, 4) = 2.131847. SE reading: 2.131847 * 0.010 * sqrt(6) = 0.052219; SD reading:
+        // 2.131847 * 0.010 * sqrt(1.2) = 0.023353.
+        let (se, sd) = table1_bands(0.010);
+        assert!(
+            (se - 0.052219).abs() < 1e-5 && (sd - 0.023353).abs() < 1e-5,
+            "{se} {sd}"
+        );
+    }
+
+    #[test]
+    fn the_summary_line_counts_every_level() {
+        let claim = |v| Claim {
+            section: "RQ1",
+            claim: String::new(),
+            paper: String::new(),
+            value: String::new(),
+            verdict: v,
+            source: String::new(),
+        };
+        let c = [
+            claim(Verdict::Confirmed),
+            claim(Verdict::Confirmed),
+            claim(Verdict::Inconclusive),
+            claim(Verdict::NotMeasured),
+        ];
+        assert_eq!(
+            summary_line(&c),
+            "4 claims: 2 confirmed, 0 consistent but imprecise, 0 contradicted, 1 inconclusive, 1 not measured at this scale."
         );
     }
 
@@ -1083,7 +1247,7 @@ mod tests {
             .unwrap();
         // Gain 0.0567 over 3 seeds; gap closed (2.00 - 1.83) / (2.13 - 1.83) = 57%.
         assert!(row.value.starts_with("gain +0.057 ["), "{}", row.value);
-        assert!(row.value.contains("3 seeds (holds)"), "{}", row.value);
+        assert!(row.value.contains("3 seeds (confirmed)"), "{}", row.value);
         assert!(row.value.contains("gap closed 57% ["), "{}", row.value);
         assert!(
             row.value

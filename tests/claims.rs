@@ -74,7 +74,9 @@ fn bad_results_are_named_by_file_and_row() {
     std::fs::remove_dir_all(tmp.path().join("rq1-demos")).unwrap();
     let stdout = ok(&claims());
     assert!(
-        stdout.contains("0 hold, 0 do not hold, 32 not measured"),
+        stdout.contains(
+            "32 claims: 0 confirmed, 0 consistent but imprecise, 0 contradicted, 0 inconclusive, 32 not measured at this scale."
+        ),
         "{stdout}"
     );
 }
