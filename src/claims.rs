@@ -23,7 +23,7 @@ use crate::efficiency::{self, COVERAGE, DataFactor};
 use crate::labels::{paper_name, phase_description};
 use crate::report::{number_column, string_column};
 use crate::results::load_results;
-use crate::stats::{fieller_ratio, mean, std_err, t_quantile};
+use crate::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -457,9 +457,23 @@ const RQ1_DEMOS: u64 = 10;
 const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
 const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
 
+/// A cell of a family claim: its claim and, when measured on 2 or more matched seeds, the paired
+/// per-seed values (the method, its baseline).
+type FamilyCell = (String, Option<(Vec<f64>, Vec<f64>)>);
+
+/// Significance of each cell of a family, one-sided, before Holm's adjustment.
+const FAMILY_ALPHA: f64 = 0.05;
+
+/// Fig. 3 as the paper states it: one family, "Masked IRL above LC-RL at every density, train
+/// and test, oracle and LLM masks". Each of its 12 cells is a paired ordering whose verdict is
+/// Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above" survives,
+/// contradicted when "below" does); the family is confirmed when every cell is, contradicted
+/// when one is. Then "up to 15%": the largest cell's relative change.
 fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    // The largest relative advantage over LC-RL among the Fig. 3 cells ("up to 15%").
-    let mut best: Option<(RelativeChange, String, usize)> = None;
+    let paper =
+        "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks";
+    // Per cell: its claim and, when measured, the paired win rates (Masked IRL, LC-RL).
+    let mut cells: Vec<FamilyCell> = Vec::new();
     for masked in ["masked-oracle", "masked-llm"] {
         for phase in FIG3_PHASES {
             for density in DENSITIES {
@@ -468,48 +482,186 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     paper_name(masked),
                     phase_description(phase)
                 );
-                let (value, verdict) = match t {
-                    None => missing(PROTOCOL),
-                    Some(t) => {
-                        let cell = |m| Cell {
-                            density: Some(density),
-                            ..Cell::new(m, RQ1_DEMOS, phase)
-                        };
-                        let (a, b) = t.paired(cell(masked), cell("lcrl"), Metric::WinRate);
-                        if let Some((r, iv)) = relative_change(&a, &b)
-                            && best.as_ref().is_none_or(|x| r > x.0.0)
-                        {
-                            best = Some(((r, iv), claim.clone(), a.len()));
-                        }
-                        ordering_value(&a, &b, &format!("{masked} and lcrl on 2 matched seeds"))
-                    }
-                };
-                out.push(Claim {
-                    section: "RQ1",
-                    claim,
-                    paper: "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks".into(),
-                    value,
-                    verdict,
-                    source: PROTOCOL.into(),
+                let pair = t.and_then(|t| {
+                    let cell = |m| Cell {
+                        density: Some(density),
+                        ..Cell::new(m, RQ1_DEMOS, phase)
+                    };
+                    let (a, b) = t.paired(cell(masked), cell("lcrl"), Metric::WinRate);
+                    (a.len() >= 2).then_some((a, b))
                 });
+                cells.push((claim, pair));
             }
         }
     }
-    let (value, verdict) = match best {
-        None => missing(PROTOCOL),
-        Some(((r, iv), cell, n)) => {
-            let (text, v) = relative_value((r, iv), n, 0.15, &format!(" ({cell})"));
-            (format!("largest: {text}"), v)
-        }
+    let measured = cells.iter().all(|(_, p)| p.is_some());
+    let diffs: Vec<Vec<f64>> = cells
+        .iter()
+        .map(|(_, p)| {
+            p.as_ref()
+                .map(|(a, b)| a.iter().zip(b).map(|(x, y)| x - y).collect())
+                .unwrap_or_default()
+        })
+        .collect();
+    let (above, below) = if measured {
+        let p = |sign: f64| -> Vec<f64> {
+            diffs
+                .iter()
+                .map(|d| {
+                    let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
+                    p_above(&d).expect("2 or more seeds")
+                })
+                .collect()
+        };
+        (holm(&p(1.0)), holm(&p(-1.0)))
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let m = cells.len();
+    let mut verdicts = Vec::new();
+    for (k, (claim, pair)) in cells.iter().enumerate() {
+        let (value, verdict) = match pair {
+            None => missing(&format!("{PROTOCOL}: this cell on 2 matched seeds")),
+            Some(_) if !measured => (
+                "not judged until every cell of the family is measured".into(),
+                Verdict::NotMeasured,
+            ),
+            Some((a, b)) => {
+                let o = ordering(a, b).expect("2 or more seeds");
+                let verdict = if above[k] <= FAMILY_ALPHA {
+                    Verdict::Confirmed
+                } else if below[k] <= FAMILY_ALPHA {
+                    Verdict::Contradicted
+                } else {
+                    Verdict::Inconclusive
+                };
+                (
+                    format!(
+                        "{}; Holm-adjusted one-sided p {:.3} above, {:.3} below (family of {m})",
+                        ordering_text(&o),
+                        above[k],
+                        below[k]
+                    ),
+                    verdict,
+                )
+            }
+        };
+        verdicts.push(verdict);
+        out.push(Claim {
+            section: "RQ1",
+            claim: claim.clone(),
+            paper: paper.into(),
+            value,
+            verdict,
+            source: PROTOCOL.into(),
+        });
+    }
+    let count = |v: Verdict| verdicts.iter().filter(|x| **x == v).count();
+    let (value, verdict) = if !measured {
+        missing(&format!(
+            "{PROTOCOL}: {} of the {m} cells",
+            cells.iter().filter(|(_, p)| p.is_none()).count()
+        ))
+    } else {
+        let verdict = if count(Verdict::Contradicted) > 0 {
+            Verdict::Contradicted
+        } else if count(Verdict::Confirmed) == m {
+            Verdict::Confirmed
+        } else {
+            Verdict::Inconclusive
+        };
+        (
+            format!(
+                "{} of {m} cells confirmed, {} contradicted, {} inconclusive (Holm within the family, one-sided {FAMILY_ALPHA} each way)",
+                count(Verdict::Confirmed),
+                count(Verdict::Contradicted),
+                count(Verdict::Inconclusive)
+            ),
+            verdict,
+        )
     };
     out.push(Claim {
         section: "RQ1",
-        claim: "Largest relative win-rate advantage of Masked IRL over LC-RL among the Fig. 3 cells above".into(),
-        paper: "\"outperforms prior language-conditioned IRL methods by up to 15%\"".into(),
+        claim: "The family: Masked IRL above LC-RL in every one of the cells above".into(),
+        paper: paper.into(),
         value,
         verdict,
         source: PROTOCOL.into(),
     });
+    out.push(up_to(&cells, 0.15));
+}
+
+/// "Outperforms ... by up to 15%": the largest of the cells' relative changes (Masked IRL over
+/// LC-RL), with an interval for the largest true change that selection does not bias: every
+/// cell's Fieller interval at the simultaneous level 1 - 0.10 / cells (Bonferroni), so that all
+/// cover together with at least 90%; the maximum then lies between the largest lower end and
+/// the largest upper end. "%" read both ways: relative (judged) and in win-rate points.
+fn up_to(cells: &[FamilyCell], paper: f64) -> Claim {
+    let claim = "Largest win-rate advantage of Masked IRL over LC-RL among the Fig. 3 cells above"
+        .to_string();
+    let paper_text =
+        "\"outperforms prior language-conditioned IRL methods by up to 15%\"".to_string();
+    let m = cells.len();
+    let level = 1.0 - (1.0 - COVERAGE) / m as f64;
+    let measured: Vec<(&String, &Vec<f64>, &Vec<f64>)> = cells
+        .iter()
+        .filter_map(|(c, p)| p.as_ref().map(|(a, b)| (c, a, b)))
+        .collect();
+    let (value, verdict) = if measured.len() < m {
+        missing(&format!(
+            "{PROTOCOL}: {} of the {m} cells",
+            m - measured.len()
+        ))
+    } else {
+        let rel: Vec<(f64, Option<(f64, f64)>)> = measured
+            .iter()
+            .map(|(_, a, b)| fieller_ratio(a, b, level).expect("2 or more seeds"))
+            .collect();
+        let points: Vec<(f64, (f64, f64))> = measured
+            .iter()
+            .map(|(_, a, b)| {
+                let d: Vec<f64> = a.iter().zip(b.iter()).map(|(x, y)| x - y).collect();
+                t_interval(&d, level).expect("2 or more seeds")
+            })
+            .collect();
+        let best = (0..m)
+            .max_by(|i, j| rel[*i].0.total_cmp(&rel[*j].0))
+            .expect("cells");
+        let best_points = (0..m)
+            .max_by(|i, j| points[*i].0.total_cmp(&points[*j].0))
+            .expect("cells");
+        let max_of = |f: &dyn Fn(usize) -> f64| (0..m).map(f).fold(f64::NEG_INFINITY, f64::max);
+        let lo = max_of(&|i| rel[i].1.map_or(f64::NEG_INFINITY, |iv| iv.0));
+        let hi = max_of(&|i| rel[i].1.map_or(f64::INFINITY, |iv| iv.1));
+        let (p_lo, p_hi) = (max_of(&|i| points[i].1.0), max_of(&|i| points[i].1.1));
+        let (lo, hi) = (lo - 1.0, hi - 1.0);
+        let (v, side) = judge((lo, hi), paper, RELATIVE_PRECISION);
+        (
+            format!(
+                "relative (judged): largest {} [{}, {}] ({}); in win-rate points: largest {:+.1} [{:+.1}, {:+.1}] ({}); \
+                 {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}",
+                percent(rel[best].0 - 1.0),
+                percent(lo),
+                percent(hi),
+                measured[best].0,
+                100.0 * points[best_points].0,
+                100.0 * p_lo,
+                100.0 * p_hi,
+                measured[best_points].0,
+                100.0 * level,
+                measured[best].1.len()
+            ),
+            v,
+        )
+    };
+    Claim {
+        section: "RQ1",
+        claim,
+        paper: paper_text,
+        value,
+        verdict,
+        source: PROTOCOL.into(),
+    }
 }
 
 /// Seeds a data factor's verdict needs.

@@ -168,6 +168,36 @@ pub fn fieller_ratio(a: &[f64], b: &[f64], coverage: f64) -> Option<(f64, Option
     Some((ma / mb, interval))
 }
 
+/// The one-sided p-value of a paired t test of mean(d) > 0 (`None` for fewer than two values;
+/// without spread, 0 when the mean is positive and 1 otherwise).
+pub fn p_above(d: &[f64]) -> Option<f64> {
+    if d.len() < 2 {
+        return None;
+    }
+    let (m, se) = (mean(d), std_err(d));
+    Some(if se == 0.0 {
+        if m > 0.0 { 0.0 } else { 1.0 }
+    } else {
+        1.0 - t_cdf(m / se, (d.len() - 1) as f64)
+    })
+}
+
+/// Holm's step-down adjusted p-values of `p` (each compared with the family's alpha): the k-th
+/// smallest becomes max over j <= k of min(1, (m - j + 1) p_(j)). Controls the family-wise
+/// error rate at alpha under any dependence.
+pub fn holm(p: &[f64]) -> Vec<f64> {
+    let m = p.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|a, b| p[*a].total_cmp(&p[*b]));
+    let mut adjusted = vec![0.0; m];
+    let mut running: f64 = 0.0;
+    for (k, i) in order.iter().enumerate() {
+        running = running.max(((m - k) as f64 * p[*i]).min(1.0));
+        adjusted[*i] = running;
+    }
+    adjusted
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -258,6 +288,23 @@ mod tests {
                 "bootstrap at {n} seeds covers {bootstrap}"
             );
         }
+    }
+
+    #[test]
+    fn holm_adjusts_step_down() {
+        // p = 0.01, 0.04, 0.03, 0.005 (m = 4): sorted 0.005, 0.01, 0.03, 0.04 -> 0.02, 0.03,
+        // 0.06, 0.06 (the last held at the running maximum).
+        let a = holm(&[0.01, 0.04, 0.03, 0.005]);
+        let want = [0.03, 0.06, 0.06, 0.02];
+        for (g, w) in a.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{a:?}");
+        }
+        assert_eq!(holm(&[0.5, 0.9]), vec![1.0, 1.0]);
+        // d = (1, 2, 3): t = 2 / (1 / sqrt 3) = 3.4641 on 2 df, one-sided p = 0.03709.
+        let p = p_above(&[1.0, 2.0, 3.0]).unwrap();
+        assert!((p - 0.037_089).abs() < 1e-5, "{p}");
+        assert_eq!(p_above(&[0.1, 0.1]), Some(0.0));
+        assert_eq!(p_above(&[0.1]), None);
     }
 
     #[test]
