@@ -664,6 +664,21 @@ fn up_to(cells: &[FamilyCell], paper: f64) -> Claim {
     }
 }
 
+/// A data factor interval's ends as numbers. Censored ends stay censored: "<= x" as a lower end
+/// is 0 and "> x" as an upper end unbounded; "> x" as a lower end is x and "<= x" as an upper
+/// end x (so "[> 10x, > 10x]" is [10, inf), never everything).
+pub fn factor_bounds((lo, hi): (DataFactor, DataFactor)) -> (f64, f64) {
+    let lo = match lo {
+        DataFactor::AtMost(_) => 0.0,
+        DataFactor::Reached(x) | DataFactor::MoreThan(x) => x,
+    };
+    let hi = match hi {
+        DataFactor::MoreThan(_) => f64::INFINITY,
+        DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
+    };
+    (lo, hi)
+}
+
 /// Seeds a data factor's verdict needs.
 const MIN_FACTOR_SEEDS: usize = 3;
 
@@ -730,18 +745,8 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                 Verdict::NotMeasured,
             ),
             Some(f) => {
-                // Censored ends stay censored: "<= x" as a lower end is 0, "> x" as an upper
-                // end unbounded; "> x" as a lower end is x, "<= x" as an upper end x.
                 let (lo, hi) = f.interval;
-                let lo_v = match lo {
-                    DataFactor::AtMost(_) => 0.0,
-                    DataFactor::Reached(x) | DataFactor::MoreThan(x) => x,
-                };
-                let hi_v = match hi {
-                    DataFactor::MoreThan(_) => f64::INFINITY,
-                    DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
-                };
-                let (v, side) = judge((lo_v, hi_v), paper_value, FACTOR_PRECISION);
+                let (v, side) = judge(factor_bounds(f.interval), paper_value, FACTOR_PRECISION);
                 (
                     format!("{} [{}, {}], {} seeds{side}", f.factor, lo, hi, f.seeds),
                     v,
@@ -1142,7 +1147,12 @@ fn percent_plain(x: f64) -> String {
 }
 
 /// `results/CLAIMS.md`: the rules and one table of every claim, then the findings beyond them.
-pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
+pub fn markdown(
+    claims: &[Claim],
+    findings: &[Finding],
+    provenance: &BTreeMap<String, String>,
+    cup_misses: Option<(u64, u64)>,
+) -> String {
     let mut md = String::from("# The paper's claims, checked\n\n");
     md.push_str(
         "Written by `mirl claims` from the committed results (`results/`); a test regenerates it and fails when it differs. \
@@ -1161,26 +1171,44 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
     );
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
     for (i, c) in claims.iter().enumerate() {
+        let from = match provenance.get(&c.source) {
+            Some(p) => format!("`results/{}` ({p})", c.source),
+            None => format!("`results/{}`", c.source),
+        };
+        // The release's GPT-4o masks leave out the cup's R20: every LLM-mask row is limited by
+        // them (the findings below restore it).
+        let limited = if c.claim.contains("(LLM)") {
+            "; LLM masks: the release's GPT-4o masks, which leave out the cup's R20 (see \"Beyond \
+             the paper\" below)"
+        } else {
+            ""
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | **{}** | `results/{}` |",
+            "| {} | {} | {} | {} | {} | **{}** | {from}{limited} |",
             i + 1,
             c.section,
             c.claim,
             c.paper.replace('|', "\\|"),
             c.value,
             c.verdict.name(),
-            c.source
         );
     }
     let _ = writeln!(md, "\n{}", summary_line(claims));
     if !findings.is_empty() {
-        md.push_str(
+        let missed = match cup_misses {
+            Some((absent, weighted)) => {
+                format!("in {absent} of the {weighted} preferences that weight it")
+            }
+            None => "(how often: `results/table1` is not committed)".into(),
+        };
+        let _ = write!(
+            md,
             "\n## Beyond the paper: the GPT-4o masks with the cup's R20 restored\n\n\
-             The release's GPT-4o masks leave out R20, the one state dimension the cup feature reads, in 149 of the 162 preferences that weight it \
+             The release's GPT-4o masks leave out R20, the one state dimension the cup feature reads, {missed} \
              (`results/table1`). `results/rq1-cup` restores it (`[[training.llm_mask_corrections]]`) and pairs by seed with `results/rq1-demos`. \
              Gain: corrected minus uncorrected win rate, mean over seeds with its 90% paired t interval (and the ordering's verdict by the rule above). \
-             Gap closed: (corrected - uncorrected) / (oracle - uncorrected) of the seed means, with a 90% paired bootstrap interval.\n\n\
+             Gap closed: (corrected - uncorrected) / (oracle - uncorrected) of the seed means, with Fieller's 90% interval.\n\n\
              | # | finding | this harness | from |\n|---|---|---|---|\n",
         );
         for (i, f) in findings.iter().enumerate() {
@@ -1195,6 +1223,90 @@ pub fn markdown(claims: &[Claim], findings: &[Finding]) -> String {
         }
     }
     md
+}
+
+/// From Table I's mask errors (`table1.json`): in how many of the preferences that weight the
+/// cup feature the release's clear-instruction GPT-4o masks leave out its dimension, of how
+/// many; `None` without the file.
+pub fn cup_misses(path: &Path) -> Result<Option<(u64, u64)>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let row = v["mask_errors"]
+        .as_array()
+        .and_then(|rows| {
+            rows.iter().find(|r| {
+                r["source"].as_str() == Some("recorded GPT-4o (release)")
+                    && r["instructions"].as_str() == Some("clear, all 242 preferences")
+            })
+        })
+        .and_then(|r| {
+            r["errors"]["features"]
+                .as_array()?
+                .iter()
+                .find(|f| f["feature"].as_str() == Some("coffee"))
+        });
+    let Some(f) = row else {
+        bail!(
+            "{}: no mask_errors row for the release's clear GPT-4o masks' coffee feature",
+            path.display()
+        );
+    };
+    match (f["absent"].as_u64(), f["weighted"].as_u64()) {
+        (Some(a), Some(w)) => Ok(Some((a, w))),
+        _ => bail!(
+            "{}: the coffee row has no absent / weighted counts",
+            path.display()
+        ),
+    }
+}
+
+/// What made a results directory's numbers, from its run files: the learner versions (crate
+/// version and commit), the pretraining (and fine-tuning) epochs and the seeds. A directory
+/// without run files says so; one that is not a sweep's (Table I) has no learner.
+pub fn directory_provenance(dir: &Path) -> Result<String> {
+    if !dir.join("runs").is_dir() {
+        return Ok(if dir.join("table1.json").is_file() {
+            "recorded LLM replies; no learner".into()
+        } else if dir.is_dir() {
+            "no run files committed: learner version not recorded".into()
+        } else {
+            "not committed".into()
+        });
+    }
+    let (runs, bad) = load_results(dir)?;
+    if let Some((p, why)) = bad.first() {
+        bail!("{}: {why}", p.display());
+    }
+    let mut versions: Vec<String> = runs.iter().map(|r| r.learner_version()).collect();
+    versions.sort();
+    versions.dedup();
+    let mut epochs: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            let s = r.spec.training.settings;
+            if s.finetune_epochs > 0 {
+                format!("{} + {}", s.epochs, s.finetune_epochs)
+            } else {
+                s.epochs.to_string()
+            }
+        })
+        .collect();
+    epochs.sort();
+    epochs.dedup();
+    let mut seeds: Vec<u64> = runs.iter().map(|r| r.spec.seed()).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    Ok(format!(
+        "learner {}; {} epochs; {} seeds",
+        versions.join(", "),
+        epochs.join(" or "),
+        seeds.len()
+    ))
 }
 
 /// "N claims: a confirmed, b consistent but imprecise, ...": each level's count.
@@ -1215,7 +1327,22 @@ pub fn write_claims(root: &Path, out: &Path) -> Result<String> {
     if !root.is_dir() {
         bail!("{} is not a results directory", root.display());
     }
-    let md = markdown(&claims(root)?, &findings(root)?);
+    let claims = claims(root)?;
+    let mut provenance = BTreeMap::new();
+    for c in &claims {
+        if !provenance.contains_key(&c.source) {
+            provenance.insert(
+                c.source.clone(),
+                directory_provenance(&root.join(&c.source))?,
+            );
+        }
+    }
+    let md = markdown(
+        &claims,
+        &findings(root)?,
+        &provenance,
+        cup_misses(&root.join("table1/table1.json"))?,
+    );
     mirl_learn::write_atomically(out, md.as_bytes())
         .with_context(|| format!("writing {}", out.display()))?;
     Ok(md)
@@ -1310,6 +1437,104 @@ mod tests {
             judge((3.0, f64::INFINITY), 4.7, FACTOR_PRECISION).0,
             Verdict::Imprecise
         );
+    }
+
+    /// The hand-computed cases of the number rules: (interval, paper value, precision, verdict).
+    fn number_cases() -> Vec<((f64, f64), f64, Precision, Verdict)> {
+        let f = |lo, hi| factor_bounds((lo, hi));
+        vec![
+            (
+                (0.1927, 0.2152),
+                0.2,
+                RELATIVE_PRECISION,
+                Verdict::Confirmed,
+            ),
+            ((0.1, 0.3), 0.2, RELATIVE_PRECISION, Verdict::Imprecise),
+            (
+                (0.1927, 0.2152),
+                0.3,
+                RELATIVE_PRECISION,
+                Verdict::Contradicted,
+            ),
+            ((1.2, 2.4), 4.0 / 3.0, FACTOR_PRECISION, Verdict::Confirmed),
+            ((1.0, 3.0), 4.0 / 3.0, FACTOR_PRECISION, Verdict::Imprecise),
+            (
+                f(DataFactor::AtMost(0.2), DataFactor::Reached(6.92)),
+                4.0 / 3.0,
+                FACTOR_PRECISION,
+                Verdict::Imprecise,
+            ),
+            (
+                f(DataFactor::MoreThan(10.0), DataFactor::MoreThan(10.0)),
+                4.7,
+                FACTOR_PRECISION,
+                Verdict::Contradicted,
+            ),
+            (
+                f(DataFactor::Reached(3.0), DataFactor::MoreThan(10.0)),
+                4.7,
+                FACTOR_PRECISION,
+                Verdict::Imprecise,
+            ),
+        ]
+    }
+
+    fn all_pass(
+        cases: &[((f64, f64), f64, Precision, Verdict)],
+        rule: impl Fn((f64, f64), f64, Precision) -> Verdict,
+    ) -> bool {
+        cases
+            .iter()
+            .all(|(iv, p, pr, want)| rule(*iv, *p, *pr) == *want)
+    }
+
+    #[test]
+    fn a_loosened_rule_fails_the_hand_computed_cases() {
+        let cases = number_cases();
+        assert!(all_pass(&cases, |iv, p, pr| judge(iv, p, pr).0));
+        // No precision target (every contained value confirmed, the rule before issue #30).
+        assert!(!all_pass(&cases, |iv, p, _| {
+            judge(iv, p, Precision::HalfWidth(f64::INFINITY)).0
+        }));
+        // A looser factor target (upper / lower at most 100).
+        assert!(!all_pass(&cases, |iv, p, pr| {
+            let pr = if pr == FACTOR_PRECISION {
+                Precision::Ratio(100.0)
+            } else {
+                pr
+            };
+            judge(iv, p, pr).0
+        }));
+        // Censored ends mapped to everything, [0, inf) (the rule before issue #30).
+        let wide: Vec<_> = cases
+            .iter()
+            .map(|(iv, p, pr, v)| {
+                let iv = if iv.1.is_infinite() {
+                    (0.0, f64::INFINITY)
+                } else {
+                    *iv
+                };
+                (iv, *p, *pr, *v)
+            })
+            .collect();
+        assert!(!all_pass(&wide, |iv, p, pr| judge(iv, p, pr).0));
+        // Table I's former rule (the paper's mean +- 2 SE) rejects a value its band accepts:
+        // +0.027 from 0.882 +- 0.010.
+        let (band, _) = table1_bands(0.010);
+        assert!(0.027 <= band && 0.027 > 2.0 * 0.010);
+    }
+
+    #[test]
+    fn the_cup_count_is_read_from_table_one() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/table1/table1.json");
+        assert_eq!(cup_misses(&path).unwrap(), Some((149, 162)));
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(cup_misses(&dir.path().join("none.json")).unwrap(), None);
+        std::fs::write(dir.path().join("bad.json"), "{\"mask_errors\": []}").unwrap();
+        let e = cup_misses(&dir.path().join("bad.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.json") && e.contains("coffee"), "{e}");
     }
 
     #[test]
