@@ -6,6 +6,7 @@
 use crate::curves::MeanCurve;
 use crate::inspect::register_fonts;
 use crate::labels::{DisplayNames, method_rank, phase_description};
+use crate::reliability::{MethodRuns, profile};
 use crate::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
@@ -446,6 +447,11 @@ enum Figure<'a> {
         curves: &'a [MeanCurve],
         demos: usize,
     },
+    /// Performance profiles at one demonstration count, a panel per phase.
+    Profiles {
+        groups: &'a [MethodRuns],
+        demos: u64,
+    },
 }
 
 fn draw_figure<DB: DrawingBackend>(
@@ -475,6 +481,7 @@ where
             draw_fig5(root, &these)
         }
         Figure::Curves { curves, demos } => draw_curves(root, curves, *demos),
+        Figure::Profiles { groups, demos } => draw_profiles(root, groups, *demos),
     }
 }
 
@@ -938,6 +945,99 @@ pub fn curves(curves: &[MeanCurve], dir: &Path) -> Result<()> {
     per_demo_count(&[], demos, dir, "curves-demos", |demos| Figure::Curves {
         curves,
         demos: demos as usize,
+    })
+}
+
+/// Performance profiles at one demonstration count: per phase (DEMO_PHASES present), the share
+/// of preferences whose win rate is at least each threshold, a line per method (mean over
+/// seeds) with its 90% t band.
+fn draw_profiles<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    groups: &[MethodRuns],
+    demos: u64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (legend, body) = frame(
+        root,
+        &format!(
+            "Performance profiles, {demos} demonstrations per preference (share of preferences at or above a win rate; mean and 90% t band over seeds)"
+        ),
+    )?;
+    let these: Vec<&MethodRuns> = groups.iter().filter(|g| g.demos == demos).collect();
+    let mut lines: Vec<(String, String, RGBColor)> = Vec::new();
+    for g in &these {
+        if !lines.iter().any(|(l, _, _)| *l == g.label) {
+            lines.push((g.label.clone(), g.name.clone(), method_color(&g.method)));
+        }
+    }
+    let entries: Vec<(String, RGBColor)> = lines.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
+    draw_legend(&legend, &entries)?;
+    let phases: Vec<&str> = DEMO_PHASES
+        .into_iter()
+        .filter(|p| these.iter().any(|g| g.phase == *p))
+        .collect();
+    for (k, (panel, phase)) in body
+        .split_evenly((1, phases.len().max(1)))
+        .iter()
+        .zip(&phases)
+        .enumerate()
+    {
+        let mut chart = ChartBuilder::on(panel)
+            .caption(phase_description(phase), ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(if k == 0 { 60 } else { 40 })
+            .build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+        chart
+            .configure_mesh()
+            .x_desc("win rate at least")
+            .y_desc(if k == 0 { "share of preferences" } else { "" })
+            .x_max_light_lines(1)
+            .y_max_light_lines(1)
+            .light_line_style(RGBColor(238, 238, 238))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .draw()?;
+        for (label, _, color) in &lines {
+            let Some(g) = these
+                .iter()
+                .find(|g| &g.label == label && g.phase == *phase)
+            else {
+                continue;
+            };
+            let points = profile(g);
+            let band: Vec<(f64, f64)> = points
+                .iter()
+                .map(|p| (p.threshold, p.interval.1.min(1.0)))
+                .chain(
+                    points
+                        .iter()
+                        .rev()
+                        .map(|p| (p.threshold, p.interval.0.max(0.0))),
+                )
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                band,
+                color.mix(0.15).filled(),
+            )))?;
+            chart.draw_series(LineSeries::new(
+                points.iter().map(|p| (p.threshold, p.share)),
+                color.stroke_width(3),
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The performance-profile figures, `dir/profiles-demos<D>.{png,svg}` per demonstration count
+/// of `groups`; nothing when there is none.
+pub fn profiles(groups: &[MethodRuns], dir: &Path) -> Result<()> {
+    let demos = groups.iter().map(|g| g.demos);
+    per_demo_count(&[], demos, dir, "profiles-demos", |demos| {
+        Figure::Profiles { groups, demos }
     })
 }
 

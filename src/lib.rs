@@ -14,6 +14,7 @@ pub mod inspect;
 pub mod labels;
 pub mod language;
 pub mod progress;
+pub mod reliability;
 pub mod report;
 pub mod results;
 pub mod scenario;

@@ -391,6 +391,9 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     let efficiency = efficiency::sample_efficiency(&efficiency::curves(results));
     md.push_str(&efficiency::markdown(&efficiency));
     md.push_str(&crate::curves::markdown(results));
+    md.push_str(&crate::reliability::markdown(
+        &crate::reliability::method_runs(results),
+    ));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
         .filter_map(|p| {
@@ -528,6 +531,11 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     if let Some(mut curves) = crate::curves::curve_table(&runs)? {
         write_frame(&mut curves, &tables.join("curves"))?;
     }
+    let reliability = crate::reliability::method_runs(&runs);
+    if let Some((mut profiles, mut improvement)) = crate::reliability::tables(&reliability)? {
+        write_frame(&mut profiles, &tables.join("profiles"))?;
+        write_frame(&mut improvement, &tables.join("improvement"))?;
+    }
     let rows = summary_rows(&summary)?;
     let md = markdown(&rows, &planned, &runs, &unreadable);
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
@@ -536,6 +544,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     figures::fig4(&rows, &results.join("figures"))?;
     figures::fig5(&regret_reductions(&rows), &results.join("figures"))?;
     figures::curves(&crate::curves::mean_curves(&runs), &results.join("figures"))?;
+    figures::profiles(&reliability, &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned
         .iter()
