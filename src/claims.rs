@@ -1525,6 +1525,47 @@ mod tests {
     }
 
     #[test]
+    fn the_up_to_interval_covers_the_largest_true_change() {
+        use rand::SeedableRng;
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::{Distribution, StandardNormal};
+        // 12 cells, LC-RL at 0.60-0.71, Masked IRL 0-12% above it, seeds with SD 0.03 each and
+        // correlation 0.5 within a cell; the largest true change is 12%. Required at least 85%
+        // of 1,000 simulated experiments at 3 and 5 seeds; measured 99.7% and 99.8% (the
+        // simultaneous intervals are conservative).
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        for n in [3, 5] {
+            let mut covered = 0;
+            for _ in 0..1000 {
+                let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+                let cells: Vec<FamilyCell> = (0..12)
+                    .map(|k| {
+                        let base = 0.60 + 0.01 * k as f64;
+                        let gain = 0.01 * k as f64;
+                        let (a, b): (Vec<f64>, Vec<f64>) = (0..n)
+                            .map(|_| {
+                                let (z1, z2) = (z(), z());
+                                let b = base + 0.03 * z1;
+                                let a =
+                                    base * (1.0 + gain) + 0.03 * (0.5 * z1 + 0.75f64.sqrt() * z2);
+                                (a, b)
+                            })
+                            .unzip();
+                        (format!("cell {k}"), Some((a, b)))
+                    })
+                    .collect();
+                let c = up_to(&cells, 0.12);
+                covered += usize::from(c.verdict != Verdict::Contradicted);
+            }
+            println!(
+                "up-to interval at {n} seeds covers {:.1}%",
+                covered as f64 / 10.0
+            );
+            assert!(covered >= 850, "{n} seeds: {covered} of 1000");
+        }
+    }
+
+    #[test]
     fn the_cup_count_is_read_from_table_one() {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/table1/table1.json");
         assert_eq!(cup_misses(&path).unwrap(), Some((149, 162)));
