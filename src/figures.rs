@@ -11,6 +11,7 @@ use crate::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -487,11 +488,7 @@ where
 
 /// A grey line at win rate 0.5 (chance).
 fn chance_line<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     width: f64,
 ) -> Result<()>
 where
@@ -833,6 +830,90 @@ const CURVE_PANELS: [(&str, &str, &str); 3] = [
     ("finetune", "test", "Test preferences, fine-tuning"),
 ];
 
+/// One line per method label (label, display name, method), in first-seen order, with its
+/// colour, drawn into `legend`: (label, display name, colour).
+fn method_lines<'a, DB: DrawingBackend>(
+    legend: &DrawingArea<DB, Shift>,
+    items: impl IntoIterator<Item = (&'a str, &'a str, &'a str)>,
+) -> Result<Vec<(String, String, RGBColor)>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut lines: Vec<(String, String, RGBColor)> = Vec::new();
+    for (label, name, method) in items {
+        if !lines.iter().any(|(l, _, _)| l == label) {
+            lines.push((label.to_string(), name.to_string(), method_color(method)));
+        }
+    }
+    let entries: Vec<(String, RGBColor)> = lines.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
+    draw_legend(legend, &entries)?;
+    Ok(lines)
+}
+
+/// A panel of lines against a continuous x: its caption, ranges and axis descriptions (the y
+/// one on the first panel only; `integer_x` labels x without decimals).
+#[allow(clippy::too_many_arguments)]
+fn line_panel<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    x_desc: &str,
+    y_desc: &str,
+    first: bool,
+    integer_x: bool,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(panel)
+        .caption(caption, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(if first { 60 } else { 40 })
+        .build_cartesian_2d(x, y)?;
+    let whole = |v: &f64| format!("{v:.0}");
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(if first { y_desc } else { "" })
+        .x_max_light_lines(1)
+        .y_max_light_lines(1)
+        .light_line_style(RGBColor(238, 238, 238))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15));
+    if integer_x {
+        mesh.x_label_formatter(&whole);
+    }
+    mesh.draw()?;
+    Ok(chart)
+}
+
+/// A line through (x, y) with the band between its (lo, hi) shaded at `alpha`.
+fn band_line<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: &[(f64, f64, f64, f64)],
+    color: RGBColor,
+    alpha: f64,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let band: Vec<(f64, f64)> = points
+        .iter()
+        .map(|(x, _, _, hi)| (*x, *hi))
+        .chain(points.iter().rev().map(|(x, _, lo, _)| (*x, *lo)))
+        .collect();
+    chart.draw_series(std::iter::once(Polygon::new(
+        band,
+        color.mix(alpha).filled(),
+    )))?;
+    chart.draw_series(LineSeries::new(
+        points.iter().map(|(x, y, _, _)| (*x, *y)),
+        color.stroke_width(3),
+    ))?;
+    Ok(())
+}
+
 /// Win rate against epoch at one demonstration count: a line per method (mean over seeds, a
 /// shaded standard-error band), a panel per phase x preferences present.
 fn draw_curves<DB: DrawingBackend>(
@@ -850,15 +931,12 @@ where
         ),
     )?;
     let these: Vec<&MeanCurve> = curves.iter().filter(|c| c.demos == demos).collect();
-    let mut lines: Vec<(String, String, RGBColor)> = Vec::new();
-    for c in &these {
-        if !lines.iter().any(|(l, _, _)| *l == c.label) {
-            lines.push((c.label.clone(), c.name.clone(), method_color(&c.method)));
-        }
-    }
-    let legend_entries: Vec<(String, RGBColor)> =
-        lines.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
-    draw_legend(&legend, &legend_entries)?;
+    let lines = method_lines(
+        &legend,
+        these
+            .iter()
+            .map(|c| (c.label.as_str(), c.name.as_str(), c.method.as_str())),
+    )?;
     let panels: Vec<(&str, &str, &str)> = CURVE_PANELS
         .into_iter()
         .filter(|(phase, prefs, _)| {
@@ -890,48 +968,35 @@ where
             .flat_map(|c| c.points.iter().map(|p| p.epoch))
             .max()
             .unwrap_or(1) as f64;
-        let mut chart = ChartBuilder::on(panel)
-            .caption(*caption, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(if k == 0 { 60 } else { 40 })
-            .build_cartesian_2d(0.0..last, y_min..y_max)?;
-        chart
-            .configure_mesh()
-            .x_desc("epoch")
-            .y_desc(if k == 0 { "win rate" } else { "" })
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .x_max_light_lines(1)
-            .y_max_light_lines(1)
-            .light_line_style(RGBColor(238, 238, 238))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()?;
+        let mut chart = line_panel(
+            panel,
+            caption,
+            0.0..last,
+            y_min..y_max,
+            "epoch",
+            "win rate",
+            k == 0,
+            true,
+        )?;
         chance_line(&mut chart, last)?;
         for (label, _, color) in &lines {
             let Some(c) = in_panel.iter().find(|c| &c.label == label) else {
                 continue;
             };
-            let at = |e: usize, y: f64| (e as f64, y);
-            let band: Vec<(f64, f64)> = c
+            let points: Vec<(f64, f64, f64, f64)> = c
                 .points
                 .iter()
-                .map(|p| at(p.epoch, p.win_rate + p.win_rate_se))
-                .chain(
-                    c.points
-                        .iter()
-                        .rev()
-                        .map(|p| at(p.epoch, p.win_rate - p.win_rate_se)),
-                )
+                .map(|p| {
+                    let e = p.epoch as f64;
+                    (
+                        e,
+                        p.win_rate,
+                        p.win_rate - p.win_rate_se,
+                        p.win_rate + p.win_rate_se,
+                    )
+                })
                 .collect();
-            chart.draw_series(std::iter::once(Polygon::new(
-                band,
-                color.mix(0.18).filled(),
-            )))?;
-            chart.draw_series(LineSeries::new(
-                c.points.iter().map(|p| at(p.epoch, p.win_rate)),
-                color.stroke_width(3),
-            ))?;
+            band_line(&mut chart, &points, *color, 0.18)?;
         }
     }
     root.present()?;
@@ -966,14 +1031,12 @@ where
         ),
     )?;
     let these: Vec<&MethodRuns> = groups.iter().filter(|g| g.demos == demos).collect();
-    let mut lines: Vec<(String, String, RGBColor)> = Vec::new();
-    for g in &these {
-        if !lines.iter().any(|(l, _, _)| *l == g.label) {
-            lines.push((g.label.clone(), g.name.clone(), method_color(&g.method)));
-        }
-    }
-    let entries: Vec<(String, RGBColor)> = lines.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
-    draw_legend(&legend, &entries)?;
+    let lines = method_lines(
+        &legend,
+        these
+            .iter()
+            .map(|g| (g.label.as_str(), g.name.as_str(), g.method.as_str())),
+    )?;
     let phases: Vec<&str> = DEMO_PHASES
         .into_iter()
         .filter(|p| these.iter().any(|g| g.phase == *p))
@@ -984,22 +1047,16 @@ where
         .zip(&phases)
         .enumerate()
     {
-        let mut chart = ChartBuilder::on(panel)
-            .caption(phase_description(phase), ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(if k == 0 { 60 } else { 40 })
-            .build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
-        chart
-            .configure_mesh()
-            .x_desc("win rate at least")
-            .y_desc(if k == 0 { "share of preferences" } else { "" })
-            .x_max_light_lines(1)
-            .y_max_light_lines(1)
-            .light_line_style(RGBColor(238, 238, 238))
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .draw()?;
+        let mut chart = line_panel(
+            panel,
+            phase_description(phase),
+            0.0..1.0,
+            0.0..1.0,
+            "win rate at least",
+            "share of preferences",
+            k == 0,
+            false,
+        )?;
         for (label, _, color) in &lines {
             let Some(g) = these
                 .iter()
@@ -1007,25 +1064,18 @@ where
             else {
                 continue;
             };
-            let points = profile(g);
-            let band: Vec<(f64, f64)> = points
+            let points: Vec<(f64, f64, f64, f64)> = profile(g)
                 .iter()
-                .map(|p| (p.threshold, p.interval.1.min(1.0)))
-                .chain(
-                    points
-                        .iter()
-                        .rev()
-                        .map(|p| (p.threshold, p.interval.0.max(0.0))),
-                )
+                .map(|p| {
+                    (
+                        p.threshold,
+                        p.share,
+                        p.interval.0.max(0.0),
+                        p.interval.1.min(1.0),
+                    )
+                })
                 .collect();
-            chart.draw_series(std::iter::once(Polygon::new(
-                band,
-                color.mix(0.15).filled(),
-            )))?;
-            chart.draw_series(LineSeries::new(
-                points.iter().map(|p| (p.threshold, p.share)),
-                color.stroke_width(3),
-            ))?;
+            band_line(&mut chart, &points, *color, 0.15)?;
         }
     }
     root.present()?;
@@ -1041,8 +1091,7 @@ pub fn profiles(groups: &[MethodRuns], dir: &Path) -> Result<()> {
     })
 }
 
-/// The demonstration count the paper's Fig. 3 is drawn at.
-pub const FIG3_DEMOS: u64 = 10;
+pub use crate::labels::FIG3_DEMOS;
 
 /// The paper's Fig. 3 and the demonstration curves, of runs with clear instructions and
 /// uncorrupted masks (ambiguity and mask noise have their own figures):

@@ -128,3 +128,7 @@ impl DisplayNames {
         self.method(method, lambda) + &variant(mask_noise, corrected_masks, instructions)
     }
 }
+
+/// The demonstration count the paper's Fig. 3 is drawn at (and the reporting that reads one
+/// count per method).
+pub const FIG3_DEMOS: u64 = 10;

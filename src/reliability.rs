@@ -11,7 +11,7 @@
 //!   is at least each threshold; its mean over seeds with a 90% t interval.
 //!
 //! Both are read from runs with clear instructions and uncorrupted masks at one demonstration
-//! count per method (the Fig. 3 count, [`crate::figures::FIG3_DEMOS`], or the largest below it),
+//! count per method (the Fig. 3 count, [`crate::labels::FIG3_DEMOS`], or the largest below it),
 //! and written as `tables/profiles.{csv,parquet}`, `tables/improvement.{csv,parquet}`, a section
 //! of `summary.md` and `figures/profiles-demos<D>.{png,svg}`.
 
@@ -115,7 +115,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
             let pick = c
                 .iter()
                 .rev()
-                .find(|d| **d <= crate::figures::FIG3_DEMOS)
+                .find(|d| **d <= crate::labels::FIG3_DEMOS)
                 .or(c.first())
                 .copied()
                 .expect("a count");

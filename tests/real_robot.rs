@@ -20,7 +20,10 @@ use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, EpochLoss, StepTerms};
 use mirl_sim::preferences::Preference;
 use std::path::Path;
-use support::{RecordedDraws, TRAJ, f32s, f64s, i64s, json, load_model, parameter_drift};
+use support::{
+    RecordedDraws, TRAJ, drift_text, f32s, f64s, fixture_preferences, i64s, json, load_model,
+    parameter_drift,
+};
 
 const SCENARIO: &str = "scenarios/paper-rq3-real.toml";
 
@@ -71,20 +74,7 @@ fn the_real_robot_run_replays_the_reference_trainer() {
     let learner = parts.learner(&dataset).unwrap();
 
     // The inputs. Preferences: the fixture's thetas are the split's train preferences in order.
-    let thetas: Vec<Preference> = expected["thetas"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let v: Vec<i8> = t
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_i64().unwrap() as i8)
-                .collect();
-            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
-        })
-        .collect();
+    let thetas: Vec<Preference> = fixture_preferences(&expected);
     assert_eq!(thetas, parts.split.train, "train preferences");
     // The pool: the release's 802 train-split trajectories, in its order.
     let pool = dataset.split.train.clone();
@@ -242,11 +232,7 @@ fn the_real_robot_run_replays_the_reference_trainer() {
             println!(
                 "real robot ({order}): parameters after epoch {}: all {all:.1e}; {}",
                 epoch + 1,
-                drift
-                    .iter()
-                    .map(|(n, r)| format!("{n} {r:.1e}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                drift_text(drift)
             );
             // Measured (both orders): all 3.1e-5, the largest single one fc3.bias 1.4e-4 (a
             // hidden bias whose gradient terms largely cancel). The reference's arithmetic in

@@ -26,8 +26,8 @@ use std::path::{Path, PathBuf};
 
 mod support;
 use support::{
-    RecordedDraws, TRAJ, add_recorded_noise, f32s, f64s, i64s, json, load_model, pair_demos, param,
-    parameter_drift, reference, relative_l2, set_param,
+    RecordedDraws, TRAJ, add_recorded_noise, drift_text, f32s, f64s, fixture_preferences, i64s,
+    json, load_model, pair_demos, param, parameter_drift, reference, relative_l2, set_param,
 };
 
 /// The reference parameters' names (PyTorch layout, weight (out, in), as dfdx's).
@@ -395,24 +395,6 @@ fn golden_step_adam_curves_track_the_reference() {
             );
         }
     }
-}
-
-/// The preferences of a fixture's `expected.json` `thetas`.
-fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
-    e["thetas"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let v: Vec<i8> = t
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|x| x.as_i64().unwrap() as i8)
-                .collect();
-            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
-        })
-        .collect()
 }
 
 /// A fixture's instructions: `expected.json`'s texts, the embeddings of
@@ -933,11 +915,7 @@ fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
             println!(
                 "multi-batch ({order}): parameters after epoch {}: all {whole:.1e}; {}",
                 epoch + 1,
-                drift
-                    .iter()
-                    .map(|(n, r)| format!("{n} {r:.1e}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                drift_text(drift)
             );
             assert!(
                 *whole <= 1e-4,

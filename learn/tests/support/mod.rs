@@ -96,6 +96,15 @@ pub fn parameter_drift(model: &RewardModel, dir: &Path) -> (Vec<(&'static str, f
     (drift, relative_l2(&all_got, &all_want))
 }
 
+/// "name 1.2e-5, ..." of a [`parameter_drift`].
+pub fn drift_text(drift: &[(&str, f64)]) -> String {
+    drift
+        .iter()
+        .map(|(n, r)| format!("{n} {r:.1e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Adds the reference's recorded masking noise (repeat-major: copy `repeat` of demonstration
 /// `demo` of a batch of `demos` is `noise[repeat * demos + demo]`) on the irrelevant dimensions.
 pub fn add_recorded_noise(
@@ -112,6 +121,24 @@ pub fn add_recorded_noise(
             *v += noise[base + k];
         }
     }
+}
+
+/// The preferences of a fixture's `expected.json` `thetas`.
+pub fn fixture_preferences(e: &serde_json::Value) -> Vec<Preference> {
+    e["thetas"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            let v: Vec<i8> = t
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap() as i8)
+                .collect();
+            Preference::from_theta([v[0], v[1], v[2], v[3], v[4]]).unwrap()
+        })
+        .collect()
 }
 
 /// Demonstrations (or contrast samples) of flat (trajectory, preference index) pairs, the
