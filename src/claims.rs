@@ -910,6 +910,18 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
         }) {
             None => missing(&format!("table1 row {source:?}, {want:?}")),
             Some((ours, precision, recall, masks)) => {
+                // The same source's masks of every preference, where the table has them (the
+                // paper's set is RQ2's preferences; clear instructions exist for all 242).
+                let all = rows.as_ref().and_then(|v| {
+                    v["masks"].as_array()?.iter().find_map(|r| {
+                        (r["source"].as_str() == Some(source)
+                            && r["instructions"].as_str()
+                                == Some(&format!("{instructions}, all 242 preferences")))
+                        .then(|| r["f1"].as_f64())
+                        .flatten()
+                    })
+                });
+                let all = all.map_or(String::new(), |a| format!("; all 242 preferences {a:.3}"));
                 let (band_se, band_sd) = table1_bands(se);
                 let verdict = if (ours - f1).abs() <= band_se {
                     Verdict::Confirmed
@@ -919,7 +931,7 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
                 (
                     format!(
                         "{ours:.3} (precision {precision:.3}, recall {recall:.3}; {masks} masks, one recorded round; {} from the paper's; \
-                         one round's 90% band ±{band_se:.3} reading ± as the SE of {TABLE1_ROUNDS} rounds, ±{band_sd:.3} reading it as their SD)",
+                         one round's 90% band ±{band_se:.3} reading ± as the SE of {TABLE1_ROUNDS} rounds, ±{band_sd:.3} reading it as their SD{all})",
                         signed(ours - f1)
                     ),
                     verdict,
@@ -1576,6 +1588,267 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad.json") && e.contains("coffee"), "{e}");
+    }
+
+    /// Writes `dir/tables/runs_long.csv` with one preference per density and these rows:
+    /// (method, mask source, seed, demos, phase, density, win rate, reward variance).
+    #[allow(clippy::type_complexity)]
+    fn write_cells(dir: &Path, rows: &[(&str, &str, u64, u64, &str, &str, f64, f64)]) {
+        let tables = dir.join("tables");
+        std::fs::create_dir_all(&tables).unwrap();
+        let mut text = String::from(
+            "run_id,method,mask_source,instructions,lambda,false_positive,false_negative,seed,demos,phase,preference,density,win_rate,regret,reward_variance\n",
+        );
+        for (method, source, seed, demos, phase, density, win, var) in rows {
+            let key = match *density {
+                "sparse" => "1_0_0_0_0",
+                "medium" => "1_1_1_0_0",
+                _ => "1_1_1_1_0",
+            };
+            text += &format!(
+                "x,{method},{source},clear,,,,{seed},{demos},{phase},{key},{density},{win},0.1,{var}\n"
+            );
+        }
+        std::fs::write(tables.join("runs_long.csv"), text).unwrap();
+    }
+
+    /// Fig. 3's 12 cells over 3 seeds: LC-RL at 0.60 + 0.01 s, Masked IRL (Oracle) and (LLM) at
+    /// LC-RL times (1 + gain) exactly, the gain per (method, phase, density) from `gain`.
+    fn fig3_family(gain: impl Fn(&str, &str, &str) -> f64) -> Vec<Claim> {
+        let dir = tempfile::tempdir().unwrap();
+        let mut rows = Vec::new();
+        for seed in 1..=3u64 {
+            for phase in FIG3_PHASES {
+                for density in DENSITIES {
+                    let base = 0.60 + 0.01 * seed as f64;
+                    rows.push(("lcrl", "none", seed, 10, phase, density, base, 0.0));
+                    for (m, source) in [("masked-oracle", "oracle"), ("masked-llm", "llm")] {
+                        let w = base * (1.0 + gain(m, phase, density));
+                        rows.push((m, source, seed, 10, phase, density, w, 0.0));
+                    }
+                }
+            }
+        }
+        write_cells(dir.path(), &rows);
+        let t = LongTable::read(dir.path()).unwrap().unwrap();
+        let mut out = Vec::new();
+        rq1_orderings(Some(&t), &mut out);
+        out
+    }
+
+    #[test]
+    fn a_family_is_confirmed_only_when_every_cell_is() {
+        // Every cell +10% with no spread in the ratio (the differences 0.061-0.063 still vary
+        // by seed): all 12 survive Holm (t = 109 on 2 df, p = 4e-5 x 12 < 0.05).
+        let c = fig3_family(|_, _, _| 0.10);
+        assert_eq!(c.len(), 14, "12 cells, the family, up to");
+        assert!(
+            c[..12].iter().all(|c| c.verdict == Verdict::Confirmed),
+            "{c:#?}"
+        );
+        assert_eq!(c[12].verdict, Verdict::Confirmed, "{}", c[12].value);
+        assert!(
+            c[12].value.starts_with("12 of 12 cells confirmed"),
+            "{}",
+            c[12].value
+        );
+        // One LLM cell 10% below: it is contradicted, and so is the family.
+        let c = fig3_family(|m, p, d| {
+            if m == "masked-llm" && p == "finetuned" && d == "dense" {
+                -0.10
+            } else {
+                0.10
+            }
+        });
+        assert_eq!(c[11].verdict, Verdict::Contradicted, "{}", c[11].claim);
+        assert_eq!(c[12].verdict, Verdict::Contradicted);
+        // One cell equal to LC-RL: inconclusive, and the family inconclusive.
+        let c = fig3_family(|m, p, d| {
+            if m == "masked-oracle" && p == "pretrain" && d == "sparse" {
+                0.0
+            } else {
+                0.10
+            }
+        });
+        assert_eq!(c[0].verdict, Verdict::Inconclusive, "{}", c[0].value);
+        assert_eq!(c[12].verdict, Verdict::Inconclusive);
+        assert!(
+            c[12]
+                .value
+                .starts_with("11 of 12 cells confirmed, 0 contradicted, 1 inconclusive")
+        );
+    }
+
+    #[test]
+    fn up_to_reads_the_largest_cell_both_ways() {
+        // Gains 0.00 to 0.11 by cell, exact at every seed: every Fieller interval collapses to
+        // its ratio, so the largest true change is 11% exactly, below 15% (contradicted); in
+        // points, the largest difference is 0.11 x the LC-RL mean 0.62 = 6.8 points.
+        let gains: Vec<(String, f64)> = ["masked-oracle", "masked-llm"]
+            .iter()
+            .flat_map(|m| FIG3_PHASES.iter().map(move |p| (m, p)))
+            .flat_map(|(m, p)| DENSITIES.iter().map(move |d| format!("{m} {p} {d}")))
+            .enumerate()
+            .map(|(k, key)| (key, 0.01 * k as f64))
+            .collect();
+        let c = fig3_family(|m, p, d| {
+            let key = format!("{m} {p} {d}");
+            gains.iter().find(|(k, _)| *k == key).unwrap().1
+        });
+        let up = &c[13];
+        assert!(
+            up.value
+                .starts_with("relative (judged): largest +11.0% [+11.0%, +11.0%]"),
+            "{}",
+            up.value
+        );
+        assert!(
+            up.value.contains("in win-rate points: largest +6.8"),
+            "{}",
+            up.value
+        );
+        assert_eq!(up.verdict, Verdict::Contradicted);
+        assert!(
+            up.value.ends_with("; below the paper's value"),
+            "{}",
+            up.value
+        );
+    }
+
+    #[test]
+    fn rq3_needs_every_baseline() {
+        // Masked IRL (Oracle) at 0.70 + 0.01 s; LC-RL and the explicit masks 0.05 below (or one
+        // of them 0.05 above, or level).
+        let rq3 = |explicit_llm: f64| {
+            let dir = tempfile::tempdir().unwrap();
+            let mut rows = Vec::new();
+            for seed in 1..=3u64 {
+                let m = 0.70 + 0.01 * seed as f64 + 0.001 * (seed * seed) as f64;
+                rows.push((
+                    "masked-oracle",
+                    "oracle",
+                    seed,
+                    24,
+                    "zero_shot",
+                    "sparse",
+                    m,
+                    1e-3,
+                ));
+                rows.push((
+                    "masked-llm",
+                    "llm",
+                    seed,
+                    24,
+                    "zero_shot",
+                    "sparse",
+                    m,
+                    1e-3,
+                ));
+                rows.push((
+                    "lcrl",
+                    "none",
+                    seed,
+                    24,
+                    "zero_shot",
+                    "sparse",
+                    m - 0.05,
+                    2e-3,
+                ));
+                rows.push((
+                    "explicit-oracle",
+                    "oracle",
+                    seed,
+                    24,
+                    "zero_shot",
+                    "sparse",
+                    m - 0.05,
+                    2e-3,
+                ));
+                let e = m + explicit_llm + 0.002 * seed as f64;
+                rows.push((
+                    "explicit-llm",
+                    "llm",
+                    seed,
+                    24,
+                    "zero_shot",
+                    "sparse",
+                    e,
+                    2e-3,
+                ));
+            }
+            write_cells(dir.path(), &rows);
+            let t = LongTable::read(dir.path()).unwrap().unwrap();
+            let mut out = Vec::new();
+            rq3(Some(&t), &mut out);
+            out.into_iter()
+                .find(|c| {
+                    c.claim
+                        .starts_with("Masked IRL (Oracle) has the highest win rate")
+                })
+                .unwrap()
+        };
+        assert_eq!(rq3(-0.05).verdict, Verdict::Confirmed);
+        assert_eq!(rq3(0.05).verdict, Verdict::Contradicted);
+        assert_eq!(rq3(-0.004).verdict, Verdict::Inconclusive);
+    }
+
+    #[test]
+    fn a_table_one_row_is_judged_against_one_rounds_band() {
+        // The clear row: the paper 0.882 +- 0.010, band 0.0522. 0.930 (+0.048) is inside,
+        // 0.940 (+0.058) outside; the all-242 value is shown beside it.
+        let row = |f1: f64| {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("table1.json");
+            std::fs::write(
+                &path,
+                format!(
+                    "{{\"masks\": [{{\"source\": \"recorded GPT-4o (release)\", \"instructions\": \"clear, RQ2 preferences\", \"f1\": {f1}, \"precision\": 0.9, \"recall\": 1.0, \"masks\": 6}}, \
+                     {{\"source\": \"recorded GPT-4o (release)\", \"instructions\": \"clear, all 242 preferences\", \"f1\": 0.875, \"precision\": 0.8, \"recall\": 0.9, \"masks\": 242}}]}}"
+                ),
+            )
+            .unwrap();
+            let mut out = Vec::new();
+            table1(&path, &mut out).unwrap();
+            out.remove(0)
+        };
+        let inside = row(0.930);
+        assert_eq!(inside.verdict, Verdict::Confirmed, "{}", inside.value);
+        assert!(
+            inside.value.contains("+0.048 from the paper's"),
+            "{}",
+            inside.value
+        );
+        assert!(
+            inside.value.contains("all 242 preferences 0.875"),
+            "{}",
+            inside.value
+        );
+        assert_eq!(row(0.940).verdict, Verdict::Contradicted);
+    }
+
+    #[test]
+    fn one_rounds_band_covers_a_new_round() {
+        use rand::SeedableRng;
+        use rand_chacha::ChaCha8Rng;
+        use rand_distr::{Distribution, StandardNormal};
+        // Five rounds of a normal score (SD 0.02): their mean and SE as the paper reports them;
+        // a sixth round falls within table1_bands(SE) of the mean. Nominal 90%; measured 89.9%
+        // of 20,000.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut inside = 0;
+        for _ in 0..20_000 {
+            let mut z = || -> f64 {
+                let x: f64 = StandardNormal.sample(&mut rng);
+                0.8 + 0.02 * x
+            };
+            let rounds: Vec<f64> = (0..TABLE1_ROUNDS).map(|_| z()).collect();
+            let (m, se) = (mean(&rounds), std_err(&rounds));
+            let (band, _) = table1_bands(se);
+            inside += usize::from((z() - m).abs() <= band);
+        }
+        let c = inside as f64 / 20_000.0;
+        println!("one round's band covers {:.1}%", 100.0 * c);
+        assert!((0.85..=0.95).contains(&c), "{c}");
     }
 
     #[test]
