@@ -2,15 +2,13 @@
 //! `train`, `eval`, `embed` and `check` (the gate's sweep, its baseline file and its verdict), each
 //! a thin layer over the library modules. `main.rs` holds the argument definitions only.
 
-use crate::assemble::{
-    llm_mask_file, load_dataset, load_scenario, make_encoder, make_method, preference_split,
-    table_path,
-};
+use crate::assemble::{load_dataset, load_scenario, make_encoder, table_path};
 use crate::inspect;
 use crate::progress::{Progress, TrainingProgress};
-use crate::scenario::{EncoderChoice, Scenario};
+use crate::scenario::{EncoderChoice, MaskNoise, Scenario};
 use anyhow::{Context, Result, bail};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
+use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
 use mirl_learn::protocol::{Learner, PhaseReport, PreferenceSplit, TrainSettings};
@@ -44,6 +42,9 @@ pub struct RunRecord {
     pub test_preferences: Vec<String>,
     /// Version of the harness.
     pub crate_version: String,
+    /// The run's id: the id `mirl sweep` gives the same run (absent in older run directories).
+    #[serde(default)]
+    pub run_id: Option<String>,
 }
 
 /// Options of `mirl train`.
@@ -73,6 +74,16 @@ pub struct TrainOptions {
     /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
     #[arg(long)]
     pub llm_masks: Option<PathBuf>,
+    /// Lambda of the implicit-mask methods (overrides the scenario).
+    #[arg(long)]
+    pub lambda: Option<f32>,
+    /// Instructions of the demonstrations: clear, ambiguous or disambiguated (overrides the
+    /// scenario).
+    #[arg(long)]
+    pub instructions: Option<String>,
+    /// Corrupt the oracle masks: "FALSE_POSITIVE,FALSE_NEGATIVE" rates (oracle-mask methods).
+    #[arg(long)]
+    pub mask_noise: Option<String>,
     /// Run directory to create (must not exist or be empty).
     #[arg(long)]
     pub out: PathBuf,
@@ -104,33 +115,69 @@ fn print_reports(reports: &[PhaseReport]) {
 
 /// `mirl train`: trains one method with the scenario's protocol into a new run directory.
 pub fn train(opts: TrainOptions) -> Result<()> {
-    let scenario = load_scenario(&opts.scenario)?;
+    let mut scenario = load_scenario(&opts.scenario)?;
+    let scenario_file = opts.scenario.as_deref();
     mirl_sim::dataset::check_output_dir(&opts.out)?;
-    let mut settings = scenario.training.settings;
-    if let Some(v) = opts.demos {
-        settings.demos_per_preference = v;
+    if let Some(p) = &opts.llm_masks {
+        let p = std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))?;
+        scenario.training.llm_masks = Some(p.to_string_lossy().into_owned());
     }
-    if let Some(v) = opts.seed {
-        settings.seed = v;
-    }
+    let instructions = match opts.instructions.as_deref() {
+        None => None,
+        Some("clear") => Some(InstructionKind::Clear),
+        Some("ambiguous") => Some(InstructionKind::Ambiguous),
+        Some("disambiguated") => Some(InstructionKind::Disambiguated),
+        Some(other) => {
+            bail!("--instructions {other:?}: expected clear, ambiguous or disambiguated")
+        }
+    };
+    let mask_noise = match opts.mask_noise.as_deref() {
+        None => None,
+        Some(text) => {
+            let rates: Vec<f64> = text
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .ok()
+                .filter(|r: &Vec<f64>| r.len() == 2 && r.iter().all(|x| (0.0..=1.0).contains(x)))
+                .with_context(|| {
+                    format!(
+                        "--mask-noise {text:?}: expected FALSE_POSITIVE,FALSE_NEGATIVE in [0, 1]"
+                    )
+                })?;
+            Some(MaskNoise {
+                false_positive: rates[0],
+                false_negative: rates[1],
+            })
+        }
+    };
+    // The run as `mirl sweep` plans it; the epoch overrides make it another run (another id).
+    let mut spec = crate::sweep::single_run(
+        &scenario,
+        scenario_file,
+        &crate::sweep::RunChoice {
+            method: opts.method.clone(),
+            seed: opts.seed,
+            demos: opts.demos,
+            lambda: opts.lambda,
+            instructions,
+            mask_noise,
+        },
+    )?;
     if let Some(v) = opts.epochs {
-        settings.epochs = v;
+        spec.training.settings.epochs = v;
     }
     if let Some(v) = opts.finetune_epochs {
-        settings.finetune_epochs = v;
+        spec.training.settings.finetune_epochs = v;
     }
+    let settings = spec.training.settings;
     let dataset = load_dataset(&opts.data)?;
-    let masks = llm_mask_file(
-        &scenario,
-        opts.scenario.as_deref(),
-        opts.llm_masks.as_deref(),
-    );
-    let method = make_method(&opts.method, &scenario, masks.as_deref())?;
+    let parts = crate::sweep::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
+    let learner = parts.learner(&dataset)?;
+    let (method, split) = (&parts.method, &parts.split);
     let table = (scenario.training.encoder == EncoderChoice::Minilm)
-        .then(|| table_path(&scenario, opts.scenario.as_deref()));
-    let encoder = make_encoder(scenario.training.encoder, table.as_deref())?;
-    let split = preference_split(&scenario, settings.seed)?;
-    let learner = Learner::new(&dataset, &method, encoder.as_ref(), &split, settings)?;
+        .then(|| table_path(&scenario, scenario_file));
+    let run_id = spec.id();
 
     mirl_sim::dataset::write_dir_atomically(&opts.out, |tmp| -> Result<()> {
         let log = std::fs::File::create(tmp.join("log.jsonl")).context("creating log.jsonl")?;
@@ -158,6 +205,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
             train_preferences: split.train.iter().map(|p| p.key()).collect(),
             test_preferences: split.test.iter().map(|p| p.key()).collect(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            run_id: Some(run_id.clone()),
         };
         std::fs::write(
             tmp.join("run.json"),
@@ -172,7 +220,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
         print_reports(&outcome.reports);
         Ok(())
     })?;
-    println!("run written to {}", opts.out.display());
+    println!("run {run_id} written to {}", opts.out.display());
     Ok(())
 }
 

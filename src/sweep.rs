@@ -155,6 +155,58 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
     Ok(runs)
 }
 
+/// Which one of a scenario's runs to pick ([`single_run`]): the method, and optionally the seed,
+/// demonstrations, lambda and instructions (each defaulting to the scenario's `[training]` value)
+/// and mask noise (default: the uncorrupted oracle).
+#[derive(Clone, Debug, Default)]
+pub struct RunChoice {
+    /// The method preset.
+    pub method: String,
+    /// Training seed.
+    pub seed: Option<u64>,
+    /// Demonstrations per preference.
+    pub demos: Option<usize>,
+    /// Lambda (implicit-mask methods).
+    pub lambda: Option<f32>,
+    /// Instructions of the demonstrations.
+    pub instructions: Option<InstructionKind>,
+    /// Mask noise (oracle-mask methods).
+    pub mask_noise: Option<MaskNoise>,
+}
+
+/// The one run of `scenario` that `choice` names, planned exactly as `mirl sweep` plans it (the
+/// sweep's lists replaced by the choice), so that its id and every number are the sweep's run's.
+pub fn single_run(
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    choice: &RunChoice,
+) -> Result<RunSpec> {
+    if Preset::named(&choice.method).is_none() {
+        bail!(
+            "unknown method {:?}; presets are {}",
+            choice.method,
+            mirl_learn::method::preset_ids().join(", ")
+        );
+    }
+    let t = &scenario.training;
+    let mut one = scenario.clone();
+    one.sweep.methods = vec![choice.method.clone()];
+    one.sweep.seeds = vec![choice.seed.unwrap_or(t.settings.seed)];
+    one.sweep.demos = vec![choice.demos.unwrap_or(t.settings.demos_per_preference)];
+    one.sweep.demos_by_method.clear();
+    one.sweep.lambdas = vec![choice.lambda.unwrap_or(t.lambda)];
+    one.sweep.instructions = vec![choice.instructions.unwrap_or(t.instructions)];
+    one.sweep.mask_noise = choice.mask_noise.into_iter().collect();
+    let runs = plan(&one, scenario_file)?;
+    let [run] = runs.as_slice() else {
+        bail!("expected one planned run, got {}", runs.len());
+    };
+    if let Some(why) = &run.skipped {
+        bail!("run {} ({}) cannot run: {why}", run.id, run.spec.describe());
+    }
+    Ok(run.spec.clone())
+}
+
 /// The recorded files a run with `kind` instructions reads (for a method reading LLM masks if
 /// `llm`): their combined SHA-256, or why they are missing.
 fn instruction_files(

@@ -296,3 +296,141 @@ fn embed_with_minilm_reproduces_the_committed_table() {
         );
     }
 }
+
+/// `mirl train` assembles its run as `mirl sweep` does: with ambiguous instructions, or with
+/// corrupted oracle masks, chosen on the command line it trains the sweep's run, with the
+/// sweep's id and the sweep's metrics, to the bit.
+#[test]
+fn train_trains_exactly_the_run_the_sweep_trains() {
+    let tmp = tempfile::tempdir().unwrap();
+    let no_reference = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_mirl"))
+            .args(args)
+            .env_remove("MIRL_REFERENCE_DATA")
+            .output()
+            .unwrap()
+    };
+    for (name, sweep, choice) in [
+        (
+            "ambiguous",
+            "instructions = [\"clear\", \"ambiguous\"]",
+            ["--instructions", "ambiguous"],
+        ),
+        (
+            "noise",
+            "mask_noise = [{ false_positive = 0.0, false_negative = 0.0 }, { false_positive = 0.2, false_negative = 0.0 }]",
+            ["--mask-noise", "0.2,0"],
+        ),
+    ] {
+        let scenario = tmp.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &scenario,
+            format!(
+                r#"name = "{name}"
+seed = 5
+
+[dataset]
+configs = 4
+pairs_per_config = 5
+trajectories_per_pair = 5
+validation_fraction = 0.2
+test_configs = 2
+test_pairs_per_config = 5
+
+[dataset.demonstrations]
+per_preference = 2
+
+[training]
+encoder = "hash"
+preference_split = "listed"
+train_preference_keys = ["-1_0_0_0_0", "0_0_1_0_0"]
+test_preference_keys = ["0_-1_0_0_0"]
+mask_repeats = 2
+lambda = 0.01
+
+[training.settings]
+epochs = 3
+finetune_epochs = 2
+variance_repeats = 2
+
+[sweep]
+methods = ["masked-oracle"]
+seeds = [1]
+demos = [2]
+{sweep}
+"#
+            ),
+        )
+        .unwrap();
+        let out = tmp.path().join(format!("{name}-out"));
+        ok(&no_reference(&[
+            "sweep",
+            "--scenario",
+            s(&scenario),
+            "--out",
+            s(&out),
+        ]));
+        // The sweep's two runs: the clear, uncorrupted one and the chosen one.
+        let runs: Vec<serde_json::Value> = std::fs::read_dir(out.join("runs"))
+            .unwrap()
+            .map(|e| {
+                serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap()
+            })
+            .collect();
+        assert_eq!(runs.len(), 2, "{name}");
+        let data = out.join("data");
+        let train = |extra: &[&str], dir: &str| {
+            let mut args = vec![
+                "train",
+                "--scenario",
+                s(&scenario),
+                "--data",
+                s(&data),
+                "--method",
+                "masked-oracle",
+                "--seed",
+                "1",
+                "--demos",
+                "2",
+            ];
+            args.extend_from_slice(extra);
+            let run = tmp.path().join(format!("{name}-{dir}"));
+            args.extend(["--out", s(&run)]);
+            let stdout = ok(&no_reference(&args));
+            let record: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap())
+                    .unwrap();
+            let metrics: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap())
+                    .unwrap();
+            let id = record["run_id"].as_str().unwrap().to_string();
+            assert!(stdout.contains(&format!("run {id} written")), "{stdout}");
+            (id, metrics)
+        };
+        for (extra, dir) in [(&choice[..], "chosen"), (&[][..], "default")] {
+            let (id, metrics) = train(extra, dir);
+            let swept = runs
+                .iter()
+                .find(|r| r["id"].as_str() == Some(&id))
+                .unwrap_or_else(|| panic!("{name} {dir}: run {id} is not one of the sweep's"));
+            assert_eq!(
+                metrics, swept["reports"],
+                "{name} {dir}: metrics differ from the sweep's"
+            );
+        }
+    }
+    let e = fails(&no_reference(&[
+        "train",
+        "--scenario",
+        "scenarios/smoke.toml",
+        "--data",
+        "nowhere",
+        "--method",
+        "masked-oracle",
+        "--mask-noise",
+        "0.2",
+        "--out",
+        s(&tmp.path().join("bad")),
+    ]));
+    assert!(e.contains("--mask-noise \"0.2\""), "{e}");
+}
