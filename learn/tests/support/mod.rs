@@ -1,16 +1,17 @@
-//! What the conformance tests share: reading the reference fixtures (`MIRL_REFERENCE_DATA`:
-//! skipped with a message when unset, a failure when set and a file is missing), parameters by
-//! the reference's names, and [`RecordedDraws`], the reference's recorded mini-batch draws
-//! replayed through the trainer. Included by `learn/tests/conformance.rs` and, through a `#[path]`
+//! What the conformance tests share (one file per fixture: `golden_step.rs`, `golden_loop.rs`,
+//! `multi_batch.rs`, `finite_differences.rs`): reading the reference fixtures
+//! (`MIRL_REFERENCE_DATA`: skipped with a message when unset, a failure when set and a file is
+//! missing), parameters by the reference's names, and [`RecordedDraws`], the reference's
+//! recorded mini-batch draws replayed through the trainer. Also included, through a `#[path]`
 //! module, by the root package's real-robot replay (`tests/real_robot.rs`).
 
 #![allow(dead_code)]
 
 use mirl_learn::method::MaskLossForm;
 use mirl_learn::model::{PARAMETER_NAMES, RewardModel};
-use mirl_learn::trainer::{Demo, Draws};
+use mirl_learn::trainer::{Demo, Draws, Instruction};
 use mirl_sim::npy;
-use mirl_sim::preferences::Preference;
+use mirl_sim::preferences::{Preference, StateMask};
 use std::path::{Path, PathBuf};
 
 /// Values in one trajectory's states (21 x 19).
@@ -252,4 +253,49 @@ impl Draws for RecordedDraws {
             states,
         );
     }
+}
+
+/// The reference parameters' names (PyTorch layout, weight (out, in), as dfdx's).
+pub const PARAMS: [&str; 14] = PARAMETER_NAMES;
+
+/// The numbers of array `key` of a fixture's `expected.json`.
+pub fn numbers(v: &serde_json::Value, key: &str) -> Vec<f64> {
+    v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("expected.json has no array {key}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// |got - want| / |want|.
+pub fn relative(got: f64, want: f64) -> f64 {
+    (got - want).abs() / want.abs().max(1e-12)
+}
+
+/// A state mask from a fixture's 0/1 values.
+pub fn mask_of(values: &[f64]) -> StateMask {
+    let mut m = [0u8; 19];
+    for (a, b) in m.iter_mut().zip(values) {
+        *a = if *b > 0.5 { 1 } else { 0 };
+    }
+    m
+}
+
+/// A fixture's instructions: `expected.json`'s texts, the embeddings of
+/// `inputs/instruction_embeddings.npy` and `mask(k)` for instruction k.
+pub fn fixture_instructions(
+    e: &serde_json::Value,
+    dir: &Path,
+    mask: impl Fn(usize) -> StateMask,
+) -> Vec<Instruction> {
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let texts = e["instructions"].as_array().unwrap();
+    (0..texts.len())
+        .map(|k| Instruction {
+            text: texts[k].as_str().unwrap().to_string(),
+            embedding: emb[k * 384..(k + 1) * 384].to_vec(),
+            mask: mask(k),
+        })
+        .collect()
 }

@@ -1,0 +1,355 @@
+//! The multi-batch replay (`release-trainer-multibatch/`): two Masked IRL epochs of two
+//! mini-batches each, every draw recorded, replayed through [`Trainer::train`]: the loss terms
+//! before each of the four steps and the parameters after each epoch; and two diagnostics (run
+//! by hand) for runs recorded by `scripts/release-trainer.py real --record`.
+//!
+//! Needs `MIRL_REFERENCE_DATA`: skipped with a message when it is unset; a missing file when it
+//! is set is a failure.
+//!
+//! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
+use mirl_learn::method::{MaskLossForm, MaskUse, Method};
+use mirl_learn::model::RewardModel;
+use mirl_learn::trainer::{
+    ContrastPlan, Demo, EpochLoss, Instruction, SeededDraws, StepTerms, Trainer,
+};
+use mirl_sim::preferences::Preference;
+use std::path::{Path, PathBuf};
+
+mod support;
+use support::*;
+
+/// One replay of the multi-batch fixture through [`Trainer::train`]: the terms of every step,
+/// and every parameter's relative L2 error against `after-epoch<e>/` after each epoch.
+struct MultiBatchReplay {
+    steps: Vec<StepTerms>,
+    batches: usize,
+    batch_size: usize,
+    drifts: Vec<Vec<(&'static str, f64)>>,
+    /// Relative L2 error of all parameters together, after each epoch.
+    whole: Vec<f64>,
+    /// The parameters after the last epoch.
+    model: RewardModel,
+}
+
+/// The inputs of a fixture in the layout of `release-trainer-real/` (or a run recorded in it):
+/// pool states, preferences, instructions (their masks the oracle's), demonstrations, the
+/// Masked IRL method at the fixture's lambda, and its batch size, epochs and learning rate.
+struct Recording {
+    states: Vec<f32>,
+    prefs: Vec<Preference>,
+    instructions: Vec<Instruction>,
+    demos: Vec<Demo>,
+    method: Method,
+    batch_size: usize,
+    epochs: usize,
+    lr: f64,
+}
+
+fn load_recording(dir: &Path) -> Recording {
+    let e = json(&dir.join("expected.json"));
+    let states = f32s(&dir.join("inputs/pool_states.npy"));
+    let masks = f64s(&dir.join("inputs/masks.npy"));
+    let prefs = fixture_preferences(&e);
+    let instructions =
+        fixture_instructions(&e, dir, |k| mask_of(&masks.data[k * 19..(k + 1) * 19]));
+    // The fixture's masks are the oracle's.
+    for (p, i) in prefs.iter().zip(&instructions) {
+        assert_eq!(i.mask, p.oracle_mask(), "{}: fixture mask", p.key());
+    }
+    let demos = pair_demos(&i64s(&dir.join("inputs/demos.npy")).data, &prefs);
+    let lambda = e["lambda"].as_f64().unwrap() as f32;
+    let method = Method::preset("masked-oracle", None, lambda).unwrap();
+    match &method.masks {
+        MaskUse::Implicit { repeats, form, .. } => {
+            assert_eq!(*repeats as u64, e["mask_repeats"].as_u64().unwrap());
+            assert_eq!(*form, MaskLossForm::Release);
+        }
+        other => panic!("masked-oracle uses masks {other:?}"),
+    }
+    Recording {
+        batch_size: e["batch_size"].as_u64().unwrap() as usize,
+        epochs: e["epochs"].as_u64().unwrap() as usize,
+        lr: e["lr"].as_f64().unwrap(),
+        states,
+        prefs,
+        instructions,
+        demos,
+        method,
+    }
+}
+
+impl Recording {
+    fn trainer(&self) -> Trainer<'_> {
+        Trainer {
+            states: &self.states,
+            instructions: &self.instructions,
+            method: &self.method,
+            batch_size: self.batch_size,
+        }
+    }
+
+    /// Draws that replay the recording's own.
+    fn recorded_draws(&self, dir: &Path, reverse_samples: bool) -> RecordedDraws {
+        let mut draws = RecordedDraws::of_fixture(
+            dir,
+            self.demos.len().div_ceil(self.batch_size),
+            self.prefs.clone(),
+        );
+        draws.reverse_samples = reverse_samples;
+        draws
+    }
+}
+
+fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
+    let rec = load_recording(dir);
+    let (trainer, demos, batch_size) = (rec.trainer(), &rec.demos, rec.batch_size);
+    let batches = demos.len().div_ceil(batch_size);
+    let mut draws = rec.recorded_draws(dir, reverse_samples);
+    let mut model = load_model(&dir.join("init"));
+    let (mut steps, mut drifts, mut whole) = (Vec::new(), Vec::new(), Vec::new());
+    let mut record = |epoch: usize, m: &RewardModel, l: &EpochLoss| {
+        steps.extend(l.steps.iter().copied());
+        let after = dir.join(format!("after-epoch{}", epoch - 1));
+        if !after.is_dir() {
+            return Ok(());
+        }
+        let (drift, all) = parameter_drift(m, &after);
+        drifts.push(drift);
+        whole.push(all);
+        Ok(())
+    };
+    trainer
+        .train(
+            &mut model,
+            demos,
+            rec.epochs,
+            rec.lr,
+            &mut draws,
+            &mut record,
+        )
+        .unwrap();
+    MultiBatchReplay {
+        steps,
+        batches,
+        batch_size,
+        drifts,
+        whole,
+        model,
+    }
+}
+
+/// Hidden-layer biases: their gradients are sums over every row whose terms largely cancel
+/// (L_IRL's weights sum to zero), so f32 rounding of the rows reaches them amplified (golden
+/// step: 8e-5 and 5e-5 relative, every other gradient <= 7e-6), and Adam's per-entry
+/// normalisation amplifies it again. Measured here after epoch 2: fc3.bias 1.6e-4 with the
+/// recorded sample order and 8.3e-5 with the same samples reversed (the same loss in exact
+/// arithmetic), so 1e-4 is the f32 floor for these two, not a bound on the method.
+const CANCELLING_BIASES: [&str; 2] = ["fc2.bias", "fc3.bias"];
+
+#[test]
+fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
+    let Some(dir) = reference("release-trainer-multibatch") else {
+        return;
+    };
+    let e = json(&dir.join("expected.json"));
+    let want = e["steps"].as_array().unwrap();
+    for reverse in [false, true] {
+        let order = if reverse {
+            "contrast samples reversed"
+        } else {
+            "recorded order"
+        };
+        let run = replay_multi_batch(&dir, reverse);
+        assert_eq!(run.steps.len(), want.len(), "{order}: steps");
+        for (k, (got, w)) in run.steps.iter().zip(want).enumerate() {
+            assert_eq!(got.demos as u64, w["demos"].as_u64().unwrap(), "step {k}");
+            assert_eq!(got.samples, run.batch_size, "step {k}: contrast samples");
+            for (value, key) in [
+                (got.irl, "maxent_loss"),
+                (got.mask, "masked_loss"),
+                (got.loss, "loss"),
+            ] {
+                let w = w[key].as_f64().unwrap();
+                let r = relative(value, w);
+                println!(
+                    "multi-batch ({order}) step {k} (epoch {}, batch {}, {} demos): {key} \
+                     {value:.9} vs {w:.9} (relative {r:.1e})",
+                    k / run.batches + 1,
+                    k % run.batches + 1,
+                    got.demos
+                );
+                assert!(
+                    r <= 1e-5,
+                    "{order}, step {k}: {key} {value} vs {w} ({r:.2e})"
+                );
+            }
+        }
+        for (epoch, (drift, whole)) in run.drifts.iter().zip(&run.whole).enumerate() {
+            println!(
+                "multi-batch ({order}): parameters after epoch {}: all {whole:.1e}; {}",
+                epoch + 1,
+                drift_text(drift)
+            );
+            assert!(
+                *whole <= 1e-4,
+                "{order}, after epoch {}: all parameters off by {whole:.2e}",
+                epoch + 1
+            );
+            for (name, r) in drift {
+                let tol = if CANCELLING_BIASES.contains(name) {
+                    5e-4
+                } else {
+                    1e-4
+                };
+                assert!(
+                    *r <= tol,
+                    "{order}, after epoch {}: {name} off by {r:.2e}",
+                    epoch + 1
+                );
+            }
+        }
+    }
+}
+
+/// Win rate per preference of `model` on a fixture's test pairs (`inputs/test_states.npy`,
+/// `inputs/test_features.npy`): the share of consecutive pairs whose learned cost order agrees
+/// with theta . phi, each preference under its instruction (the reference's `evaluate`).
+fn fixture_win_rates(
+    dir: &Path,
+    model: &RewardModel,
+    prefs: &[Preference],
+    emb: &[f32],
+) -> Vec<f64> {
+    let states = f32s(&dir.join("inputs/test_states.npy"));
+    let features = f64s(&dir.join("inputs/test_features.npy"));
+    let n = features.shape[0];
+    prefs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let e: Vec<f32> = (0..n)
+                .flat_map(|_| emb[k * 384..(k + 1) * 384].to_vec())
+                .collect();
+            let costs = model.trajectory_costs(&model.states(states.clone()), model.embeddings(e));
+            let gt: Vec<f64> = (0..n)
+                .map(|i| {
+                    (0..5)
+                        .map(|f| features.data[i * 5 + f] * p.theta[f] as f64)
+                        .sum()
+                })
+                .collect();
+            let agree = (0..n / 2)
+                .filter(|&j| (gt[2 * j] > gt[2 * j + 1]) == (costs[2 * j] > costs[2 * j + 1]))
+                .count();
+            agree as f64 / (n / 2) as f64
+        })
+        .collect()
+}
+
+/// A diagnostic, not a check: replays a run recorded by `scripts/release-trainer.py real
+/// --record DIR` (`MIRL_RECORDED_RUN=DIR`) through [`Trainer::train`] and prints, per step, the
+/// loss terms against the recording's and, per recorded epoch, the parameters' drift; then the
+/// replayed model's win rate on the train preferences against the recording's.
+#[test]
+#[ignore]
+fn replay_a_recorded_run() {
+    let Ok(dir) = std::env::var("MIRL_RECORDED_RUN") else {
+        return;
+    };
+    let dir = PathBuf::from(dir);
+    let e = json(&dir.join("expected.json"));
+    let run = replay_multi_batch(&dir, false);
+    let want = e["steps"].as_array().unwrap();
+    for (k, (got, w)) in run.steps.iter().zip(want).enumerate() {
+        if k % 4 == 0 || k + 1 == want.len() {
+            println!(
+                "step {k}: L_IRL {:.6} vs {:.6}, masking {:.6e} vs {:.6e}",
+                got.irl,
+                w["maxent_loss"].as_f64().unwrap(),
+                got.mask,
+                w["masked_loss"].as_f64().unwrap()
+            );
+        }
+    }
+    for (epoch, whole) in run.whole.iter().enumerate() {
+        println!(
+            "after epoch {}: all parameters off by {whole:.2e}",
+            epoch + 1
+        );
+    }
+    let prefs = fixture_preferences(&e);
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let win = fixture_win_rates(&dir, &run.model, &prefs, &emb);
+    let mean = win.iter().sum::<f64>() / win.len() as f64;
+    let recorded: Vec<f64> = e["win_rate_after_last_epoch"]["train"]
+        .as_object()
+        .map(|m| m.values().map(|v| v.as_f64().unwrap()).collect())
+        .unwrap_or_default();
+    println!(
+        "train win rate after {} epochs: replay {mean:.4}, recording {:.4}",
+        run.steps.len() / run.batches,
+        recorded.iter().sum::<f64>() / recorded.len().max(1) as f64
+    );
+}
+
+/// A diagnostic beside [`replay_a_recorded_run`]: trains on a recording's inputs for its epochs
+/// with this learner's own parts swapped in (`MIRL_REPLAY_VARIANT`: `rust-draws` keeps the
+/// recording's initial parameters and draws with [`SeededDraws`] of seed `MIRL_REPLAY_SEED`;
+/// `rust-init` starts from `RewardModel::new(seed)` and replays the recorded draws), and prints
+/// the train win rate against the recording's.
+#[test]
+#[ignore]
+fn train_a_recording_with_this_learners_parts() {
+    let (Ok(dir), Ok(variant)) = (
+        std::env::var("MIRL_RECORDED_RUN"),
+        std::env::var("MIRL_REPLAY_VARIANT"),
+    ) else {
+        return;
+    };
+    let seed: u64 = std::env::var("MIRL_REPLAY_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(12345);
+    let dir = PathBuf::from(dir);
+    let rec = load_recording(&dir);
+    let (trainer, epochs, lr, batch_size) = (rec.trainer(), rec.epochs, rec.lr, rec.batch_size);
+    let mut ignore = |_: usize, _: &RewardModel, _: &EpochLoss| Ok(());
+    let model = match variant.as_str() {
+        "rust-draws" | "rust-both" => {
+            let mut model = if variant == "rust-both" {
+                RewardModel::new(seed)
+            } else {
+                load_model(&dir.join("init"))
+            };
+            let pool: Vec<usize> = (0..rec.states.len() / (21 * 19)).collect();
+            let carried: Vec<(Preference, usize)> =
+                rec.prefs.iter().copied().zip(0..rec.prefs.len()).collect();
+            let mut draws = SeededDraws::new(
+                SeededDraws::stream(seed, 1 << 20),
+                pool,
+                carried,
+                ContrastPlan::Permutation { size: batch_size },
+            )
+            .unwrap();
+            trainer
+                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
+                .unwrap();
+            model
+        }
+        "rust-init" => {
+            let mut model = RewardModel::new(seed);
+            let mut draws = rec.recorded_draws(&dir, false);
+            trainer
+                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
+                .unwrap();
+            model
+        }
+        other => panic!("MIRL_REPLAY_VARIANT {other:?}: rust-draws or rust-init"),
+    };
+    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
+    let win = fixture_win_rates(&dir, &model, &rec.prefs, &emb);
+    println!(
+        "{variant} (seed {seed}): train win rate after {epochs} epochs {:.4}",
+        win.iter().sum::<f64>() / win.len() as f64
+    );
+}
