@@ -1,4 +1,6 @@
-//! `mirl check`: the CI regression gate of win rates. It owns the baseline file
+//! `mirl check`: the CI regression gate of win rates, all of it: the gate's sweep into its scratch
+//! directory, the rules, and the baseline (reading it, and writing a new one in place of the old
+//! with a reason, [`run`]). It owns the baseline file
 //! (`results/ci-baseline/baseline.json`: every gated cell's per-seed win rates and cost spreads,
 //! the ordering claims, one digest per run, and who wrote it when and why) and the gate's tests:
 //!
@@ -22,13 +24,15 @@
 //!   numbers without rewriting the baseline is reported.
 
 use crate::results::{PlannedRun, RunResult};
+use crate::scenario::Scenario;
 use crate::stats;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// The gate's statistical settings, recorded in the baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -893,6 +897,183 @@ pub fn evaluate(
         baseline_commit: baseline.commit.clone(),
         baseline_reason: baseline.reason.clone(),
     }
+}
+
+/// The commit of the working directory's checkout (`-dirty` with uncommitted changes to tracked
+/// files), or why it is unknown.
+fn git_commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    match git(&["rev-parse", "HEAD"]) {
+        Some(head) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
+            Some(changes) if changes.is_empty() => head,
+            _ => format!("{head}-dirty"),
+        },
+        None => "unknown (not a git checkout)".into(),
+    }
+}
+
+/// Copies a results directory's record (plan, run files, summary) into a new baseline
+/// directory and swaps it in for `baseline`, so that a failure leaves the old one whole.
+fn write_baseline(
+    baseline_dir: &Path,
+    results: &Path,
+    baseline: &crate::check::Baseline,
+) -> Result<()> {
+    let parent = baseline_dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = baseline_dir
+        .file_name()
+        .context("the baseline directory needs a name")?
+        .to_string_lossy()
+        .to_string();
+    let staged = parent.join(format!(".{name}.new-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staged);
+    std::fs::create_dir_all(staged.join("runs"))
+        .with_context(|| format!("creating {}", staged.display()))?;
+    let copy = |from: &Path, to: &Path| -> Result<()> {
+        std::fs::copy(from, to)
+            .map(|_| ())
+            .with_context(|| format!("copying {} to {}", from.display(), to.display()))
+    };
+    copy(&results.join("plan.json"), &staged.join("plan.json"))?;
+    copy(&results.join("summary.md"), &staged.join("summary.md"))?;
+    std::fs::create_dir_all(staged.join("tables"))?;
+    copy(
+        &results.join("tables/summary.csv"),
+        &staged.join("tables/summary.csv"),
+    )?;
+    let runs = results.join("runs");
+    for e in std::fs::read_dir(&runs).with_context(|| format!("listing {}", runs.display()))? {
+        let p = e?.path();
+        if p.extension().is_some_and(|x| x == "json") {
+            copy(
+                &p,
+                &staged
+                    .join("runs")
+                    .join(p.file_name().context("a file name")?),
+            )?;
+        }
+    }
+    crate::results::write_json(&staged.join("baseline.json"), baseline)?;
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    if baseline_dir.exists() {
+        std::fs::rename(baseline_dir, &old)
+            .with_context(|| format!("moving the old baseline {} aside", baseline_dir.display()))?;
+    }
+    std::fs::rename(&staged, baseline_dir)
+        .with_context(|| format!("moving the new baseline to {}", baseline_dir.display()))?;
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
+/// `mirl check`: the gate's sweep (or `results`' files) against the baseline, or, with a
+/// `reason`, a new baseline written from it.
+pub fn run(
+    scenario: &Path,
+    baseline: &Path,
+    out: Option<PathBuf>,
+    results: Option<PathBuf>,
+    reason: Option<String>,
+) -> Result<()> {
+    let parsed = Scenario::from_file(scenario)?;
+    let name = parsed.name.clone();
+    let scenario_sha256 = crate::results::file_sha256(scenario)?;
+    let dir = match results {
+        Some(dir) => dir,
+        None => {
+            // The default directory is the check's own scratch: emptied first, so that a rerun
+            // after a code change does not reuse the runs of the code before it.
+            let out = match out {
+                Some(out) => out,
+                None => {
+                    let out = PathBuf::from(format!("target/mirl-check-{name}"));
+                    if out.exists() {
+                        std::fs::remove_dir_all(&out)
+                            .with_context(|| format!("emptying {}", out.display()))?;
+                    }
+                    out
+                }
+            };
+            let started = Instant::now();
+            crate::sweep::sweep(Some(scenario), &out)?;
+            eprintln!(
+                "sweep of {name} finished in {:.0} s",
+                started.elapsed().as_secs_f64()
+            );
+            out
+        }
+    };
+    let planned = crate::sweep::plan(&parsed, Some(scenario))?;
+    let (runs, unreadable) = crate::results::load_results(&dir)?;
+    if let Some((path, why)) = unreadable.first() {
+        bail!(
+            "{} result files in {} are unreadable, e.g. {}: {why}",
+            unreadable.len(),
+            dir.display(),
+            path.display()
+        );
+    }
+    if runs.is_empty() {
+        bail!("no result files in {}", dir.join("runs").display());
+    }
+    if let Some(r) = runs.iter().find(|r| r.spec.scenario != name) {
+        bail!(
+            "{} holds runs of scenario {:?} (run {}), not {name:?}",
+            dir.display(),
+            r.spec.scenario,
+            r.id
+        );
+    }
+    if let Some(reason) = reason {
+        if reason.trim().is_empty() {
+            bail!("--reason must say why the baseline is rewritten");
+        }
+        crate::report::report(&dir)?;
+        let provenance = Provenance {
+            scenario: name,
+            scenario_sha256,
+            commit: git_commit(),
+            reason,
+            platform: platform(),
+        };
+        let b = build_baseline(provenance, GateRule::default(), &runs)?;
+        let report = evaluate(&b, &planned, &runs, &b.scenario_sha256, &b.platform);
+        print!("{}", report.render());
+        write_baseline(baseline, &dir, &b)?;
+        println!(
+            "baseline of {} cells, {} ordering{} and {} runs written to {} (commit {})",
+            b.cells.len(),
+            b.orderings.len(),
+            if b.orderings.len() == 1 { "" } else { "s" },
+            b.runs.len(),
+            baseline.display(),
+            b.commit
+        );
+        return Ok(());
+    }
+    let b = load_baseline(baseline)?;
+    if b.scenario != name {
+        bail!(
+            "the baseline was measured with scenario {:?}, not {name:?}",
+            b.scenario
+        );
+    }
+    let report = evaluate(&b, &planned, &runs, &scenario_sha256, &platform());
+    print!("{}", report.render());
+    if !report.passed() {
+        bail!("win-rate regression against {}", baseline.display());
+    }
+    Ok(())
 }
 
 #[cfg(test)]

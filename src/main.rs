@@ -237,7 +237,7 @@ fn main() -> Result<()> {
             results,
             write_baseline,
             reason,
-        } => commands::check(
+        } => masked_irl::check::run(
             &scenario,
             &baseline,
             out,
