@@ -464,15 +464,9 @@ type FamilyCell = (String, Option<(Vec<f64>, Vec<f64>)>);
 /// Significance of each cell of a family, one-sided, before Holm's adjustment.
 const FAMILY_ALPHA: f64 = 0.05;
 
-/// Fig. 3 as the paper states it: one family, "Masked IRL above LC-RL at every density, train
-/// and test, oracle and LLM masks". Each of its 12 cells is a paired ordering whose verdict is
-/// Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above" survives,
-/// contradicted when "below" does); the family is confirmed when every cell is, contradicted
-/// when one is. Then "up to 15%": the largest cell's relative change.
-fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    let paper =
-        "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks";
-    // Per cell: its claim and, when measured, the paired win rates (Masked IRL, LC-RL).
+/// The 12 cells of Fig. 3's family: per Masked IRL method, phase and density, the claim and,
+/// when measured on 2 or more matched seeds, the paired per-seed win rates (it, LC-RL).
+fn fig3_cells(t: Option<&LongTable>) -> Vec<FamilyCell> {
     let mut cells: Vec<FamilyCell> = Vec::new();
     for masked in ["masked-oracle", "masked-llm"] {
         for phase in FIG3_PHASES {
@@ -494,6 +488,18 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
             }
         }
     }
+    cells
+}
+
+/// Fig. 3 as the paper states it: one family, "Masked IRL above LC-RL at every density, train
+/// and test, oracle and LLM masks". Each of its 12 cells is a paired ordering whose verdict is
+/// Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above" survives,
+/// contradicted when "below" does); the family is confirmed when every cell is, contradicted
+/// when one is. Then "up to 15%": the largest cell's relative change.
+fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
+    let paper =
+        "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks";
+    let cells = fig3_cells(t);
     let measured = cells.iter().all(|(_, p)| p.is_some());
     let diffs: Vec<Vec<f64>> = cells
         .iter()

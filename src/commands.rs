@@ -113,15 +113,8 @@ fn print_reports(reports: &[PhaseReport]) {
     }
 }
 
-/// `mirl train`: trains one method with the scenario's protocol into a new run directory.
-pub fn train(opts: TrainOptions) -> Result<()> {
-    let mut scenario = load_scenario(&opts.scenario)?;
-    let scenario_file = opts.scenario.as_deref();
-    mirl_sim::dataset::check_output_dir(&opts.out)?;
-    if let Some(p) = &opts.llm_masks {
-        let p = std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))?;
-        scenario.training.llm_masks = Some(p.to_string_lossy().into_owned());
-    }
+/// The run `mirl train`'s options pick (see [`crate::sweep::RunChoice`]).
+fn run_choice(opts: &TrainOptions) -> Result<crate::sweep::RunChoice> {
     let instructions = match opts.instructions.as_deref() {
         None => None,
         Some("clear") => Some(InstructionKind::Clear),
@@ -151,19 +144,28 @@ pub fn train(opts: TrainOptions) -> Result<()> {
             })
         }
     };
+    Ok(crate::sweep::RunChoice {
+        method: opts.method.clone(),
+        seed: opts.seed,
+        demos: opts.demos,
+        lambda: opts.lambda,
+        instructions,
+        mask_noise,
+    })
+}
+
+/// `mirl train`: trains one run of the scenario (chosen by the options) with its protocol on a
+/// dataset directory into a new run directory.
+pub fn train(opts: TrainOptions) -> Result<()> {
+    let mut scenario = load_scenario(&opts.scenario)?;
+    let scenario_file = opts.scenario.as_deref();
+    mirl_sim::dataset::check_output_dir(&opts.out)?;
+    if let Some(p) = &opts.llm_masks {
+        let p = std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))?;
+        scenario.training.llm_masks = Some(p.to_string_lossy().into_owned());
+    }
     // The run as `mirl sweep` plans it; the epoch overrides make it another run (another id).
-    let mut spec = crate::sweep::single_run(
-        &scenario,
-        scenario_file,
-        &crate::sweep::RunChoice {
-            method: opts.method.clone(),
-            seed: opts.seed,
-            demos: opts.demos,
-            lambda: opts.lambda,
-            instructions,
-            mask_noise,
-        },
-    )?;
+    let mut spec = crate::sweep::single_run(&scenario, scenario_file, &run_choice(&opts)?)?;
     if let Some(v) = opts.epochs {
         spec.training.settings.epochs = v;
     }
