@@ -39,7 +39,11 @@ fn sweep_bench(c: &mut Criterion) {
                 k += 1;
                 dir.path().join(format!("results-{k}"))
             },
-            |out| masked_irl::sweep::sweep(Some(&scenario), &out).unwrap(),
+            |out| {
+                let o = masked_irl::run::sweep::sweep(Some(&scenario), &out).unwrap();
+                masked_irl::analysis::report::report(&out).unwrap();
+                o
+            },
             BatchSize::PerIteration,
         )
     });

@@ -2,9 +2,9 @@
 //! `import`, `inspect`, `train`, `eval` and `embed`, each a thin layer over the library modules.
 //! `main.rs` holds the argument definitions only.
 
-use crate::assemble::{load_dataset, load_scenario, make_encoder, table_path};
-use crate::inspect;
-use crate::progress::{Progress, TrainingProgress};
+use crate::analysis::inspect;
+use crate::run::assemble::{load_dataset, load_scenario, make_encoder, table_path};
+use crate::run::progress::{Progress, TrainingProgress};
 use crate::scenario::{EncoderChoice, MaskNoise};
 use anyhow::{Context, Result, bail};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
@@ -113,8 +113,8 @@ fn print_reports(reports: &[PhaseReport]) {
     }
 }
 
-/// The run `mirl train`'s options pick (see [`crate::sweep::RunChoice`]).
-fn run_choice(opts: &TrainOptions) -> Result<crate::sweep::RunChoice> {
+/// The run `mirl train`'s options pick (see [`crate::run::sweep::RunChoice`]).
+fn run_choice(opts: &TrainOptions) -> Result<crate::run::sweep::RunChoice> {
     let instructions = match opts.instructions.as_deref() {
         None => None,
         Some("clear") => Some(InstructionKind::Clear),
@@ -144,7 +144,7 @@ fn run_choice(opts: &TrainOptions) -> Result<crate::sweep::RunChoice> {
             })
         }
     };
-    Ok(crate::sweep::RunChoice {
+    Ok(crate::run::sweep::RunChoice {
         method: opts.method.clone(),
         seed: opts.seed,
         demos: opts.demos,
@@ -165,7 +165,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
         scenario.training.llm_masks = Some(p.to_string_lossy().into_owned());
     }
     // The run as `mirl sweep` plans it; the epoch overrides make it another run (another id).
-    let mut spec = crate::sweep::single_run(&scenario, scenario_file, &run_choice(&opts)?)?;
+    let mut spec = crate::run::sweep::single_run(&scenario, scenario_file, &run_choice(&opts)?)?;
     if let Some(v) = opts.epochs {
         spec.training.settings.epochs = v;
     }
@@ -174,7 +174,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
     }
     let settings = spec.training.settings;
     let dataset = load_dataset(&opts.data)?;
-    let parts = crate::sweep::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
+    let parts = crate::run::sweep::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
     let learner = parts.learner(&dataset)?;
     let (method, split) = (&parts.method, &parts.split);
     let table = (scenario.training.encoder == EncoderChoice::Minilm)
@@ -379,7 +379,7 @@ pub fn generate(
     seed: Option<u64>,
     urdf: Option<PathBuf>,
 ) -> Result<()> {
-    let mut scenario = crate::assemble::load_scenario(&scenario)?;
+    let mut scenario = crate::run::assemble::load_scenario(&scenario)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }
@@ -389,7 +389,7 @@ pub fn generate(
         None => PandaModel::new()?,
     };
     let start = Instant::now();
-    let dataset = crate::sweep::generate_with_progress(&model, &scenario)?;
+    let dataset = crate::run::sweep::generate_with_progress(&model, &scenario)?;
     let elapsed = start.elapsed();
     let scenario_json = serde_json::to_value(&scenario).context("recording the scenario")?;
     dataset.write(&out, &scenario_json)?;

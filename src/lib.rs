@@ -3,20 +3,10 @@
 
 #![warn(missing_docs)]
 
-pub mod assemble;
-pub mod check;
-pub mod claims;
+pub mod analysis;
 pub mod commands;
-pub mod curves;
-pub mod efficiency;
-pub mod figures;
-pub mod inspect;
-pub mod labels;
+pub mod gate;
 pub mod language;
-pub mod progress;
-pub mod reliability;
-pub mod report;
-pub mod results;
+pub mod records;
+pub mod run;
 pub mod scenario;
-pub mod stats;
-pub mod sweep;

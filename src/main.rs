@@ -159,7 +159,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::language::LlmOptions,
+        llm: masked_irl::run::llm::LlmOptions,
     },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
     /// object configuration.
@@ -186,7 +186,7 @@ enum LlmCommand {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::language::LlmOptions,
+        llm: masked_irl::run::llm::LlmOptions,
     },
     /// Clarify the RQ2 ambiguous instructions given a dataset's demonstrations.
     Disambiguate {
@@ -197,13 +197,13 @@ enum LlmCommand {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::language::LlmOptions,
+        llm: masked_irl::run::llm::LlmOptions,
     },
 }
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    masked_irl::progress::set_quiet(cli.quiet);
+    masked_irl::run::progress::set_quiet(cli.quiet);
     match cli.command {
         Command::Generate {
             scenario,
@@ -221,7 +221,8 @@ fn main() -> Result<()> {
             emit_slurm: Some(dir),
             max_parallel,
         } => {
-            let n = masked_irl::sweep::emit_slurm(scenario.as_deref(), &out, &dir, max_parallel)?;
+            let n =
+                masked_irl::run::sweep::emit_slurm(scenario.as_deref(), &out, &dir, max_parallel)?;
             println!(
                 "{n} tasks in {}; submit with `sbatch {}`, then `mirl report {}`",
                 dir.join("manifest.jsonl").display(),
@@ -237,7 +238,7 @@ fn main() -> Result<()> {
             results,
             write_baseline,
             reason,
-        } => masked_irl::check::run(
+        } => masked_irl::gate::run(
             &scenario,
             &baseline,
             out,
@@ -245,11 +246,13 @@ fn main() -> Result<()> {
             reason.filter(|_| write_baseline),
         ),
         Command::RunTask { manifest, index } => {
-            println!("{}", masked_irl::sweep::run_task(&manifest, index)?);
+            println!("{}", masked_irl::run::sweep::run_task(&manifest, index)?);
             Ok(())
         }
         Command::Sweep { scenario, out, .. } => {
-            let o = masked_irl::sweep::sweep(scenario.as_deref(), &out)?;
+            let o = masked_irl::run::sweep::sweep(scenario.as_deref(), &out)?;
+            masked_irl::analysis::report::report(&out)?;
+            o.check_failures()?;
             println!(
                 "{} runs run, {} reused, {} skipped; tables, summary.md and figures in {}",
                 o.ran,
@@ -260,16 +263,19 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Claims { results, out } => {
-            let out = out.unwrap_or_else(|| masked_irl::claims::default_out(&results));
-            let md = masked_irl::claims::write_claims(&results, &out)
+            let out = out.unwrap_or_else(|| masked_irl::analysis::claims::default_out(&results));
+            let md = masked_irl::analysis::claims::write_claims(&results, &out)
                 .with_context(|| format!("checking the claims against {}", results.display()))?;
             print!("{md}");
             println!("written to {}", out.display());
             Ok(())
         }
         Command::Report { results } => {
-            let o = masked_irl::report::report(&results)?;
-            print!("{}", masked_irl::efficiency::markdown(&o.efficiency));
+            let o = masked_irl::analysis::report::report(&results)?;
+            print!(
+                "{}",
+                masked_irl::analysis::efficiency::markdown(&o.efficiency)
+            );
             println!(
                 "{} runs in the tables, {} planned runs missing; summary in {}",
                 o.runs,

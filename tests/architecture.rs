@@ -1,6 +1,8 @@
 //! The structure the code promises (ARCHITECTURE.md): within each crate, no import cycle between
-//! its top-level modules (a file `x.rs` or a folder `x/`). An import is a `crate::x` path outside
-//! comments and `#[cfg(test)]` code (unit tests may use anything).
+//! its top-level modules (a file `x.rs` or a folder `x/`), and in the root package the stages
+//! `run/` (assembling and executing runs) and `analysis/` (reading run files, running nothing)
+//! import nothing of each other. An import is a `crate::x` path outside comments and
+//! `#[cfg(test)]` code (unit tests may use anything).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -115,6 +117,24 @@ fn no_crate_has_an_import_cycle_between_its_modules() {
 }
 
 #[test]
+fn run_and_analysis_do_not_import_each_other() {
+    let src = imports(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src"));
+    for (from, to) in [("run", "analysis"), ("analysis", "run")] {
+        assert!(
+            !src[from].contains(to),
+            "src/{from}/ imports crate::{to}: the stages must not import each other \
+             (the commands call both)"
+        );
+    }
+    // The stages the layout names are there.
+    for stage in [
+        "scenario", "records", "run", "analysis", "gate", "language", "commands",
+    ] {
+        assert!(src.contains_key(stage), "no src/{stage}: {:?}", src.keys());
+    }
+}
+
+#[test]
 fn the_cycle_finder_finds_a_cycle() {
     let graph: BTreeMap<String, BTreeSet<String>> = [
         ("a", vec!["b"]),
@@ -132,11 +152,11 @@ fn the_cycle_finder_finds_a_cycle() {
     let mut acyclic = graph.clone();
     acyclic.get_mut("c").unwrap().clear();
     assert_eq!(cycle(&acyclic), None);
-    // This repository's figures module imports reliability; the reverse would close a cycle.
+    // This repository's gate imports both stages; the reverse would close a cycle.
     let src = imports(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src"));
     assert!(
-        src["figures"].contains("reliability"),
+        src["gate"].contains("run") && src["gate"].contains("analysis"),
         "{:?}",
-        src["figures"]
+        src["gate"]
     );
 }

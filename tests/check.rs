@@ -4,8 +4,8 @@
 //! lowered by the printed minimum detectable drop fail and lowered by half of it pass; the CI
 //! results of the learner before the conformance fixes fail in the Masked IRL checks.
 
-use masked_irl::check::{self, Baseline};
-use masked_irl::results::{PlannedRun, RunResult, load_results};
+use masked_irl::gate::{self, Baseline};
+use masked_irl::records::results::{PlannedRun, RunResult, load_results};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -42,7 +42,7 @@ fn gate(results: &Path) -> (bool, String) {
 }
 
 fn baseline() -> (Baseline, Vec<RunResult>) {
-    let b = check::load_baseline(&baseline_dir()).unwrap();
+    let b = gate::load_baseline(&baseline_dir()).unwrap();
     let (runs, bad) = load_results(&baseline_dir()).unwrap();
     assert!(bad.is_empty(), "{bad:?}");
     (b, runs)
@@ -107,13 +107,13 @@ fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
     assert!(passed, "{text}");
     let (again, _) = load_results(&out).unwrap();
     assert_eq!(again.len(), 40);
-    let same_kind = check::platform() == b.platform;
+    let same_kind = gate::platform() == b.platform;
     for r in runs.iter().filter(|r| rerun(r)) {
         let new = again
             .iter()
             .find(|n| n.id == r.id)
             .expect("rerun run written");
-        let same = check::run_digest(new) == check::run_digest(r);
+        let same = gate::run_digest(new) == gate::run_digest(r);
         if same_kind {
             assert!(
                 same,
@@ -127,7 +127,7 @@ fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
                 r.spec.method,
                 r.spec.seed(),
                 b.platform,
-                check::platform()
+                gate::platform()
             );
         }
     }
@@ -168,7 +168,7 @@ fn rerun_baseline_runs_reproduce_their_digests_and_pass_the_gate() {
 #[test]
 fn the_baseline_supports_masked_irl_above_lcrl_and_detects_drops_of_003() {
     let (b, runs) = baseline();
-    let own = check::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
+    let own = gate::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
     assert!(own.passed());
     for c in &own.cells {
         assert!(
@@ -187,7 +187,7 @@ fn the_baseline_supports_masked_irl_above_lcrl_and_detects_drops_of_003() {
         .expect("the Masked IRL ordering is gated");
     assert_eq!(masked.claim.phase, "pretrain");
     assert!(masked.margin > 0.0, "{masked:?}");
-    assert!(check::unsupported_claims(&own).is_empty());
+    assert!(gate::unsupported_claims(&own).is_empty());
 }
 
 /// A results directory that lost half its runs fails the gate, which names how many and where.
@@ -227,7 +227,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, 
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     for r in runs {
         let mut r = r.clone();
-        if check::method_label(&r) == method {
+        if gate::method_label(&r) == method {
             for rep in &mut r.reports {
                 let drop = drops
                     .iter()
@@ -251,7 +251,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, 
 #[test]
 fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
     let (b, runs) = baseline();
-    let own = check::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
+    let own = gate::evaluate(&b, &planned(), &runs, &b.scenario_sha256, &b.platform);
     assert!(own.passed());
     let tmp = tempfile::tempdir().unwrap();
     let mut methods: Vec<String> = b.cells.iter().map(|c| c.method.clone()).collect();
@@ -316,7 +316,7 @@ fn a_near_constant_reward_fails_as_such() {
     std::fs::create_dir_all(tmp.path().join("runs")).unwrap();
     for r in &runs {
         let mut r = r.clone();
-        if check::method_label(&r) == masked && r.spec.seed() == 3 {
+        if gate::method_label(&r) == masked && r.spec.seed() == 3 {
             // The learned test costs of every train preference barely vary: win rates untouched.
             for p in &mut r.reports[0].preferences {
                 p.cost_spread = Some(0.01);
@@ -369,11 +369,11 @@ fn write_baseline_records_why_and_from_what_and_the_new_baseline_passes() {
         text.contains("baseline of 6 cells, 1 ordering and 40 runs written"),
         "{text}"
     );
-    let b = check::load_baseline(&written).unwrap();
+    let b = gate::load_baseline(&written).unwrap();
     assert_eq!(b.reason, "a test of the rewrite");
     assert_eq!(
         b.scenario_sha256,
-        masked_irl::results::file_sha256(&root().join("scenarios/ci.toml")).unwrap()
+        masked_irl::records::results::file_sha256(&root().join("scenarios/ci.toml")).unwrap()
     );
     assert!(!b.commit.is_empty() && !b.platform.is_empty());
     assert_eq!(b.cells, committed.cells);

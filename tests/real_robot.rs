@@ -14,8 +14,8 @@
 #[path = "../learn/tests/support/mod.rs"]
 mod support;
 
+use masked_irl::run::sweep::{RunParts, dataset_for, plan};
 use masked_irl::scenario::Scenario;
-use masked_irl::sweep::{RunParts, dataset_for, plan};
 use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, EpochLoss, StepTerms};
 use mirl_sim::preferences::Preference;

@@ -19,11 +19,11 @@
 //! - Anything whose results are not committed, or have too few matched seeds, is *not
 //!   measured*, with what is missing.
 
-use crate::efficiency::{self, COVERAGE, DataFactor};
-use crate::labels::{paper_name, phase_description};
-use crate::report::{number_column, string_column};
-use crate::results::load_results;
-use crate::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
+use crate::analysis::efficiency::{self, COVERAGE, DataFactor};
+use crate::analysis::report::{number_column, string_column};
+use crate::analysis::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
+use crate::records::labels::{paper_name, phase_description};
+use crate::records::results::load_results;
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -234,7 +234,7 @@ impl LongTable {
         for r in self.rows.iter().filter(|r| {
             r.method == cell.method
                 && if cell.corrected {
-                    r.mask_source == crate::labels::CORRECTED_LLM_MASKS
+                    r.mask_source == crate::records::labels::CORRECTED_LLM_MASKS
                 } else {
                     matches!(r.mask_source.as_str(), "none" | "oracle" | "llm")
                 }

@@ -3,11 +3,11 @@
 //! curves (win rate against demonstrations per preference, log axis), Figs. 4 and 5, and the
 //! mask-noise figure. Methods carry the paper's names and fixed colours.
 
-use crate::curves::MeanCurve;
-use crate::inspect::register_fonts;
-use crate::labels::{DisplayNames, method_rank, phase_description};
-use crate::reliability::{MethodRuns, profile};
-use crate::results::{SummaryRow, display_names};
+use crate::analysis::curves::MeanCurve;
+use crate::analysis::inspect::register_fonts;
+use crate::analysis::reliability::{MethodRuns, profile};
+use crate::records::labels::{DisplayNames, method_rank, phase_description};
+use crate::records::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
 use plotters::coord::Shift;
@@ -1091,7 +1091,7 @@ pub fn profiles(groups: &[MethodRuns], dir: &Path) -> Result<()> {
     })
 }
 
-pub use crate::labels::FIG3_DEMOS;
+pub use crate::records::labels::FIG3_DEMOS;
 
 /// The paper's Fig. 3 and the demonstration curves, of runs with clear instructions and
 /// uncorrupted masks (ambiguity and mask noise have their own figures):

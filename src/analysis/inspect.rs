@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// The font every figure's text is drawn with (DejaVu Sans, committed with its licence).
-const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Registers the committed font as plotters' "sans-serif" (once per process).
 pub fn register_fonts() -> Result<()> {

@@ -23,9 +23,9 @@
 //!   run's numbers are compared bit for bit with the baseline's digests; a change that alters
 //!   numbers without rewriting the baseline is reported.
 
-use crate::results::{PlannedRun, RunResult};
+use crate::analysis::stats;
+use crate::records::results::{PlannedRun, RunResult};
 use crate::scenario::Scenario;
-use crate::stats;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
 use serde::{Deserialize, Serialize};
@@ -175,7 +175,7 @@ pub fn method_label(r: &RunResult) -> String {
 
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
 pub fn run_digest(r: &RunResult) -> String {
-    crate::results::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
+    crate::records::results::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
 }
 
 /// This machine kind: architecture, OS and CPU model.
@@ -924,7 +924,7 @@ fn git_commit() -> String {
 fn write_baseline(
     baseline_dir: &Path,
     results: &Path,
-    baseline: &crate::check::Baseline,
+    baseline: &crate::gate::Baseline,
 ) -> Result<()> {
     let parent = baseline_dir
         .parent()
@@ -964,7 +964,7 @@ fn write_baseline(
             )?;
         }
     }
-    crate::results::write_json(&staged.join("baseline.json"), baseline)?;
+    crate::records::results::write_json(&staged.join("baseline.json"), baseline)?;
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
     if baseline_dir.exists() {
         std::fs::rename(baseline_dir, &old)
@@ -987,7 +987,7 @@ pub fn run(
 ) -> Result<()> {
     let parsed = Scenario::from_file(scenario)?;
     let name = parsed.name.clone();
-    let scenario_sha256 = crate::results::file_sha256(scenario)?;
+    let scenario_sha256 = crate::records::results::file_sha256(scenario)?;
     let dir = match results {
         Some(dir) => dir,
         None => {
@@ -1005,7 +1005,9 @@ pub fn run(
                 }
             };
             let started = Instant::now();
-            crate::sweep::sweep(Some(scenario), &out)?;
+            let swept = crate::run::sweep::sweep(Some(scenario), &out)?;
+            crate::analysis::report::report(&out)?;
+            swept.check_failures()?;
             eprintln!(
                 "sweep of {name} finished in {:.0} s",
                 started.elapsed().as_secs_f64()
@@ -1013,8 +1015,8 @@ pub fn run(
             out
         }
     };
-    let planned = crate::sweep::plan(&parsed, Some(scenario))?;
-    let (runs, unreadable) = crate::results::load_results(&dir)?;
+    let planned = crate::run::sweep::plan(&parsed, Some(scenario))?;
+    let (runs, unreadable) = crate::records::results::load_results(&dir)?;
     if let Some((path, why)) = unreadable.first() {
         bail!(
             "{} result files in {} are unreadable, e.g. {}: {why}",
@@ -1038,7 +1040,7 @@ pub fn run(
         if reason.trim().is_empty() {
             bail!("--reason must say why the baseline is rewritten");
         }
-        crate::report::report(&dir)?;
+        crate::analysis::report::report(&dir)?;
         let provenance = Provenance {
             scenario: name,
             scenario_sha256,

@@ -1,10 +1,12 @@
 //! `mirl report`: the tables (polars; Parquet and CSV), `summary.md` and the figures of a results
 //! directory, rebuilt from its result files alone.
 
-use crate::efficiency::{self, SampleEfficiency};
-use crate::figures;
-use crate::labels::{PHASES, lambda_value, method_rank, phase_description};
-use crate::results::{PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json};
+use crate::analysis::efficiency::{self, SampleEfficiency};
+use crate::analysis::figures;
+use crate::records::labels::{PHASES, lambda_value, method_rank, phase_description};
+use crate::records::results::{
+    PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json,
+};
 use anyhow::{Context, Result};
 use mirl_sim::preferences::Density;
 use polars::prelude::*;
@@ -390,9 +392,9 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     }
     let efficiency = efficiency::sample_efficiency(&efficiency::curves(results));
     md.push_str(&efficiency::markdown(&efficiency));
-    md.push_str(&crate::curves::markdown(results));
-    md.push_str(&crate::reliability::markdown(
-        &crate::reliability::method_runs(results),
+    md.push_str(&crate::analysis::curves::markdown(results));
+    md.push_str(&crate::analysis::reliability::markdown(
+        &crate::analysis::reliability::method_runs(results),
     ));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
@@ -528,11 +530,13 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     let mut summary = summary_table(&long)?;
     write_frame(&mut long, &tables.join("runs_long"))?;
     write_frame(&mut summary, &tables.join("summary"))?;
-    if let Some(mut curves) = crate::curves::curve_table(&runs)? {
+    if let Some(mut curves) = crate::analysis::curves::curve_table(&runs)? {
         write_frame(&mut curves, &tables.join("curves"))?;
     }
-    let reliability = crate::reliability::method_runs(&runs);
-    if let Some((mut profiles, mut improvement)) = crate::reliability::tables(&reliability)? {
+    let reliability = crate::analysis::reliability::method_runs(&runs);
+    if let Some((mut profiles, mut improvement)) =
+        crate::analysis::reliability::tables(&reliability)?
+    {
         write_frame(&mut profiles, &tables.join("profiles"))?;
         write_frame(&mut improvement, &tables.join("improvement"))?;
     }
@@ -543,7 +547,10 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     figures::mask_noise(&rows, &results.join("figures"))?;
     figures::fig4(&rows, &results.join("figures"))?;
     figures::fig5(&regret_reductions(&rows), &results.join("figures"))?;
-    figures::curves(&crate::curves::mean_curves(&runs), &results.join("figures"))?;
+    figures::curves(
+        &crate::analysis::curves::mean_curves(&runs),
+        &results.join("figures"),
+    )?;
     figures::profiles(&reliability, &results.join("figures"))?;
     let finished: HashSet<&str> = runs.iter().map(|r| r.id.as_str()).collect();
     let missing: Vec<String> = planned

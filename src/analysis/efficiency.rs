@@ -12,9 +12,11 @@
 //! baseline's win rate is not separated from the target's. Areas are means of per-seed areas,
 //! with t intervals.
 
-use crate::labels::{DisplayNames, PHASES, label, lambda_value, method_rank, phase_description};
-use crate::results::RunResult;
-use crate::stats::{mean, std_err, t_interval, t_quantile};
+use crate::analysis::stats::{mean, std_err, t_interval, t_quantile};
+use crate::records::labels::{
+    DisplayNames, PHASES, label, lambda_value, method_rank, phase_description,
+};
+use crate::records::results::RunResult;
 use mirl_learn::method::{MaskOrigin, Preset};
 use std::collections::BTreeMap;
 use std::fmt;

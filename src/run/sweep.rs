@@ -2,14 +2,14 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
-use crate::assemble::{
+use crate::records::results::{
+    PlannedRun, RunResult, RunSpec, Unreadable, file_sha256, load_result, load_results, write_json,
+};
+use crate::run::assemble::{
     llm_mask_file, load_dataset, make_encoder, make_method, preference_split, table_path,
     training_file,
 };
-use crate::progress::Progress;
-use crate::results::{
-    PlannedRun, RunResult, RunSpec, Unreadable, file_sha256, load_result, load_results, write_json,
-};
+use crate::run::progress::Progress;
 use crate::scenario::{DisambiguatorChoice, EncoderChoice, MaskNoise, Scenario};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::GeometricSettings;
@@ -328,7 +328,7 @@ fn labelling<'a>(
                 GeometricDisambiguator::new(dataset, GeometricSettings::default())?,
             )),
             DisambiguatorChoice::Llm => Labelling::Disambiguated(Box::new(
-                crate::language::LlmDisambiguator::new(scenario_file, dataset)?,
+                crate::run::llm::LlmDisambiguator::new(scenario_file, dataset)?,
             )),
         },
     })
@@ -458,7 +458,7 @@ pub fn execute(
         reports: outcome.reports,
         seconds: start.elapsed().as_secs_f64(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        commit: crate::results::build_commit(),
+        commit: crate::records::results::build_commit(),
         curves: Some(recorder.curves),
     })
 }
@@ -586,10 +586,29 @@ pub struct SweepOutcome {
     pub skipped: usize,
     /// Result files that were unreadable and have been redone.
     pub redone: Vec<PathBuf>,
+    /// Runs that failed, one line each (run id, method, error); the others are saved.
+    pub failures: Vec<String>,
 }
 
-/// `mirl sweep`: plans the scenario's runs into `results`, generates or reuses its dataset, runs
-/// what has no result yet, and rebuilds the tables and figures.
+impl SweepOutcome {
+    /// An error listing the failed runs, if any (after the caller has reported the others).
+    pub fn check_failures(&self) -> Result<()> {
+        if !self.failures.is_empty() {
+            bail!(
+                "{} of {} runs failed (the others are saved; rerun to retry):\n{}",
+                self.failures.len(),
+                self.ran + self.failures.len(),
+                self.failures.join("\n")
+            );
+        }
+        Ok(())
+    }
+}
+
+/// `mirl sweep`: plans the scenario's runs into `results`, generates or reuses its dataset and
+/// runs what has no result yet. Failed runs are listed in the outcome
+/// ([`SweepOutcome::check_failures`]); the command then rebuilds the tables and figures from the
+/// run files (`analysis::report`), which this module does not import.
 pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcome> {
     let Prepared {
         scenario,
@@ -643,15 +662,7 @@ pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcom
         .into_inner()
         .expect("no panics while holding the lock");
     outcome.ran = todo.len() - failures.len();
-    crate::report::report(results)?;
-    if !failures.is_empty() {
-        bail!(
-            "{} of {} runs failed (the others are saved; rerun to retry):\n{}",
-            failures.len(),
-            todo.len(),
-            failures.join("\n")
-        );
-    }
+    outcome.failures = failures;
     Ok(outcome)
 }
 
@@ -788,7 +799,7 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
     }
     let dataset = load_dataset(&task.results.join("data"))?;
     let settings = &task.spec.training.settings;
-    let mut observer = crate::progress::TrainingProgress::new(
+    let mut observer = crate::run::progress::TrainingProgress::new(
         format!("task {index}: {}", task.spec.describe()),
         settings.epochs + settings.finetune_epochs,
         None,

@@ -4,9 +4,9 @@
 //! `figures/curves-demos<D>` draw ([`MeanCurve`]), and how far each pretraining curve still
 //! moved after the epochs other grids stop at ([`Convergence`], a section of `summary.md`).
 
-use crate::labels::{DisplayNames, lambda_value, method_rank};
-use crate::results::RunResult;
-use crate::stats;
+use crate::analysis::stats;
+use crate::records::labels::{DisplayNames, lambda_value, method_rank};
+use crate::records::results::RunResult;
 use anyhow::Result;
 use polars::prelude::*;
 use std::collections::BTreeMap;

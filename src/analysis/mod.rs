@@ -1,0 +1,14 @@
+//! Reading run files and writing what follows from them, running nothing: tables and
+//! `summary.md` (`report`), figures (`figures`), sample efficiency (`efficiency`), learning
+//! curves (`curves`), probability of improvement and performance profiles (`reliability`), the
+//! paper's claims (`claims`), statistics over seeds (`stats`) and dataset inspection
+//! (`inspect`).
+
+pub mod claims;
+pub mod curves;
+pub mod efficiency;
+pub mod figures;
+pub mod inspect;
+pub mod reliability;
+pub mod report;
+pub mod stats;
