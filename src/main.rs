@@ -201,6 +201,7 @@ enum LlmCommand {
     },
 }
 
+/// Long: one match arm per command.
 fn main() -> Result<()> {
     let cli = Cli::parse();
     masked_irl::run::progress::set_quiet(cli.quiet);

@@ -358,6 +358,8 @@ impl Default for TrainingSection {
 
 impl Scenario {
     /// Parses scenario text; `path` names it in errors.
+    ///
+    /// Long: one validation per key, in the file's order, each naming its key.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_path_buf(),

@@ -517,6 +517,10 @@ fn lighter(c: RGBColor) -> RGBColor {
     RGBColor(mix(c.0), mix(c.1), mix(c.2))
 }
 
+/// Fig. 4: win rate with ambiguous against disambiguated instructions at one demonstration
+/// count, a panel per phase, a bar pair per method.
+///
+/// Long: one figure's panels and bars, drawn in order.
 fn draw_fig4<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
@@ -1205,6 +1209,10 @@ fn rates(row: &SummaryRow, rate: Rate) -> (f64, f64) {
     }
 }
 
+/// The mask-noise figure at one demonstration count: win rate against the false-positive and the
+/// false-negative rate of the corrupted oracle masks, train and test.
+///
+/// Long: one figure's four panels, drawn in order.
 fn draw_mask_noise<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],

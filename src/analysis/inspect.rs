@@ -34,6 +34,8 @@ fn percent(part: u64, whole: u64) -> f64 {
 }
 
 /// Human-readable statistics of a loaded dataset.
+///
+/// Long: the statistics' sections in print order.
 pub fn statistics_text(dir: &Path, dataset: &Dataset, manifest: &Manifest) -> String {
     let mut s = String::new();
     let scenario = manifest
@@ -232,6 +234,8 @@ fn view_box(
 }
 
 /// Draws the top view of training configuration `config` into `png` (written atomically).
+///
+/// Long: one figure, drawn layer by layer.
 pub fn top_view(dataset: &Dataset, config: usize, png: &Path) -> Result<()> {
     let set = &dataset.train;
     let objects = *set.configs.get(config).with_context(|| {

@@ -85,6 +85,8 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
 
 /// Mean and standard error over seeds of the per-run means, by method x lambda x mask noise x
 /// demos x phase x density (`all` = every preference of the phase).
+///
+/// Long: one polars query with its aggregations listed.
 pub fn summary_table(long: &DataFrame) -> Result<DataFrame> {
     let run_keys = [
         "run_id",
@@ -286,6 +288,7 @@ fn mean_se(mean: f64, se: f64, seeds: u64) -> String {
     }
 }
 
+/// Long: `summary.md`'s sections in order.
 fn markdown(
     rows: &[SummaryRow],
     planned: &[PlannedRun],

@@ -536,6 +536,8 @@ impl GateReport {
     }
 
     /// The report as `mirl check` prints it.
+    ///
+    /// Long: the report's sections in print order.
     pub fn render(&self) -> String {
         let mut t = String::new();
         let _ = writeln!(
@@ -726,6 +728,9 @@ pub fn drop_test(base: &[f64], now: &[f64], critical: &mut CriticalValues) -> (f
 
 /// Runs the gate's tests on `results` against `baseline`; `planned` is the scenario's plan, whose
 /// runs must all have a result.
+///
+/// Long: the gate's checks in order (completeness, cells, orderings, near-constant rewards,
+/// exactness), each a short block over the same values.
 pub fn evaluate(
     baseline: &Baseline,
     planned: &[PlannedRun],

@@ -31,6 +31,8 @@ use std::time::Instant;
 
 /// Expands `scenario` into its runs. LLM methods without a readable mask file are planned as
 /// skipped, with the reason.
+///
+/// Long: the sweep's axes nested in one loop, so that the order of the runs reads from it.
 pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<PlannedRun>> {
     let t = &scenario.training;
     let w = &scenario.sweep;
