@@ -227,7 +227,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, 
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     for r in runs {
         let mut r = r.clone();
-        if gate::method_label(&r) == method {
+        if r.spec.label() == method {
             for rep in &mut r.reports {
                 let drop = drops
                     .iter()
@@ -316,7 +316,7 @@ fn a_near_constant_reward_fails_as_such() {
     std::fs::create_dir_all(tmp.path().join("runs")).unwrap();
     for r in &runs {
         let mut r = r.clone();
-        if gate::method_label(&r) == masked && r.spec.seed() == 3 {
+        if r.spec.label() == masked && r.spec.seed() == 3 {
             // The learned test costs of every train preference barely vary: win rates untouched.
             for p in &mut r.reports[0].preferences {
                 p.cost_spread = Some(0.01);

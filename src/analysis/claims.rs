@@ -22,7 +22,7 @@
 use crate::analysis::efficiency::{self, COVERAGE, DataFactor};
 use crate::analysis::report::{number_column, string_column};
 use crate::analysis::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
-use crate::records::labels::{paper_name, phase_description};
+use crate::records::labels::{DENSITIES, paper_name, phase_description};
 use crate::records::results::load_results;
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
@@ -454,7 +454,6 @@ const PROTOCOL: &str = "rq1-protocol";
 const GRID: &str = "rq1-demos";
 
 const RQ1_DEMOS: u64 = 10;
-const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
 const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
 
 /// A cell of a family claim: its claim and, when measured on 2 or more matched seeds, the paired

@@ -16,7 +16,7 @@
 //! of `summary.md` and `figures/profiles-demos<D>.{png,svg}`.
 
 use crate::analysis::stats::t_interval;
-use crate::records::labels::{DisplayNames, lambda_value, method_rank, phase_description};
+use crate::records::labels::{DisplayNames, PHASES, lambda_value, method_rank, phase_description};
 use crate::records::results::RunResult;
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
@@ -24,9 +24,6 @@ use mirl_learn::method::Preset;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-
-/// The phases in the order tables list them.
-const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
 
 /// Two-sided coverage of the intervals.
 pub const COVERAGE: f64 = 0.90;

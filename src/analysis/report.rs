@@ -14,9 +14,6 @@ use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// Density classes of the summary, `all` being every preference of the phase.
-pub const DENSITIES: [&str; 4] = ["sparse", "medium", "dense", "all"];
-
 fn density_name(d: Density) -> &'static str {
     match d {
         Density::Sparse => "sparse",
@@ -280,7 +277,7 @@ pub fn write_frame(df: &mut DataFrame, stem: &Path) -> Result<()> {
 }
 
 /// A mean with its standard error over seeds; the mean alone from one seed (no error to give).
-fn mean_se(mean: f64, se: f64, seeds: u64) -> String {
+fn mean_se_text(mean: f64, se: f64, seeds: u64) -> String {
     if seeds < 2 {
         format!("{mean:.3}")
     } else {
@@ -343,7 +340,7 @@ fn markdown(
                     .iter()
                     .find(|r| r.label() == label && r.demos == demos && r.density == density)
                     .map_or("-".to_string(), |r| {
-                        mean_se(r.win_rate, r.win_rate_se, r.seeds)
+                        mean_se_text(r.win_rate, r.win_rate_se, r.seeds)
                     })
             };
             let all = phase_rows
@@ -381,13 +378,13 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
                 "| {} | {} | {} | {} | {} | {} |",
                 r.display(&names),
                 r.demos,
-                mean_se(r.win_rate, r.win_rate_se, r.seeds),
+                mean_se_text(r.win_rate, r.win_rate_se, r.seeds),
                 r.reward_variance.map_or("-".into(), |v| if r.seeds < 2 {
                     format!("{v:.2e}")
                 } else {
                     format!("{v:.2e} ± {:.1e}", r.reward_variance_se)
                 }),
-                mean_se(r.regret, r.regret_se, r.seeds),
+                mean_se_text(r.regret, r.regret_se, r.seeds),
                 reduction.map_or("-".into(), |x| format!("{:+.1}%", -100.0 * x))
             );
         }

@@ -168,11 +168,6 @@ pub struct Provenance {
     pub platform: String,
 }
 
-/// The label of a run's method, as the summary tables write it.
-pub fn method_label(r: &RunResult) -> String {
-    r.spec.label()
-}
-
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
 pub fn run_digest(r: &RunResult) -> String {
     crate::records::results::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
@@ -198,7 +193,7 @@ type CellKey = (String, u64, String);
 fn per_seed(results: &[RunResult]) -> BTreeMap<CellKey, BTreeMap<u64, (f64, Option<f64>)>> {
     let mut out: BTreeMap<CellKey, BTreeMap<u64, (f64, Option<f64>)>> = BTreeMap::new();
     for r in results {
-        let label = method_label(r);
+        let label = r.spec.label();
         for rep in &r.reports {
             let spreads: Option<Vec<f64>> = rep.preferences.iter().map(|p| p.cost_spread).collect();
             let median = spreads.filter(|v| !v.is_empty()).map(|mut v| {
@@ -222,14 +217,14 @@ fn per_seed(results: &[RunResult]) -> BTreeMap<CellKey, BTreeMap<u64, (f64, Opti
 /// oracle-mask method (clear instructions, uncorrupted masks) above the unmasked baseline
 /// (LC-RL) on the train preferences after pretraining. Cells are told apart by their runs'
 /// methods, never by their labels' spelling.
-fn claims(cells: &[BaselineCell], results: &[RunResult]) -> Vec<OrderingClaim> {
+fn ordering_claims(cells: &[BaselineCell], results: &[RunResult]) -> Vec<OrderingClaim> {
     // What each cell label stands for: (method, plain = clear instructions and no mask noise).
     let kinds: BTreeMap<String, (&'static Preset, bool)> = results
         .iter()
         .map(|r| {
             let plain = r.spec.mask_noise.is_none()
                 && r.spec.instructions() == mirl_learn::instructions::InstructionKind::Clear;
-            (method_label(r), (r.spec.preset(), plain))
+            (r.spec.label(), (r.spec.preset(), plain))
         })
         .collect();
     let plain_with = |c: &BaselineCell, test: fn(&Preset) -> bool| {
@@ -285,7 +280,7 @@ pub fn build_baseline(
     let mut runs: Vec<RunDigest> = results
         .iter()
         .map(|r| RunDigest {
-            method: method_label(r),
+            method: r.spec.label(),
             seed: r.spec.seed(),
             demos: r.spec.demos() as u64,
             sha256: run_digest(r),
@@ -299,7 +294,7 @@ pub fn build_baseline(
         reason: provenance.reason,
         platform: provenance.platform,
         rule,
-        orderings: claims(&cells, results),
+        orderings: ordering_claims(&cells, results),
         cells,
         runs,
     };
@@ -861,7 +856,7 @@ pub fn evaluate(
         .iter()
         .map(|r| {
             (
-                (method_label(r), r.spec.demos() as u64, r.spec.seed()),
+                (r.spec.label(), r.spec.demos() as u64, r.spec.seed()),
                 run_digest(r),
             )
         })

@@ -9,6 +9,9 @@ use std::fmt::Write as _;
 /// The phases of a run, in protocol order.
 pub const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
 
+/// The density classes of preferences (1-2, 3, 4-5 weighted features), in table order.
+pub const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
+
 /// A phase as figures and tables describe it (`train, after pretraining`).
 pub fn phase_description(phase: &str) -> &str {
     match phase {
