@@ -291,6 +291,7 @@ fn markdown(
     planned: &[PlannedRun],
     results: &[RunResult],
     unreadable: &[(std::path::PathBuf, String)],
+    efficiency: &SampleEfficiency,
 ) -> String {
     let mut md = String::new();
     let finished: HashSet<&str> = results.iter().map(|r| r.id.as_str()).collect();
@@ -390,8 +391,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
         }
         let _ = writeln!(md);
     }
-    let efficiency = efficiency::sample_efficiency(&efficiency::curves(results));
-    md.push_str(&efficiency::markdown(&efficiency));
+    md.push_str(&efficiency::markdown(efficiency));
     md.push_str(&crate::analysis::curves::markdown(results));
     md.push_str(&crate::analysis::reliability::markdown(
         &crate::analysis::reliability::method_runs(results),
@@ -421,21 +421,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     if !missing.is_empty() || !unreadable.is_empty() {
         let _ = writeln!(md, "## Missing\n");
         for p in &missing {
-            let _ = writeln!(
-                md,
-                "- {} ({} seed {} demos {}{}{})",
-                p.id,
-                p.spec.method,
-                p.spec.seed(),
-                p.spec.demos(),
-                p.spec
-                    .lambda()
-                    .map_or(String::new(), |l| format!(" lambda {l}")),
-                p.spec.mask_noise.map_or(String::new(), |n| format!(
-                    " mask noise FP {} FN {}",
-                    n.false_positive, n.false_negative
-                ))
-            );
+            let _ = writeln!(md, "- {} ({})", p.id, p.spec.describe());
         }
         for (path, why) in unreadable {
             let _ = writeln!(md, "- unreadable {}: {why}", path.display());
@@ -541,7 +527,8 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         write_frame(&mut improvement, &tables.join("improvement"))?;
     }
     let rows = summary_rows(&summary)?;
-    let md = markdown(&rows, &planned, &runs, &unreadable);
+    let sample_efficiency = efficiency::sample_efficiency(&efficiency::curves(&runs));
+    let md = markdown(&rows, &planned, &runs, &unreadable, &sample_efficiency);
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
     figures::fig3(&rows, &results.join("figures"))?;
     figures::mask_noise(&rows, &results.join("figures"))?;
@@ -563,6 +550,6 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         runs: runs.len(),
         missing,
         rows,
-        efficiency: efficiency::sample_efficiency(&efficiency::curves(&runs)),
+        efficiency: sample_efficiency,
     })
 }

@@ -445,15 +445,9 @@ pub fn execute(
         inner: observer,
         curves: Vec::new(),
     };
-    let outcome = learner.run(&mut recorder).with_context(|| {
-        format!(
-            "run {} ({} seed {} demos {})",
-            spec.id(),
-            spec.method,
-            spec.seed(),
-            spec.demos()
-        )
-    })?;
+    let outcome = learner
+        .run(&mut recorder)
+        .with_context(|| format!("run {} ({})", spec.id(), spec.describe()))?;
     Ok(RunResult {
         id: spec.id(),
         spec: spec.clone(),
@@ -816,11 +810,9 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
     observer.finish()?;
     write_json(&out, &result)?;
     Ok(format!(
-        "run {} ({} seed {} demos {}) finished in {:.1} s",
+        "run {} ({}) finished in {:.1} s",
         task.id,
-        task.spec.method,
-        task.spec.seed(),
-        task.spec.demos(),
+        task.spec.describe(),
         result.seconds
     ))
 }
