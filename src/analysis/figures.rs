@@ -390,16 +390,7 @@ where
             )))?;
             let xm = (x0 + x1) / 2.0;
             let (lo, hi) = (r.win_rate - r.win_rate_se, r.win_rate + r.win_rate_se);
-            chart.draw_series(std::iter::once(PathElement::new(
-                [(xm, lo), (xm, hi)],
-                BLACK.stroke_width(2),
-            )))?;
-            for y in [lo, hi] {
-                chart.draw_series(std::iter::once(PathElement::new(
-                    [(xm - width * 0.15, y), (xm + width * 0.15, y)],
-                    BLACK.stroke_width(2),
-                )))?;
-            }
+            whisker(&mut chart, xm, (lo, hi), Some(width * 0.15))?;
             chart.draw_series(std::iter::once(Text::new(
                 format!("{:.3}", r.win_rate),
                 (x0, hi + 0.03),
@@ -481,6 +472,31 @@ where
         Figure::Curves { curves, demos } => draw_curves(root, curves, *demos),
         Figure::Profiles { groups, demos } => draw_profiles(root, groups, *demos),
     }
+}
+
+/// A standard-error whisker at `x` from `lo` to `hi`, with caps of half-width `cap` if given.
+fn whisker<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x: f64,
+    (lo, hi): (f64, f64),
+    cap: Option<f64>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart.draw_series(std::iter::once(PathElement::new(
+        [(x, lo), (x, hi)],
+        BLACK.stroke_width(2),
+    )))?;
+    if let Some(c) = cap {
+        for y in [lo, hi] {
+            chart.draw_series(std::iter::once(PathElement::new(
+                [(x - c, y), (x + c, y)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+    }
+    Ok(())
 }
 
 /// A grey line at win rate 0.5 (chance).
@@ -598,16 +614,7 @@ where
                 )))?;
                 let xm = (x0 + x1) / 2.0;
                 let (lo, hi) = (r.win_rate - r.win_rate_se, r.win_rate + r.win_rate_se);
-                chart.draw_series(std::iter::once(PathElement::new(
-                    [(xm, lo), (xm, hi)],
-                    BLACK.stroke_width(2),
-                )))?;
-                for y in [lo, hi] {
-                    chart.draw_series(std::iter::once(PathElement::new(
-                        [(xm - 0.06, y), (xm + 0.06, y)],
-                        BLACK.stroke_width(2),
-                    )))?;
-                }
+                whisker(&mut chart, xm, (lo, hi), Some(0.06))?;
                 chart.draw_series(std::iter::once(Text::new(
                     format!("{tag} {:.3}", r.win_rate),
                     (x0, hi + 0.045),
@@ -736,11 +743,7 @@ where
                 [(x0, y_min), (x1, v)],
                 method_color(&r.method).filled(),
             )))?;
-            let xm = (x0 + x1) / 2.0;
-            chart.draw_series(std::iter::once(PathElement::new(
-                [(xm, v - se), (xm, v + se)],
-                BLACK.stroke_width(2),
-            )))?;
+            whisker(&mut chart, (x0 + x1) / 2.0, (v - se, v + se), None)?;
             let text = match (k, reduction) {
                 (2, Some(x)) => format!("{v:.3} ({:+.0}%)", -100.0 * x),
                 (1, _) => format!("{v:.1e}"),
