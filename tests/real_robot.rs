@@ -22,7 +22,7 @@ use mirl_sim::preferences::Preference;
 use std::path::Path;
 use support::{
     RecordedDraws, TRAJ, drift_text, f32s, f64s, fixture_preferences, i64s, json, load_model,
-    parameter_drift,
+    parameter_drift, relative,
 };
 
 const SCENARIO: &str = "scenarios/paper-rq3-real.toml";
@@ -297,8 +297,4 @@ fn the_real_robot_run_replays_the_reference_trainer() {
             }
         }
     }
-}
-
-fn relative(got: f64, want: f64) -> f64 {
-    (got - want).abs() / want.abs().max(1e-300)
 }

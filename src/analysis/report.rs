@@ -292,6 +292,7 @@ fn markdown(
     results: &[RunResult],
     unreadable: &[(std::path::PathBuf, String)],
     efficiency: &SampleEfficiency,
+    reliability: &[crate::analysis::reliability::MethodRuns],
 ) -> String {
     let mut md = String::new();
     let finished: HashSet<&str> = results.iter().map(|r| r.id.as_str()).collect();
@@ -393,9 +394,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     }
     md.push_str(&efficiency::markdown(efficiency));
     md.push_str(&crate::analysis::curves::markdown(results));
-    md.push_str(&crate::analysis::reliability::markdown(
-        &crate::analysis::reliability::method_runs(results),
-    ));
+    md.push_str(&crate::analysis::reliability::markdown(reliability));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
         .filter_map(|p| {
@@ -528,7 +527,14 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     }
     let rows = summary_rows(&summary)?;
     let sample_efficiency = efficiency::sample_efficiency(&efficiency::curves(&runs));
-    let md = markdown(&rows, &planned, &runs, &unreadable, &sample_efficiency);
+    let md = markdown(
+        &rows,
+        &planned,
+        &runs,
+        &unreadable,
+        &sample_efficiency,
+        &reliability,
+    );
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
     figures::fig3(&rows, &results.join("figures"))?;
     figures::mask_noise(&rows, &results.join("figures"))?;
