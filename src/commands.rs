@@ -3,12 +3,13 @@
 //! `main.rs` holds the argument definitions only.
 
 use crate::analysis::inspect;
+use crate::records::results::RunSpec;
 use crate::run::assemble::{load_dataset, load_scenario, make_encoder, table_path};
 use crate::run::progress::{Progress, TrainingProgress};
 use crate::scenario::{EncoderChoice, MaskNoise};
 use anyhow::{Context, Result, bail};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
-use mirl_learn::instructions::InstructionKind;
+use mirl_learn::instructions::{InstructionKind, Labelling};
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
 use mirl_learn::protocol::{Learner, PhaseReport, PreferenceSplit, TrainSettings};
@@ -45,6 +46,10 @@ pub struct RunRecord {
     /// The run's id: the id `mirl sweep` gives the same run (absent in older run directories).
     #[serde(default)]
     pub run_id: Option<String>,
+    /// The run as planned, from which `mirl eval` reassembles its parts (instruction labelling
+    /// included); absent in older run directories, which are evaluated under clear instructions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spec: Option<RunSpec>,
 }
 
 /// Options of `mirl train`.
@@ -174,7 +179,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
     }
     let settings = spec.training.settings;
     let dataset = load_dataset(&opts.data)?;
-    let parts = crate::run::sweep::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
+    let parts = crate::run::assemble::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
     let learner = parts.learner(&dataset)?;
     let (method, split) = (&parts.method, &parts.split);
     let table = (scenario.training.encoder == EncoderChoice::Minilm)
@@ -208,6 +213,7 @@ pub fn train(opts: TrainOptions) -> Result<()> {
             test_preferences: split.test.iter().map(|p| p.key()).collect(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
             run_id: Some(run_id.clone()),
+            spec: Some(spec.clone()),
         };
         std::fs::write(
             tmp.join("run.json"),
@@ -250,12 +256,39 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
         test: keys(&record.test_preferences, "test_preferences")?,
     };
     let encoder = make_encoder(record.encoder, record.embedding_table.as_deref())?;
-    let learner = Learner::new(
+    // The run's own parts when run.json records its spec: its demonstrations' instructions decide
+    // which instructions each preference is evaluated under.
+    let scenario = match &record.spec {
+        Some(_) => Some(load_scenario(&record.scenario_file)?),
+        None => {
+            eprintln!(
+                "note: {} predates recorded run specs; evaluating under clear instructions",
+                path.display()
+            );
+            None
+        }
+    };
+    let parts = match (&record.spec, &scenario) {
+        (Some(spec), Some(scenario)) => Some(
+            crate::run::assemble::RunParts::new(
+                spec,
+                scenario,
+                record.scenario_file.as_deref(),
+                &dataset,
+            )
+            .with_context(|| format!("reassembling the run of {}", path.display()))?,
+        ),
+        _ => None,
+    };
+    let clear = Labelling::Clear;
+    let labelling = parts.as_ref().map_or(&clear, |p| &p.labelling);
+    let learner = Learner::with_labelling(
         &dataset,
         &record.method,
         encoder.as_ref(),
         &split,
         record.settings,
+        labelling,
     )?;
     let progress = Progress::new(
         format!("evaluating {}", record.method.name),

@@ -14,7 +14,8 @@
 #[path = "../learn/tests/support/mod.rs"]
 mod support;
 
-use masked_irl::run::sweep::{RunParts, dataset_for, plan};
+use masked_irl::run::assemble::RunParts;
+use masked_irl::run::sweep::{dataset_for, plan};
 use masked_irl::scenario::Scenario;
 use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, EpochLoss, StepTerms};

@@ -299,7 +299,7 @@ fn embed_with_minilm_reproduces_the_committed_table() {
 
 /// `mirl train` assembles its run as `mirl sweep` does: with ambiguous instructions, or with
 /// corrupted oracle masks, chosen on the command line it trains the sweep's run, with the
-/// sweep's id and the sweep's metrics, to the bit.
+/// sweep's id and the sweep's metrics, to the bit; `mirl eval` of it reproduces them.
 #[test]
 fn train_trains_exactly_the_run_the_sweep_trains() {
     let tmp = tempfile::tempdir().unwrap();
@@ -405,6 +405,24 @@ demos = [2]
                     .unwrap();
             let id = record["run_id"].as_str().unwrap().to_string();
             assert!(stdout.contains(&format!("run {id} written")), "{stdout}");
+            // `mirl eval` reassembles the run (its instructions included) and reproduces its
+            // fine-tuned test metrics.
+            let eval_out = tmp.path().join(format!("{name}-{dir}-eval.json"));
+            ok(&no_reference(&[
+                "eval",
+                "--model",
+                s(&run),
+                "--data",
+                s(&data),
+                "--out",
+                s(&eval_out),
+            ]));
+            let eval: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&eval_out).unwrap()).unwrap();
+            assert_eq!(
+                eval[1]["preferences"], metrics[2]["preferences"],
+                "{name} {dir}: mirl eval differs from the run's fine-tuned metrics"
+            );
             (id, metrics)
         };
         for (extra, dir) in [(&choice[..], "chosen"), (&[][..], "default")] {

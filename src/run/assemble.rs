@@ -1,15 +1,24 @@
 //! A run's parts from a scenario: the language encoder, the method, the preference split, the
-//! recorded files a scenario reads (LLM masks, embedding tables) and the dataset directory; what
-//! `mirl train`, a sweep's runs and the LLM commands build their runs from.
+//! recorded files a scenario reads (LLM masks, embedding tables, instruction files) and the
+//! dataset directory, and the one run assembler, [`RunParts`], that `mirl train`, `mirl sweep`
+//! and `mirl run-task` build their learners with.
 
-use crate::scenario::{EncoderChoice, Scenario, SplitChoice};
-use anyhow::{Context, Result};
+use crate::records::results::{RunSpec, file_sha256};
+use crate::scenario::{DisambiguatorChoice, EncoderChoice, Scenario, SplitChoice};
+use anyhow::{Context, Result, bail};
+use mirl_lang::disambiguate::GeometricSettings;
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
+use mirl_lang::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
+use mirl_learn::instructions::{
+    GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
+};
 use mirl_learn::masks::MaskSource;
 use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method, Preset};
+use mirl_learn::protocol::Learner;
 use mirl_learn::protocol::PreferenceSplit;
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::Preference;
+use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// Reference data directory from `$MIRL_REFERENCE_DATA`, if set.
@@ -153,4 +162,217 @@ pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) ->
         };
     }
     Ok(method)
+}
+
+/// The recorded files a run with `kind` instructions reads (for a method reading LLM masks if
+/// `llm`): their combined SHA-256, or why they are missing.
+pub(crate) fn instruction_files(
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    kind: InstructionKind,
+    llm: bool,
+) -> Result<(Option<String>, Option<String>)> {
+    let t = &scenario.training;
+    let files: Vec<(&str, Option<PathBuf>)> = match kind {
+        InstructionKind::Clear => vec![],
+        InstructionKind::Ambiguous if llm => vec![(
+            "LLM masks of ambiguous instructions",
+            training_file(
+                t.ambiguous_llm_masks.as_deref(),
+                scenario_file,
+                GPT4O_AMBIGUOUS_MASKS,
+            ),
+        )],
+        InstructionKind::Ambiguous => vec![],
+        InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
+            DisambiguatorChoice::Recorded => vec![(
+                "recorded disambiguations",
+                training_file(
+                    t.disambiguations.as_deref(),
+                    scenario_file,
+                    LLM_PER_PREFERENCE,
+                ),
+            )],
+            DisambiguatorChoice::Geometric => vec![],
+            DisambiguatorChoice::Llm => {
+                let section = scenario.llm.clone().unwrap_or_default();
+                let base = scenario_file
+                    .and_then(Path::parent)
+                    .map(Path::to_path_buf)
+                    .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
+                vec![(
+                    "disambiguation prompt",
+                    Some(base.join(&section.disambiguation_prompt)),
+                )]
+            }
+        },
+    };
+    let mut hasher = Sha256::new();
+    // The LLM's answers depend on the model and the round too.
+    let llm_disambiguation =
+        kind == InstructionKind::Disambiguated && t.disambiguator == Some(DisambiguatorChoice::Llm);
+    if llm_disambiguation {
+        let l = scenario.llm.clone().unwrap_or_default();
+        let model = l.disambiguation_model.unwrap_or(l.endpoint.model);
+        hasher.update(format!("model {model} round {}\n", l.disambiguation_round).as_bytes());
+    }
+    for (what, path) in &files {
+        match path {
+            Some(p) if p.is_file() => hasher.update(file_sha256(p)?.as_bytes()),
+            Some(p) => return Ok((None, Some(format!("{what} {} not found", p.display())))),
+            None => {
+                return Ok((
+                    None,
+                    Some(format!(
+                        "no {what}: set MIRL_REFERENCE_DATA or the training key"
+                    )),
+                ));
+            }
+        }
+    }
+    Ok((
+        (!files.is_empty()).then(|| {
+            hasher
+                .finalize()
+                .iter()
+                .map(|b| format!("{b:02x}"))
+                .collect()
+        }),
+        None,
+    ))
+}
+
+/// How a run's demonstrations are paired with instructions.
+fn labelling<'a>(
+    spec: &RunSpec,
+    scenario: &Scenario,
+    scenario_file: Option<&Path>,
+    dataset: &'a Dataset,
+) -> Result<Labelling<'a>> {
+    let t = &spec.training;
+    let (sha, missing) = instruction_files(
+        scenario,
+        scenario_file,
+        t.instructions,
+        spec.preset().reads_llm_masks(),
+    )?;
+    if let Some(why) = missing {
+        bail!("{why}");
+    }
+    if sha != spec.instructions_sha256 {
+        bail!("the recorded instruction files changed since the run was planned");
+    }
+    Ok(match t.instructions {
+        InstructionKind::Clear => Labelling::Clear,
+        InstructionKind::Ambiguous => Labelling::Ambiguous {
+            llm_masks: training_file(
+                t.ambiguous_llm_masks.as_deref(),
+                scenario_file,
+                GPT4O_AMBIGUOUS_MASKS,
+            ),
+        },
+        InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
+            DisambiguatorChoice::Recorded => {
+                let path = training_file(
+                    t.disambiguations.as_deref(),
+                    scenario_file,
+                    LLM_PER_PREFERENCE,
+                )
+                .context("no recorded disambiguations")?;
+                Labelling::Disambiguated(Box::new(RecordedDisambiguations::load(&path)?))
+            }
+            DisambiguatorChoice::Geometric => Labelling::Disambiguated(Box::new(
+                GeometricDisambiguator::new(dataset, GeometricSettings::default())?,
+            )),
+            DisambiguatorChoice::Llm => Labelling::Disambiguated(Box::new(
+                crate::run::llm::LlmDisambiguator::new(scenario_file, dataset)?,
+            )),
+        },
+    })
+}
+
+/// What a planned run trains with, built from its spec and scenario: the method (with its mask
+/// noise), the language encoder, the preference split and the instruction labelling. The one
+/// place a run's learner is assembled; `sweep::execute` trains it.
+pub struct RunParts<'a> {
+    /// The method, its masks as the spec says (mask noise applied).
+    pub method: mirl_learn::method::Method,
+    /// The instruction encoder.
+    pub encoder: Box<dyn mirl_lang::encoder::LanguageEncoder>,
+    /// The train and test preferences.
+    pub split: mirl_learn::protocol::PreferenceSplit,
+    /// How demonstrations are paired with instructions.
+    pub labelling: Labelling<'a>,
+    /// The training settings.
+    pub settings: mirl_learn::protocol::TrainSettings,
+}
+
+impl<'a> RunParts<'a> {
+    /// Assembles the parts of `spec` on `dataset`, checking that the recorded files and the
+    /// preference split are still the ones the run was planned with.
+    pub fn new(
+        spec: &RunSpec,
+        scenario: &Scenario,
+        scenario_file: Option<&Path>,
+        dataset: &'a Dataset,
+    ) -> Result<Self> {
+        let mut run_scenario = scenario.clone();
+        run_scenario.training = spec.training.clone();
+        let masks = llm_mask_file(scenario, scenario_file, None);
+        if spec.preset().reads_llm_masks() {
+            let path = masks.as_deref().context("no recorded LLM masks")?;
+            if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
+                bail!(
+                    "the LLM mask file {} changed since the run was planned",
+                    path.display()
+                );
+            }
+        }
+        let mut method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
+        if let Some(noise) = spec.mask_noise {
+            match &mut method.masks {
+                MaskUse::Explicit { source } | MaskUse::Implicit { source, .. }
+                    if *source == MaskSource::Oracle =>
+                {
+                    *source = MaskSource::NoisyOracle {
+                        false_positive: noise.false_positive,
+                        false_negative: noise.false_negative,
+                        seed: spec.seed(),
+                    };
+                }
+                _ => bail!(
+                    "mask noise applies to oracle-mask methods, not {}",
+                    spec.method
+                ),
+            }
+        }
+        let table = (spec.training.encoder == EncoderChoice::Minilm)
+            .then(|| table_path(scenario, scenario_file));
+        let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
+        let split = preference_split(&run_scenario, spec.seed())?;
+        let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
+        if keys != spec.train_preferences {
+            bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
+        }
+        let labelling = labelling(spec, scenario, scenario_file, dataset)?;
+        Ok(RunParts {
+            method,
+            encoder,
+            split,
+            labelling,
+            settings: spec.training.settings,
+        })
+    }
+
+    /// The learner of these parts on `dataset` (the dataset the parts were assembled on).
+    pub fn learner(&self, dataset: &'a Dataset) -> Result<Learner<'_>> {
+        Ok(Learner::with_labelling(
+            dataset,
+            &self.method,
+            self.encoder.as_ref(),
+            &self.split,
+            self.settings,
+            &self.labelling,
+        )?)
+    }
 }
