@@ -5,6 +5,27 @@ use common::{fails, mirl, ok, s, smoke_data};
 use mirl_lang::encoder::{EmbeddingTable, LanguageEncoder};
 use std::path::Path;
 
+/// `mirl eval --model RUN --data DATA --out OUT` through `command`: its stdout and the reports
+/// it wrote.
+fn evaluate(
+    command: &dyn Fn(&[&str]) -> std::process::Output,
+    run: &Path,
+    data: &Path,
+    out: &Path,
+) -> (String, serde_json::Value) {
+    let stdout = ok(&command(&[
+        "eval",
+        "--model",
+        s(run),
+        "--data",
+        s(data),
+        "--out",
+        s(out),
+    ]));
+    let reports = serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap();
+    (stdout, reports)
+}
+
 #[test]
 fn train_then_eval_through_the_cli() {
     let tmp = tempfile::tempdir().unwrap();
@@ -60,19 +81,8 @@ fn train_then_eval_through_the_cli() {
     assert_eq!(record["train_preferences"].as_array().unwrap().len(), 10);
 
     // Evaluating the saved model reproduces the run's fine-tuned test metrics.
-    let metrics_out = tmp.path().join("eval.json");
-    let stdout = ok(&mirl(&[
-        "eval",
-        "--model",
-        s(&run),
-        "--data",
-        s(&data),
-        "--out",
-        s(&metrics_out),
-    ]));
+    let (stdout, eval) = evaluate(&mirl, &run, &data, &tmp.path().join("eval.json"));
     assert!(stdout.contains("test_prefs"), "{stdout}");
-    let eval: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&metrics_out).unwrap()).unwrap();
     let trained: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
     assert_eq!(eval[1]["preferences"], trained[2]["preferences"]);
@@ -408,17 +418,7 @@ demos = [2]
             // `mirl eval` reassembles the run (its instructions included) and reproduces its
             // fine-tuned test metrics.
             let eval_out = tmp.path().join(format!("{name}-{dir}-eval.json"));
-            ok(&no_reference(&[
-                "eval",
-                "--model",
-                s(&run),
-                "--data",
-                s(&data),
-                "--out",
-                s(&eval_out),
-            ]));
-            let eval: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&eval_out).unwrap()).unwrap();
+            let (_, eval) = evaluate(&no_reference, &run, &data, &eval_out);
             assert_eq!(
                 eval[1]["preferences"], metrics[2]["preferences"],
                 "{name} {dir}: mirl eval differs from the run's fine-tuned metrics"
