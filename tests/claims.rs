@@ -75,7 +75,7 @@ fn bad_results_are_named_by_file_and_row() {
     let stdout = ok(&claims());
     assert!(
         stdout.contains(
-            "33 claims: 0 confirmed, 0 consistent but imprecise, 0 contradicted, 0 inconclusive, 33 not measured at this scale."
+            "34 claims: 0 confirmed, 0 consistent but imprecise, 0 contradicted, 0 inconclusive, 34 not measured at this scale."
         ),
         "{stdout}"
     );

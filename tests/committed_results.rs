@@ -8,13 +8,10 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Committed directories of `results/` that have no run files, and why.
-const WITHOUT_RUN_FILES: [(&str, &str); 2] = [
+const WITHOUT_RUN_FILES: [(&str, &str); 1] = [
     // Not a sweep: `mirl table1 --data D` writes it from the recorded LLM files
     // (tests/language.rs checks that command).
     ("table1", "written by mirl table1, not a sweep"),
-    // Made before the output-bias fix and before run files were committed (README, "Results
-    // after the output-bias fix"); to be rerun (issue #29, item 1).
-    ("rq2", "predates committed run files; rerun pending"),
 ];
 
 /// The files under `dir`, relative to it, skipping `skip` (top-level names).

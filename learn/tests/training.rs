@@ -574,6 +574,14 @@ fn eval_every_logs_learning_curves() {
     assert!((curves[4].3 - out.reports[0].overall.win_rate).abs() < 1e-12);
     let spread = out.reports[0].overall.cost_spread.expect("a cost spread");
     assert!((curves[4].4 - spread).abs() < 1e-12);
+    // Measuring the curve changes nothing of the run: without it the reports are the same, to
+    // the bit (so a scenario may add `eval_every` without changing its numbers).
+    s.eval_every = 0;
+    let plain = Learner::new(data, &method, &HashEncoder, &split, s)
+        .unwrap()
+        .run(&mut Recorder(vec![]))
+        .unwrap();
+    assert_eq!(format!("{:?}", plain.reports), format!("{:?}", out.reports));
 }
 
 /// A longer run begins as the shorter one: nothing in the first epochs depends on how many

@@ -16,6 +16,9 @@
 //! - **Table I F1**: the release's recorded masks are one round, compared with one round's 90%
 //!   spread about the paper's mean of 5 rounds ([`table1_bands`]): *confirmed* inside it,
 //!   *contradicted* outside.
+//! - **Families** (Fig. 3's 12 cells, RQ2's 3 methods): each cell's ordering, its verdict
+//!   Holm-adjusted within the family ([`family_claims`]); one family row.
+//! - **"Up to"**: the largest cell, with a simultaneous (Bonferroni over Fieller) interval.
 //! - Anything whose results are not committed, or have too few matched seeds, is *not
 //!   measured*, with what is missing.
 
@@ -491,14 +494,40 @@ fn fig3_cells(t: Option<&LongTable>) -> Vec<FamilyCell> {
 }
 
 /// Fig. 3 as the paper states it: one family, "Masked IRL above LC-RL at every density, train
-/// and test, oracle and LLM masks". Each of its 12 cells is a paired ordering whose verdict is
-/// Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above" survives,
-/// contradicted when "below" does); the family is confirmed when every cell is, contradicted
-/// when one is. Then "up to 15%": the largest cell's relative change.
+/// and test, oracle and LLM masks" ([`family_claims`]), then "up to 15%": the largest cell's
+/// relative change.
 fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    let paper =
-        "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks";
     let cells = fig3_cells(t);
+    out.extend(family_claims(
+        &cells,
+        Family {
+            section: "RQ1",
+            paper: "Fig. 3: Masked IRL above LC-RL at every density, train and test, oracle and LLM masks",
+            source: PROTOCOL,
+            claim: "The family: Masked IRL above LC-RL in every one of the cells above",
+        },
+    ));
+    out.push(up_to(&cells, 0.15));
+}
+
+/// A claim the paper states of several cells at once ("for all methods", "at every density").
+struct Family {
+    /// The paper's section.
+    section: &'static str,
+    /// The paper's words, shown on every row.
+    paper: &'static str,
+    /// The results directory its cells are read from.
+    source: &'static str,
+    /// The family row's claim.
+    claim: &'static str,
+}
+
+/// A family claim judged as the paper states it: each cell is a paired ordering whose verdict
+/// is Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above"
+/// survives, contradicted when "below" does), then one family row, confirmed when every cell
+/// is and contradicted when one is. No cell is judged until every cell is measured.
+fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
+    let mut out = Vec::new();
     let measured = cells.iter().all(|(_, p)| p.is_some());
     let diffs: Vec<Vec<f64>> = cells
         .iter()
@@ -526,7 +555,7 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     let mut verdicts = Vec::new();
     for (k, (claim, pair)) in cells.iter().enumerate() {
         let (value, verdict) = match pair {
-            None => missing(&format!("{PROTOCOL}: this cell on 2 matched seeds")),
+            None => missing(&format!("{}: this cell on 2 matched seeds", family.source)),
             Some(_) if !measured => (
                 "not judged until every cell of the family is measured".into(),
                 Verdict::NotMeasured,
@@ -553,18 +582,19 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         };
         verdicts.push(verdict);
         out.push(Claim {
-            section: "RQ1",
+            section: family.section,
             claim: claim.clone(),
-            paper: paper.into(),
+            paper: family.paper.into(),
             value,
             verdict,
-            source: PROTOCOL.into(),
+            source: family.source.into(),
         });
     }
     let count = |v: Verdict| verdicts.iter().filter(|x| **x == v).count();
     let (value, verdict) = if !measured {
         missing(&format!(
-            "{PROTOCOL}: {} of the {m} cells",
+            "{}: {} of the {m} cells",
+            family.source,
             cells.iter().filter(|(_, p)| p.is_none()).count()
         ))
     } else {
@@ -586,14 +616,14 @@ fn rq1_orderings(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         )
     };
     out.push(Claim {
-        section: "RQ1",
-        claim: "The family: Masked IRL above LC-RL in every one of the cells above".into(),
-        paper: paper.into(),
+        section: family.section,
+        claim: family.claim.into(),
+        paper: family.paper.into(),
         value,
         verdict,
-        source: PROTOCOL.into(),
+        source: family.source.into(),
     });
-    out.push(up_to(&cells, 0.15));
+    out
 }
 
 /// "Outperforms ... by up to 15%": the largest of the cells' relative changes (Masked IRL over
@@ -809,36 +839,42 @@ fn rq1_llm_gap(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     }
 }
 
+/// RQ2 as the paper states it: "using disambiguated language improves performance for all
+/// methods", one family of the three methods' paired DI-minus-AI cells ([`family_claims`]),
+/// then the 21.4% of Masked IRL (LLM) with DI over LC-RL with AI.
 fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     let test = "finetuned";
     let cell = |method, instructions| Cell {
         instructions,
         ..Cell::new(method, RQ1_DEMOS, test)
     };
-    for method in ["lcrl", "explicit-llm", "masked-llm"] {
-        let (value, verdict) = match t {
-            None => missing("rq2"),
-            Some(t) => {
+    let cells: Vec<FamilyCell> = ["lcrl", "explicit-llm", "masked-llm"]
+        .into_iter()
+        .map(|method| {
+            let claim = format!(
+                "{}: disambiguated above ambiguous instructions, test after fine-tuning",
+                paper_name(method)
+            );
+            let pair = t.and_then(|t| {
                 let (a, b) = t.paired(
                     cell(method, "disambiguated"),
                     cell(method, "ambiguous"),
                     Metric::WinRate,
                 );
-                ordering_value(&a, &b, &format!("{method} AI and DI on 2 matched seeds"))
-            }
-        };
-        out.push(Claim {
+                (a.len() >= 2).then_some((a, b))
+            });
+            (claim, pair)
+        })
+        .collect();
+    out.extend(family_claims(
+        &cells,
+        Family {
             section: "RQ2",
-            claim: format!(
-                "{}: disambiguated above ambiguous instructions, test after fine-tuning",
-                paper_name(method)
-            ),
-            paper: "\"On test preferences, using disambiguated language improves performance for all methods\"".into(),
-            value,
-            verdict,
-            source: "rq2".into(),
-        });
-    }
+            paper: "\"On test preferences, using disambiguated language improves performance for all methods\"",
+            source: "rq2",
+            claim: "The family: disambiguated above ambiguous instructions for every method above",
+        },
+    ));
     let (value, verdict) = match t {
         None => missing("rq2"),
         Some(t) => {
@@ -1184,6 +1220,11 @@ pub fn markdown(
          *consistent but imprecise*: contains it and misses the target; *contradicted*: excludes it, with the side.\n\
          - **Table I F1**: the release's recorded masks are one round, compared with one round's 90% spread about the paper's mean of 5 rounds, t(0.95, 4) × SE × sqrt(6) \
          reading the paper's ± as standard errors (its words; the SD reading's band is shown too): *confirmed* inside, *contradicted* outside.\n\
+         - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods): each cell's ordering with its verdict Holm-adjusted \
+         within the family (one-sided paired t tests at 0.05, \"above\" and \"below\" each adjusted): *confirmed* when \"above\" survives, *contradicted* \
+         when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive.\n\
+         - **\"Up to\"**: the largest cell, with an interval for the largest true value from every cell's Fieller interval at the simultaneous level \
+         1 - 0.10 / cells (Bonferroni); judged as a number.\n\
          - Results not committed, or too few matched seeds: *not measured at this scale*, naming what is missing.\n\n",
     );
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
@@ -1681,6 +1722,48 @@ mod tests {
             c[12]
                 .value
                 .starts_with("11 of 12 cells confirmed, 0 contradicted, 1 inconclusive")
+        );
+    }
+
+    #[test]
+    fn a_family_cell_significant_alone_is_not_confirmed_after_holm() {
+        // Three cells (as RQ2's three methods): one far above (p ~ 1e-4), two with a one-sided
+        // raw p of about 0.040 (t = 2.33 on 4 df). Holm: 0.040 x 2 = 0.08 > 0.05, so neither
+        // survives, and the family is inconclusive, although each is "above" on its own.
+        let base = vec![0.5; 5];
+        let with = |d: [f64; 5]| -> Vec<f64> { d.iter().map(|x| 0.5 + x).collect() };
+        let weak = [0.0, 0.03, 0.05, 0.0, 0.04];
+        let d: Vec<f64> = weak.to_vec();
+        let raw = p_above(&d).unwrap();
+        assert!((0.03..0.05).contains(&raw), "raw p {raw}");
+        let cells: Vec<FamilyCell> = vec![
+            (
+                "strong".into(),
+                Some((with([0.10, 0.11, 0.10, 0.12, 0.11]), base.clone())),
+            ),
+            ("weak 1".into(), Some((with(weak), base.clone()))),
+            ("weak 2".into(), Some((with(weak), base.clone()))),
+        ];
+        let family = || Family {
+            section: "RQ2",
+            paper: "all methods",
+            source: "rq2",
+            claim: "the family",
+        };
+        let c = family_claims(&cells, family());
+        assert_eq!(c.len(), 4, "3 cells and the family");
+        assert_eq!(c[0].verdict, Verdict::Confirmed, "{}", c[0].value);
+        assert_eq!(c[1].verdict, Verdict::Inconclusive, "{}", c[1].value);
+        assert_eq!(c[2].verdict, Verdict::Inconclusive, "{}", c[2].value);
+        assert!(c[1].value.contains("p 0.080 above"), "{}", c[1].value);
+        assert_eq!(c[3].verdict, Verdict::Inconclusive, "{}", c[3].value);
+        // A cell not measured leaves every cell unjudged and the family not measured.
+        let mut partial = cells.clone();
+        partial[2].1 = None;
+        let c = family_claims(&partial, family());
+        assert!(
+            c.iter().all(|c| c.verdict == Verdict::NotMeasured),
+            "{c:#?}"
         );
     }
 
