@@ -2,7 +2,7 @@
 //! resuming after a kill, corrupt result files, bad input.
 
 mod common;
-use common::{fails, mirl, ok, s, sweep};
+use common::{TINY_DATASET, fails, mirl, ok, s, sweep};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -17,17 +17,7 @@ fn tiny_scenario(dir: &Path, epochs: usize) -> std::path::PathBuf {
             r#"name = "tiny"
 seed = 5
 
-[dataset]
-configs = 4
-pairs_per_config = 5
-trajectories_per_pair = 5
-validation_fraction = 0.2
-test_configs = 2
-test_pairs_per_config = 5
-
-[dataset.demonstrations]
-per_preference = 2
-
+{TINY_DATASET}
 [training]
 encoder = "hash"
 preference_split = "seeded"

@@ -1,7 +1,7 @@
 //! End-to-end tests of `mirl train` and `mirl eval`.
 
 mod common;
-use common::{fails, mirl, ok, s, smoke_data};
+use common::{TINY_DATASET, fails, mirl, ok, s, smoke_data};
 use mirl_lang::encoder::{EmbeddingTable, LanguageEncoder};
 use std::path::Path;
 
@@ -339,17 +339,7 @@ fn train_trains_exactly_the_run_the_sweep_trains() {
                 r#"name = "{name}"
 seed = 5
 
-[dataset]
-configs = 4
-pairs_per_config = 5
-trajectories_per_pair = 5
-validation_fraction = 0.2
-test_configs = 2
-test_pairs_per_config = 5
-
-[dataset.demonstrations]
-per_preference = 2
-
+{TINY_DATASET}
 [training]
 encoder = "hash"
 preference_split = "listed"

@@ -26,7 +26,7 @@ use crate::analysis::efficiency::{self, COVERAGE, DataFactor};
 use crate::analysis::report::{number_column, string_column};
 use crate::analysis::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
 use crate::records::labels::{DENSITIES, paper_name, phase_description};
-use crate::records::results::load_results;
+use crate::records::results::{RunResult, load_results};
 use anyhow::{Context, Result, bail};
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -714,6 +714,16 @@ pub fn factor_bounds((lo, hi): (DataFactor, DataFactor)) -> (f64, f64) {
     (lo, hi)
 }
 
+/// The run files of a committed results directory; an unreadable one is an error naming it (a
+/// committed directory has none).
+fn committed_runs(dir: &Path) -> Result<Vec<RunResult>> {
+    let (runs, bad) = load_results(dir)?;
+    if let Some((p, why)) = bad.first() {
+        bail!("{}: {why}", p.display());
+    }
+    Ok(runs)
+}
+
 /// Seeds a data factor's verdict needs.
 const MIN_FACTOR_SEEDS: usize = 3;
 
@@ -721,11 +731,7 @@ const MIN_FACTOR_SEEDS: usize = 3;
 /// labelled with the pretraining epochs those runs trained for.
 fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
     let runs = if dir.join("runs").is_dir() {
-        let (runs, bad) = load_results(dir)?;
-        if let Some((p, why)) = bad.first() {
-            bail!("{}: {why}", p.display());
-        }
-        runs
+        committed_runs(dir)?
     } else {
         Vec::new()
     };
@@ -1336,10 +1342,7 @@ pub fn directory_provenance(dir: &Path) -> Result<String> {
             "not committed".into()
         });
     }
-    let (runs, bad) = load_results(dir)?;
-    if let Some((p, why)) = bad.first() {
-        bail!("{}: {why}", p.display());
-    }
+    let runs = committed_runs(dir)?;
     let mut versions: Vec<String> = runs.iter().map(|r| r.learner_version()).collect();
     versions.sort();
     versions.dedup();

@@ -240,8 +240,11 @@ pub fn improvements(groups: &[MethodRuns]) -> Vec<Improvement> {
 }
 
 /// `tables/profiles` (a row per method x phase x threshold) and `tables/improvement` (a row per
-/// comparison); `None` when no run qualifies.
-pub fn tables(groups: &[MethodRuns]) -> Result<Option<(DataFrame, DataFrame)>> {
+/// comparison of `imp`, the [`improvements`] of `groups`); `None` when no run qualifies.
+pub fn tables(
+    groups: &[MethodRuns],
+    imp: &[Improvement],
+) -> Result<Option<(DataFrame, DataFrame)>> {
     if groups.is_empty() {
         return Ok(None);
     }
@@ -272,7 +275,6 @@ pub fn tables(groups: &[MethodRuns]) -> Result<Option<(DataFrame, DataFrame)>> {
         "share_hi" => hi,
         "seeds" => seeds,
     )?;
-    let imp = improvements(groups);
     let improvement = df!(
         "phase" => imp.iter().map(|i| i.phase.clone()).collect::<Vec<_>>(),
         "demos" => imp.iter().map(|i| i.demos).collect::<Vec<_>>(),
@@ -286,9 +288,8 @@ pub fn tables(groups: &[MethodRuns]) -> Result<Option<(DataFrame, DataFrame)>> {
     Ok(Some((profiles, improvement)))
 }
 
-/// The section of `summary.md` (empty when no run qualifies).
-pub fn markdown(groups: &[MethodRuns]) -> String {
-    let imp = improvements(groups);
+/// The section of `summary.md` from the [`improvements`] `imp` (empty when there is none).
+pub fn markdown(imp: &[Improvement]) -> String {
     if imp.is_empty() {
         return String::new();
     }
@@ -309,7 +310,7 @@ pub fn markdown(groups: &[MethodRuns]) -> String {
         "| phase | demos | method | over | P(method above) | {:.0}% interval | seeds |\n|---|---|---|---|---|---|---|",
         100.0 * COVERAGE
     );
-    for i in &imp {
+    for i in imp {
         let iv = i
             .interval
             .map_or("-".to_string(), |(lo, hi)| format!("[{lo:.3}, {hi:.3}]"));

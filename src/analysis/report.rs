@@ -292,7 +292,7 @@ fn markdown(
     results: &[RunResult],
     unreadable: &[(std::path::PathBuf, String)],
     efficiency: &SampleEfficiency,
-    reliability: &[crate::analysis::reliability::MethodRuns],
+    improvements: &[crate::analysis::reliability::Improvement],
 ) -> String {
     let mut md = String::new();
     let finished: HashSet<&str> = results.iter().map(|r| r.id.as_str()).collect();
@@ -394,7 +394,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     }
     md.push_str(&efficiency::markdown(efficiency));
     md.push_str(&crate::analysis::curves::markdown(results));
-    md.push_str(&crate::analysis::reliability::markdown(reliability));
+    md.push_str(&crate::analysis::reliability::markdown(improvements));
     let skipped: BTreeMap<(String, String), usize> = planned
         .iter()
         .filter_map(|p| {
@@ -519,8 +519,9 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         write_frame(&mut curves, &tables.join("curves"))?;
     }
     let reliability = crate::analysis::reliability::method_runs(&runs);
+    let improvements = crate::analysis::reliability::improvements(&reliability);
     if let Some((mut profiles, mut improvement)) =
-        crate::analysis::reliability::tables(&reliability)?
+        crate::analysis::reliability::tables(&reliability, &improvements)?
     {
         write_frame(&mut profiles, &tables.join("profiles"))?;
         write_frame(&mut improvement, &tables.join("improvement"))?;
@@ -533,7 +534,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         &runs,
         &unreadable,
         &sample_efficiency,
-        &reliability,
+        &improvements,
     );
     mirl_learn::write_atomically(&results.join("summary.md"), md.as_bytes())?;
     figures::fig3(&rows, &results.join("figures"))?;

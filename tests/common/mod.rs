@@ -5,6 +5,20 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// The `[dataset]` sections of the tiny test scenarios: 4 configurations of 5 pairs of 5
+/// trajectories, 2 test configurations, 2 demonstrations per preference.
+pub const TINY_DATASET: &str = "[dataset]
+configs = 4
+pairs_per_config = 5
+trajectories_per_pair = 5
+validation_fraction = 0.2
+test_configs = 2
+test_pairs_per_config = 5
+
+[dataset.demonstrations]
+per_preference = 2
+";
+
 /// Runs the `mirl` binary from the repository root.
 pub fn mirl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mirl"))
