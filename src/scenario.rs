@@ -168,6 +168,11 @@ pub struct SweepSection {
     /// Per-method demonstration counts that replace `demos` for the methods named (e.g.
     /// `{ "masked-llm" = [1, 5, 10, 50] }`); every method named must be in `methods`.
     pub demos_by_method: std::collections::BTreeMap<String, Vec<usize>>,
+    /// Per-count training seeds that replace `seeds` for the runs at the counts named (e.g.
+    /// `{ "10" = [12345, 23451, 34512, 45123, 51234, 56789] }`: more seeds at 10 demonstrations
+    /// only); every count named must be one some method runs at.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub seeds_by_demos: std::collections::BTreeMap<String, Vec<u64>>,
     /// Weights of the masking loss; only methods with the implicit mask vary with it.
     pub lambdas: Vec<f32>,
     /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
@@ -197,6 +202,59 @@ impl MaskNoise {
     }
 }
 
+impl SweepSection {
+    /// The demonstration counts `method` runs at: its `demos_by_method` entry, else `demos`,
+    /// else `default` (the training section's count).
+    pub fn demos_for(&self, method: &str, default: usize) -> Vec<usize> {
+        match self.demos_by_method.get(method) {
+            Some(counts) => counts.clone(),
+            None if self.demos.is_empty() => vec![default],
+            None => self.demos.clone(),
+        }
+    }
+
+    /// Every demonstration count some method runs at.
+    pub fn all_demos(&self, default: usize) -> Vec<usize> {
+        let mut all: Vec<usize> = Vec::new();
+        for m in &self.methods {
+            for d in self.demos_for(m, default) {
+                if !all.contains(&d) {
+                    all.push(d);
+                }
+            }
+        }
+        all
+    }
+
+    /// The seeds the runs at `demos` demonstrations train with: its `seeds_by_demos` entry,
+    /// else `seeds`, else `default` (the training section's seed).
+    pub fn seeds_for(&self, demos: usize, default: u64) -> Vec<u64> {
+        match self.seeds_by_demos.get(&demos.to_string()) {
+            Some(seeds) => seeds.clone(),
+            None if self.seeds.is_empty() => vec![default],
+            None => self.seeds.clone(),
+        }
+    }
+
+    /// Every seed of the sweep, in the order the plan visits them: `seeds` (or `default`), then
+    /// the further seeds of `seeds_by_demos` in the order they are listed.
+    pub fn all_seeds(&self, default: u64) -> Vec<u64> {
+        let mut all = if self.seeds.is_empty() {
+            vec![default]
+        } else {
+            self.seeds.clone()
+        };
+        for seeds in self.seeds_by_demos.values() {
+            for s in seeds {
+                if !all.contains(s) {
+                    all.push(*s);
+                }
+            }
+        }
+        all
+    }
+}
+
 impl Default for SweepSection {
     fn default() -> Self {
         SweepSection {
@@ -207,6 +265,7 @@ impl Default for SweepSection {
             seeds: Vec::new(),
             demos: Vec::new(),
             demos_by_method: std::collections::BTreeMap::new(),
+            seeds_by_demos: std::collections::BTreeMap::new(),
             lambdas: Vec::new(),
             mask_noise: Vec::new(),
             instructions: Vec::new(),
@@ -516,6 +575,36 @@ impl Scenario {
                 return Err(bad(
                     &format!("sweep.demos_by_method.{m}[{i}]"),
                     "must be at least 1".into(),
+                ));
+            }
+        }
+        for (count, seeds) in &w.seeds_by_demos {
+            let key = format!("sweep.seeds_by_demos.{count}");
+            let d = match count.parse::<usize>() {
+                Ok(d) if d > 0 => d,
+                _ => {
+                    return Err(bad(
+                        &key,
+                        format!("{count:?} is not a demonstration count (an integer >= 1)"),
+                    ));
+                }
+            };
+            if !w
+                .all_demos(scenario.training.settings.demos_per_preference)
+                .contains(&d)
+            {
+                return Err(bad(
+                    &key,
+                    format!("no method runs at {d} demonstrations (sweep.demos, demos_by_method)"),
+                ));
+            }
+            if seeds.is_empty() {
+                return Err(bad(&key, "must list at least one seed".into()));
+            }
+            if let Some(i) = (1..seeds.len()).find(|&i| seeds[..i].contains(&seeds[i])) {
+                return Err(bad(
+                    &format!("{key}[{i}]"),
+                    format!("seed {} is listed twice", seeds[i]),
                 ));
             }
         }

@@ -29,16 +29,8 @@ use std::time::Instant;
 pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<PlannedRun>> {
     let t = &scenario.training;
     let w = &scenario.sweep;
-    let seeds = if w.seeds.is_empty() {
-        vec![t.settings.seed]
-    } else {
-        w.seeds.clone()
-    };
-    let demos = if w.demos.is_empty() {
-        vec![t.settings.demos_per_preference]
-    } else {
-        w.demos.clone()
-    };
+    // Seeds outside, counts inside: a sweep without `seeds_by_demos` plans as it always has.
+    let seeds = w.all_seeds(t.settings.seed);
     let lambdas = if w.lambdas.is_empty() {
         vec![t.lambda]
     } else {
@@ -101,10 +93,13 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
             .iter()
             .map(|k| instruction_files(scenario, scenario_file, *k, llm))
             .collect::<Result<Vec<_>>>()?;
-        let method_demos = w.demos_by_method.get(method).unwrap_or(&demos);
+        let method_demos = w.demos_for(method, t.settings.demos_per_preference);
         for &seed in &seeds {
             let split = preference_split(scenario, seed)?;
-            for &d in method_demos {
+            for &d in method_demos
+                .iter()
+                .filter(|&&d| w.seeds_for(d, t.settings.seed).contains(&seed))
+            {
                 let kinds = &kinds;
                 let kind_files = &kind_files;
                 for (&lambda, &mask_noise, (&kind, files)) in method_lambdas.iter().flat_map(|l| {
@@ -189,6 +184,7 @@ pub fn single_run(
     one.sweep.seeds = vec![choice.seed.unwrap_or(t.settings.seed)];
     one.sweep.demos = vec![choice.demos.unwrap_or(t.settings.demos_per_preference)];
     one.sweep.demos_by_method.clear();
+    one.sweep.seeds_by_demos.clear();
     one.sweep.lambdas = vec![choice.lambda.unwrap_or(t.lambda)];
     one.sweep.instructions = vec![choice.instructions.unwrap_or(t.instructions)];
     one.sweep.mask_noise = choice.mask_noise.into_iter().collect();
@@ -620,6 +616,53 @@ mod tests {
             llm_demos.into_iter().collect::<Vec<_>>(),
             vec![1, 5, 10, 50]
         );
+    }
+
+    #[test]
+    fn seeds_by_demos_adds_seeds_at_one_count_and_keeps_the_other_ids() {
+        let methods = "methods = ['lcrl', 'masked-oracle']\nseeds = [1, 2]\ndemos = [3, 10]\n";
+        let plain = plan(&scenario(methods), None).unwrap();
+        let more = plan(
+            &scenario(&format!(
+                "{methods}[sweep.seeds_by_demos]\n10 = [1, 2, 7, 8]\n"
+            )),
+            None,
+        )
+        .unwrap();
+        assert_eq!(plain.len(), 2 * 2 * 2);
+        // Each method: 2 seeds at 3 demonstrations, 4 at 10.
+        assert_eq!(more.len(), 2 * (2 + 4));
+        // The runs of the old seeds come first, in the old order, with the old ids.
+        let old: Vec<&str> = plain.iter().map(|r| r.id.as_str()).collect();
+        let kept: Vec<&str> = more
+            .iter()
+            .map(|r| r.id.as_str())
+            .filter(|id| old.contains(id))
+            .collect();
+        assert_eq!(kept, old);
+        for r in &more {
+            let seeds: &[u64] = if r.spec.demos() == 10 {
+                &[1, 2, 7, 8]
+            } else {
+                &[1, 2]
+            };
+            assert!(seeds.contains(&r.spec.seed()), "{}", r.spec.describe());
+        }
+        // A count that no method runs at, a key that is not a count, a repeated seed: named.
+        for (table, key) in [
+            ("5 = [1]", "sweep.seeds_by_demos.5"),
+            ("ten = [1]", "sweep.seeds_by_demos.ten"),
+            ("10 = []", "sweep.seeds_by_demos.10"),
+            ("10 = [1, 2, 1]", "sweep.seeds_by_demos.10[2]"),
+        ] {
+            let text = format!(
+                "name = 'x'\nseed = 1\n[sweep]\n{methods}[sweep.seeds_by_demos]\n{table}\n"
+            );
+            let e = Scenario::parse(&text, Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("s.toml"), "{table}: {e}");
+        }
     }
 
     fn scenario(sweep: &str) -> Scenario {
