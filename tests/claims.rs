@@ -40,6 +40,21 @@ fn the_committed_claims_table_is_regenerated_from_the_committed_results() {
         "lowest reward variance",
         "-59.4%",
         "-44.8%",
+        // The results section's statements without digits (issue #36).
+        "matches or outperforms the language-conditioned baseline",
+        "larger area under the win rate curve",
+        "Both explicit masking and Masked IRL outperform LC-RL when oracle masks are provided",
+        "stable gains over LC-RL",
+        "significantly outperform LC-RL on train preferences",
+        "Masked IRL using disambiguated instructions show the highest performance",
+        "Precision of the LLM's state masks from clear instructions",
+        "Recall of the LLM's state masks from ambiguous instructions",
+        "16.9% higher F1",
+        "76.4%",
+        "1.12",
+        "significantly lower reward variance compared to LC-RL and Explicit Mask",
+        "lower win rates on optimized trajectories than baselines",
+        "up to 4.7 times fewer demonstrations",
     ] {
         assert!(fresh.contains(needle), "no claim {needle:?}");
     }
@@ -75,7 +90,7 @@ fn bad_results_are_named_by_file_and_row() {
     let stdout = ok(&claims());
     assert!(
         stdout.contains(
-            "34 claims: 0 confirmed, 0 consistent but imprecise, 0 contradicted, 0 inconclusive, 34 not measured at this scale."
+            "52 claims: 0 confirmed, 0 consistent but imprecise, 0 contradicted, 0 inconclusive, 52 not measured at this scale."
         ),
         "{stdout}"
     );

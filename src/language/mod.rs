@@ -238,6 +238,9 @@ pub struct DisambiguationRow {
     pub accuracy_se: Option<f64>,
     /// Mean candidates per answered query.
     pub candidates_per_query: f64,
+    /// Standard deviation of the candidates per answered query, over the answered queries of
+    /// every round (none from fewer than two).
+    pub candidates_sd: Option<f64>,
     /// Rounds.
     pub rounds: usize,
     /// Queries without a valid answer.
@@ -294,7 +297,8 @@ fn disambiguation_rows(source: &str, answers: &Answers) -> Vec<DisambiguationRow
         Some(InstructionStyle::OmitExpression),
     ] {
         let mut accuracies = Vec::new();
-        let (mut candidates, mut answered, mut failures, mut queries) = (0, 0, 0, 0);
+        let (mut failures, mut queries) = (0, 0);
+        let mut counts: Vec<f64> = Vec::new();
         for round in answers {
             let of_style: Vec<_> = round
                 .iter()
@@ -311,10 +315,7 @@ fn disambiguation_rows(source: &str, answers: &Answers) -> Vec<DisambiguationRow
             accuracies.push(correct as f64 / of_style.len() as f64);
             for (_, _, c) in &of_style {
                 match c {
-                    Some(c) => {
-                        candidates += c.len();
-                        answered += 1;
-                    }
+                    Some(c) => counts.push(c.len() as f64),
                     None => failures += 1,
                 }
             }
@@ -329,7 +330,12 @@ fn disambiguation_rows(source: &str, answers: &Answers) -> Vec<DisambiguationRow
             queries,
             accuracy,
             accuracy_se,
-            candidates_per_query: candidates as f64 / answered.max(1) as f64,
+            candidates_per_query: if counts.is_empty() {
+                0.0
+            } else {
+                crate::analysis::stats::mean(&counts)
+            },
+            candidates_sd: (counts.len() >= 2).then(|| crate::analysis::stats::std_dev(&counts)),
             rounds: accuracies.len(),
             failures,
         });

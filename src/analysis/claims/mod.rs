@@ -33,6 +33,9 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+mod statements;
+pub use statements::{NON_INFERIORITY_MARGIN, log_area, wilson};
+
 /// The verdict on one claim, in four levels (and "not measured" where the runs are missing).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Verdict {
@@ -262,6 +265,19 @@ impl LongTable {
             .collect()
     }
 
+    /// The demonstration counts `method` ran at (plain masks, clear instructions), ascending.
+    fn demo_counts(&self, method: &str) -> Vec<u64> {
+        let mut counts: Vec<u64> = self
+            .rows
+            .iter()
+            .filter(|r| r.method == method && r.instructions == "clear")
+            .map(|r| r.demos)
+            .collect();
+        counts.sort_unstable();
+        counts.dedup();
+        counts
+    }
+
     /// The two cells' per-seed values on their common seeds.
     fn paired(&self, a: Cell<'_>, b: Cell<'_>, metric: Metric) -> (Vec<f64>, Vec<f64>) {
         paired(&self.per_seed(a, metric), &self.per_seed(b, metric))
@@ -444,10 +460,35 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     rq1_factors(&root.join(PROTOCOL), PROTOCOL, &mut out)?;
     rq1_factors(&root.join(GRID), GRID, &mut out)?;
     rq1_llm_gap(table(GRID)?.as_ref(), &mut out);
-    rq2(table("rq2")?.as_ref(), &mut out);
-    table1(&root.join("table1/table1.json"), &mut out)?;
+    rq2(table(RQ2)?.as_ref(), &mut out);
+    let table1_rows = read_table1(&root.join("table1/table1.json"))?;
+    table1(table1_rows.as_ref(), &mut out);
     rq3(table("rq3")?.as_ref(), &mut out);
+    // The results section's statements without digits (after the numbered rows, which keep
+    // their numbers).
+    let factor_row = out
+        .iter()
+        .position(|c| c.claim.starts_with("Data factor of LC-RL") && c.source == PROTOCOL);
+    statements::rq1(table(PROTOCOL)?.as_ref(), table(GRID)?.as_ref(), &mut out);
+    statements::rq2(table(RQ2)?.as_ref(), RQ2, &mut out);
+    statements::table1_scores(table1_rows.as_ref(), &mut out);
+    statements::rq3(table("rq3")?.as_ref(), &mut out);
+    let conclusion =
+        statements::conclusion(factor_row.map(|i| &out[i]), factor_row.map_or(0, |i| i + 1));
+    out.push(conclusion);
     Ok(out)
+}
+
+/// `table1.json`, parsed; `None` when it is not committed.
+fn read_table1(path: &Path) -> Result<Option<serde_json::Value>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(Some(
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?,
+    ))
 }
 
 /// The results directory of RQ1 at the paper's protocol: Fig. 3 and the data-factor points at
@@ -455,6 +496,10 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
 const PROTOCOL: &str = "rq1-protocol";
 /// The demonstration grid at 300 pretraining epochs and 3 seeds (1 to 50 demonstrations).
 const GRID: &str = "rq1-demos";
+/// The results directory RQ2's rows read.
+const RQ2: &str = "rq2";
+/// Demonstrations per preference on the real robot (the recorded set).
+const RQ3_DEMOS: u64 = 24;
 
 const RQ1_DEMOS: u64 = 10;
 const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
@@ -877,12 +922,12 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         Family {
             section: "RQ2",
             paper: "\"On test preferences, using disambiguated language improves performance for all methods\"",
-            source: "rq2",
+            source: RQ2,
             claim: "The family: disambiguated above ambiguous instructions for every method above",
         },
     ));
     let (value, verdict) = match t {
-        None => missing("rq2"),
+        None => missing(RQ2),
         Some(t) => {
             let (a, b) = t.paired(
                 cell("masked-llm", "disambiguated"),
@@ -906,7 +951,7 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         paper: "\"21.4% higher average win rate than LC-RL trained with ambiguous instructions\"".into(),
         value,
         verdict,
-        source: "rq2".into(),
+        source: RQ2.into(),
     });
 }
 
@@ -923,14 +968,7 @@ pub fn table1_bands(pm: f64) -> (f64, f64) {
     (t * pm * (n + 1.0).sqrt(), t * pm * (1.0 + 1.0 / n).sqrt())
 }
 
-fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
-    let rows: Option<serde_json::Value> = if path.is_file() {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        Some(serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?)
-    } else {
-        None
-    };
+fn table1(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
     for (instructions, source, f1, se) in [
         ("clear", "recorded GPT-4o (release)", 0.882, 0.010),
         (
@@ -942,7 +980,7 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
         ("ambiguous", "recorded GPT-4o (release)", 0.670, 0.005),
     ] {
         let want = format!("{instructions}, RQ2 preferences");
-        let found = rows.as_ref().and_then(|v| {
+        let found = rows.and_then(|v| {
             v["masks"].as_array()?.iter().find(|r| {
                 r["source"].as_str() == Some(source) && r["instructions"].as_str() == Some(&want)
             })
@@ -959,7 +997,7 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
             Some((ours, precision, recall, masks)) => {
                 // The same source's masks of every preference, where the table has them (the
                 // paper's set is RQ2's preferences; clear instructions exist for all 242).
-                let all = rows.as_ref().and_then(|v| {
+                let all = rows.and_then(|v| {
                     v["masks"].as_array()?.iter().find_map(|r| {
                         (r["source"].as_str() == Some(source)
                             && r["instructions"].as_str()
@@ -996,11 +1034,9 @@ fn table1(path: &Path, out: &mut Vec<Claim>) -> Result<()> {
             source: "table1".into(),
         });
     }
-    Ok(())
 }
 
 fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    const DEMOS: u64 = 24;
     let phase = "zero_shot";
     let baselines = ["lcrl", "explicit-oracle", "explicit-llm"];
     for masked in ["masked-oracle", "masked-llm"] {
@@ -1011,11 +1047,11 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
             let (value, verdict) = match t {
                 None => missing("rq3"),
                 Some(t) => {
-                    let mine = t.per_seed(Cell::new(masked, DEMOS, phase), metric);
+                    let mine = t.per_seed(Cell::new(masked, RQ3_DEMOS, phase), metric);
                     let tests: Vec<(String, Option<Ordering>)> = baselines
                         .iter()
                         .map(|b| {
-                            let theirs = t.per_seed(Cell::new(b, DEMOS, phase), metric);
+                            let theirs = t.per_seed(Cell::new(b, RQ3_DEMOS, phase), metric);
                             let (a, c) = paired(&mine, &theirs);
                             let o = if higher {
                                 ordering(&a, &c)
@@ -1068,8 +1104,8 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
             None => missing("rq3"),
             Some(t) => {
                 let (a, b) = t.paired(
-                    Cell::new(masked, DEMOS, phase),
-                    Cell::new("lcrl", DEMOS, phase),
+                    Cell::new(masked, RQ3_DEMOS, phase),
+                    Cell::new("lcrl", RQ3_DEMOS, phase),
                     Metric::Regret,
                 );
                 match relative_change(&a, &b) {
@@ -1213,7 +1249,7 @@ pub fn markdown(
     cup_misses: Option<(u64, u64)>,
 ) -> String {
     let mut md = String::from("# The paper's claims, checked\n\n");
-    md.push_str(
+    md.push_str(&format!(
         "Written by `mirl claims` from the committed results (`results/`); a test regenerates it and fails when it differs. \
          Values are over seeds, paired where the seeds match (every run of a comparison shares its seeds).\n\n\
          Rules, in four levels (each level's count is in the last line):\n\
@@ -1229,10 +1265,18 @@ pub fn markdown(
          - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods): each cell's ordering with its verdict Holm-adjusted \
          within the family (one-sided paired t tests at 0.05, \"above\" and \"below\" each adjusted): *confirmed* when \"above\" survives, *contradicted* \
          when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive.\n\
+         - **Families in one row** (the results section's statements without digits, rows after the numbered claims): the same Holm rule within the row, \
+         each cell's mean difference and adjusted p above / below shown in the row. *Non-inferiority* (\"matches or outperforms\"): the cell's difference plus the \
+         margin of {NON_INFERIORITY_MARGIN} win rate (fixed before the 10-seed runs) is tested instead: *confirmed* when it is above -{NON_INFERIORITY_MARGIN}, \
+         *contradicted* when below. Area under the demonstration curve: per seed the trapezoid area of the win rate against ln(demonstrations), \
+         divided by the range (a mean win rate), on the counts both methods ran at.\n\
+         - **Table I beyond F1**: precision and recall by the F1 band rule; the relative F1 of disambiguated over ambiguous with the two F1 bands combined on the log scale; \
+         instruction accuracy with its 90% Wilson interval over the round's queries; candidates per query with the 90% t interval over the answered queries; \
+         these three judged as numbers (precision target: half-width 5 points).\n\
          - **\"Up to\"**: the largest cell, with an interval for the largest true value from every cell's Fieller interval at the simultaneous level \
          1 - 0.10 / cells (Bonferroni); judged as a number.\n\
          - Results not committed, or too few matched seeds: *not measured at this scale*, naming what is missing.\n\n",
-    );
+    ));
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
     for (i, c) in claims.iter().enumerate() {
         let from = match provenance.get(&c.source) {
@@ -1899,7 +1943,7 @@ mod tests {
             )
             .unwrap();
             let mut out = Vec::new();
-            table1(&path, &mut out).unwrap();
+            table1(read_table1(&path).unwrap().as_ref(), &mut out);
             out.remove(0)
         };
         let inside = row(0.930);
