@@ -173,6 +173,11 @@ pub struct SweepSection {
     /// only); every count named must be one some method runs at.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub seeds_by_demos: std::collections::BTreeMap<String, Vec<u64>>,
+    /// Dataset seeds: one world (dataset, test set and demonstrations) per seed, each swept
+    /// into its own results subdirectory `dataset-<seed>/` with the scenario's `seed` replaced by
+    /// it. Empty: the one world of `seed`.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub dataset_seeds: Vec<u64>,
     /// Weights of the masking loss; only methods with the implicit mask vary with it.
     pub lambdas: Vec<f32>,
     /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
@@ -255,6 +260,32 @@ impl SweepSection {
     }
 }
 
+impl Scenario {
+    /// The worlds the scenario sweeps: with `sweep.dataset_seeds`, per seed the scenario with
+    /// that `seed` (and no `dataset_seeds`) and its results subdirectory `dataset-<seed>`;
+    /// otherwise the scenario itself and no subdirectory.
+    pub fn worlds(&self) -> Vec<(Scenario, Option<String>)> {
+        if self.sweep.dataset_seeds.is_empty() {
+            return vec![(self.clone(), None)];
+        }
+        self.sweep
+            .dataset_seeds
+            .iter()
+            .map(|&seed| {
+                let mut world = self.clone();
+                world.seed = seed;
+                world.sweep.dataset_seeds.clear();
+                (world, Some(world_dir(seed)))
+            })
+            .collect()
+    }
+}
+
+/// The results subdirectory of the world of dataset seed `seed`.
+pub fn world_dir(seed: u64) -> String {
+    format!("dataset-{seed}")
+}
+
 impl Default for SweepSection {
     fn default() -> Self {
         SweepSection {
@@ -266,6 +297,7 @@ impl Default for SweepSection {
             demos: Vec::new(),
             demos_by_method: std::collections::BTreeMap::new(),
             seeds_by_demos: std::collections::BTreeMap::new(),
+            dataset_seeds: Vec::new(),
             lambdas: Vec::new(),
             mask_noise: Vec::new(),
             instructions: Vec::new(),
@@ -607,6 +639,20 @@ impl Scenario {
                     format!("seed {} is listed twice", seeds[i]),
                 ));
             }
+        }
+        if let Some(i) =
+            (1..w.dataset_seeds.len()).find(|&i| w.dataset_seeds[..i].contains(&w.dataset_seeds[i]))
+        {
+            return Err(bad(
+                &format!("sweep.dataset_seeds[{i}]"),
+                format!("seed {} is listed twice", w.dataset_seeds[i]),
+            ));
+        }
+        if !w.dataset_seeds.is_empty() && scenario.import.is_some() {
+            return Err(bad(
+                "sweep.dataset_seeds",
+                "an imported dataset has no seed to vary: remove [import] or dataset_seeds".into(),
+            ));
         }
         if let Some(i) = w.lambdas.iter().position(|l| !(l.is_finite() && *l >= 0.0)) {
             return Err(bad(

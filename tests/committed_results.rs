@@ -14,32 +14,48 @@ const WITHOUT_RUN_FILES: [(&str, &str); 1] = [
     ("table1", "written by mirl table1, not a sweep"),
 ];
 
-/// The files under `dir`, relative to it, skipping `skip` (top-level names).
-fn files(dir: &Path, skip: &[&str]) -> BTreeSet<PathBuf> {
-    fn walk(root: &Path, dir: &Path, out: &mut BTreeSet<PathBuf>) {
+/// The files under `dir`, relative to it, skipping those under the relative paths `skip`.
+fn files(dir: &Path, skip: &[PathBuf]) -> BTreeSet<PathBuf> {
+    fn walk(root: &Path, dir: &Path, skip: &[PathBuf], out: &mut BTreeSet<PathBuf>) {
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
+            let rel = path.strip_prefix(root).unwrap().to_path_buf();
+            if skip.iter().any(|s| rel.starts_with(s)) {
+                continue;
+            }
             if path.is_dir() {
-                walk(root, &path, out);
+                walk(root, &path, skip, out);
             } else {
-                out.insert(path.strip_prefix(root).unwrap().to_path_buf());
+                out.insert(rel);
             }
         }
     }
     let mut out = BTreeSet::new();
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_name().unwrap().to_str().unwrap().to_string();
-        if skip.contains(&name.as_str()) {
-            continue;
-        }
-        if path.is_dir() {
-            walk(dir, &path, &mut out);
-        } else {
-            out.insert(PathBuf::from(name));
+    walk(dir, dir, skip, &mut out);
+    out
+}
+
+/// The inputs of `mirl report` under a committed results directory, relative to it: the plan,
+/// the runs and (the gate's) baseline; for a directory of worlds, `worlds.json` and each world's
+/// plan and runs. The datasets (`data/`, ignored) are listed too, as no output.
+fn report_inputs(dir: &Path) -> Vec<PathBuf> {
+    let mut roots = vec![PathBuf::new()];
+    let worlds = dir.join("worlds.json");
+    let mut inputs = Vec::new();
+    if worlds.is_file() {
+        inputs.push(PathBuf::from("worlds.json"));
+        let listing: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&worlds).unwrap()).unwrap();
+        for w in listing["worlds"].as_array().unwrap() {
+            roots.push(PathBuf::from(w[1].as_str().unwrap()));
         }
     }
-    out
+    for root in roots {
+        for name in ["plan.json", "runs", "baseline.json", "data"] {
+            inputs.push(root.join(name));
+        }
+    }
+    inputs
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -67,7 +83,7 @@ fn every_committed_results_directory_regenerates_from_its_run_files() {
         }
         let name = dir.file_name().unwrap().to_str().unwrap().to_string();
         let listed = WITHOUT_RUN_FILES.iter().any(|(n, _)| *n == name);
-        if !dir.join("runs").is_dir() {
+        if !dir.join("runs").is_dir() && !dir.join("worlds.json").is_file() {
             assert!(
                 listed,
                 "results/{name} has no run files (runs/): commit them, or list it in \
@@ -79,17 +95,17 @@ fn every_committed_results_directory_regenerates_from_its_run_files() {
             !listed,
             "results/{name} has run files: take it off WITHOUT_RUN_FILES"
         );
-        // The inputs of `mirl report`: the plan, the runs and (the gate's) baseline; the dataset
-        // (data/, ignored) is not one.
-        let inputs = ["plan.json", "runs", "baseline.json", "data"];
+        let inputs = report_inputs(&dir);
         let copy = tmp.path().join(&name);
         std::fs::create_dir_all(&copy).unwrap();
-        for input in &inputs[..3] {
+        for input in inputs.iter().filter(|i| !i.ends_with("data")) {
             let from = dir.join(input);
+            let to = copy.join(input);
             if from.is_dir() {
-                copy_dir(&from, &copy.join(input));
+                copy_dir(&from, &to);
             } else if from.is_file() {
-                std::fs::copy(&from, copy.join(input)).unwrap();
+                std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+                std::fs::copy(&from, &to).unwrap();
             }
         }
         ok(&mirl(&["report", s(&copy)]));

@@ -918,3 +918,90 @@ fn learning_curves_are_kept_in_the_run_files_and_reported() {
         1 + 5 * 7 + 2 * 3
     );
 }
+
+/// `sweep.dataset_seeds`: one results directory per world, each world's runs exactly the runs
+/// of the scenario at that seed, and a summary across worlds with the dataset as the unit.
+#[test]
+fn dataset_seeds_sweep_one_directory_per_world_and_judge_across_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = read(&tiny_scenario(tmp.path(), 4));
+    let (head, _) = base.split_once("[sweep]").unwrap();
+    let sweep_section = "[sweep]\nmethods = [\"lcrl\", \"explicit-oracle\", \"masked-oracle\"]\n\
+                         seeds = [1, 2]\ndemos = [2]\n";
+    let worlds = tmp.path().join("worlds.toml");
+    std::fs::write(
+        &worlds,
+        format!("{head}{sweep_section}dataset_seeds = [5, 6, 7]\n"),
+    )
+    .unwrap();
+    let out = tmp.path().join("worlds");
+    let stdout = ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&worlds),
+        "--out",
+        s(&out),
+    ]));
+    assert!(stdout.contains("18 runs run, 0 reused"), "{stdout}");
+    let listing = read(&out.join("worlds.json"));
+    assert!(listing.contains("dataset-6"), "{listing}");
+    // The world of seed 6 is the plain scenario with seed = 6: the same run ids.
+    let plain = tmp.path().join("plain.toml");
+    std::fs::write(
+        &plain,
+        format!("{}{sweep_section}", head.replace("seed = 5", "seed = 6")),
+    )
+    .unwrap();
+    let plain_out = tmp.path().join("plain");
+    ok(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&plain),
+        "--out",
+        s(&plain_out),
+    ]));
+    let ids = |dir: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(dir.join("runs"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(ids(&out.join("dataset-6")), ids(&plain_out));
+    assert_ne!(ids(&out.join("dataset-5")), ids(&out.join("dataset-6")));
+    // Each world is a results directory of its own; the top has the orderings across worlds.
+    assert!(out.join("dataset-7/summary.md").is_file());
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("3 worlds (dataset seeds 5, 6, 7)"), "{md}");
+    let row = md
+        .lines()
+        .find(|l| {
+            l.starts_with(
+                "| Masked IRL (Oracle) above LC-RL: train, after pretraining, all preferences |",
+            )
+        })
+        .unwrap_or_else(|| panic!("no ordering row:\n{md}"));
+    assert!(row.contains(", 3 worlds: **"), "{row}");
+    let csv = read(&out.join("tables/worlds.csv"));
+    // 3 orderings x 2 phases x 4 (all and three densities) x (3 worlds + across).
+    assert_eq!(csv.lines().count(), 1 + 3 * 2 * 4 * 4, "{csv}");
+    // `mirl report` on the directory rewrites the same files.
+    let before = read(&out.join("summary.md"));
+    ok(&mirl(&["report", s(&out)]));
+    assert_eq!(read(&out.join("summary.md")), before);
+    // A repeated dataset seed is named.
+    std::fs::write(
+        &worlds,
+        format!("{head}{sweep_section}dataset_seeds = [5, 6, 5]\n"),
+    )
+    .unwrap();
+    let e = fails(&mirl(&[
+        "sweep",
+        "--scenario",
+        s(&worlds),
+        "--out",
+        s(&out),
+    ]));
+    assert!(e.contains("sweep.dataset_seeds[2]"), "{e}");
+}

@@ -1,8 +1,8 @@
 //! Reading run files and writing what follows from them, running nothing: tables and
 //! `summary.md` (`report`), figures (`figures`), sample efficiency (`efficiency`), learning
 //! curves (`curves`), probability of improvement and performance profiles (`reliability`), the
-//! paper's claims (`claims`), statistics over seeds (`stats`) and dataset inspection
-//! (`inspect`).
+//! paper's claims (`claims`), statistics over seeds (`stats`), dataset inspection
+//! (`inspect`) and conclusions across worlds of several dataset seeds (`worlds`).
 
 pub mod claims;
 pub mod curves;
@@ -12,3 +12,4 @@ pub mod inspect;
 pub mod reliability;
 pub mod report;
 pub mod stats;
+pub mod worlds;

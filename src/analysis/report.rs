@@ -462,6 +462,29 @@ pub struct ReportOutcome {
     pub efficiency: SampleEfficiency,
 }
 
+/// A directory of several worlds: each world's report, then the orderings across them
+/// (`analysis::worlds`). The outcome sums the worlds' runs and missing runs; its rows and
+/// efficiency are empty (each world's are in its own directory).
+fn report_worlds(
+    results: &Path,
+    worlds: &crate::records::results::Worlds,
+) -> Result<ReportOutcome> {
+    let mut outcome = ReportOutcome {
+        runs: 0,
+        missing: Vec::new(),
+        rows: Vec::new(),
+        efficiency: SampleEfficiency::default(),
+    };
+    for (_, dir) in &worlds.worlds {
+        let dir = results.join(dir);
+        let o = report(&dir).with_context(|| format!("reporting the world {}", dir.display()))?;
+        outcome.runs += o.runs;
+        outcome.missing.extend(o.missing);
+    }
+    crate::analysis::worlds::write(results, worlds)?;
+    Ok(outcome)
+}
+
 /// The zero-shot rows (all preferences) of runs without fine-tuning, each with its regret
 /// reduction against LC-RL at the same demonstration count ((LC-RL - method) / LC-RL; `None` for
 /// LC-RL itself or without an LC-RL row).
@@ -496,6 +519,9 @@ pub fn regret_reductions(rows: &[SummaryRow]) -> Vec<(SummaryRow, Option<f64>)> 
 pub fn report(results: &Path) -> Result<ReportOutcome> {
     if !results.is_dir() {
         anyhow::bail!("{} is not a results directory", results.display());
+    }
+    if let Some(worlds) = crate::records::results::Worlds::read(results)? {
+        return report_worlds(results, &worlds);
     }
     let (runs, unreadable) = load_results(results)?;
     for (path, why) in &unreadable {

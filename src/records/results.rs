@@ -447,3 +447,32 @@ impl SummaryRow {
 pub fn display_names<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> DisplayNames {
     DisplayNames::new(rows.into_iter().map(|r| (r.method.as_str(), r.lambda)))
 }
+
+/// The file at the top of a results directory of several worlds (`sweep.dataset_seeds`): the
+/// scenario's name and each world's dataset seed and subdirectory.
+pub const WORLDS_FILE: &str = "worlds.json";
+
+/// The worlds of a results directory ([`WORLDS_FILE`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Worlds {
+    /// The scenario's name.
+    pub scenario: String,
+    /// Per world, its dataset seed and results subdirectory.
+    pub worlds: Vec<(u64, String)>,
+}
+
+impl Worlds {
+    /// Reads `results/worlds.json`; `None` when `results` is a directory of one world.
+    pub fn read(results: &Path) -> Result<Option<Worlds>> {
+        let path = results.join(WORLDS_FILE);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        Ok(Some(
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?,
+        ))
+    }
+}

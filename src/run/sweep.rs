@@ -3,7 +3,8 @@
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
 use crate::records::results::{
-    PlannedRun, RunResult, RunSpec, Unreadable, file_sha256, load_result, load_results, write_json,
+    PlannedRun, RunResult, RunSpec, Unreadable, WORLDS_FILE, Worlds, file_sha256, load_result,
+    load_results, write_json,
 };
 use crate::run::assemble::{
     RunParts, instruction_files, llm_mask_file, load_dataset, preference_split,
@@ -330,8 +331,7 @@ struct Prepared {
 
 /// Reads the scenario, creates `results/runs`, writes `plan.json`, generates or reuses the
 /// dataset and reads the results already there (shared by `sweep` and `--emit-slurm`).
-fn prepare(scenario_file: Option<&Path>, results: &Path) -> Result<Prepared> {
-    let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+fn prepare(scenario: Scenario, scenario_file: Option<&Path>, results: &Path) -> Result<Prepared> {
     std::fs::create_dir_all(results.join("runs"))
         .with_context(|| format!("creating the results directory {}", results.display()))?;
     let planned = plan(&scenario, scenario_file)?;
@@ -377,18 +377,63 @@ impl SweepOutcome {
     }
 }
 
-/// `mirl sweep`: plans the scenario's runs into `results`, generates or reuses its dataset and
-/// runs what has no result yet. Failed runs are listed in the outcome
-/// ([`SweepOutcome::check_failures`]); the command then rebuilds the tables and figures from the
-/// run files (`analysis::report`), which this module does not import.
+/// The scenario's worlds, each with its results directory under `results`; with several, also
+/// writes `results/worlds.json`.
+fn world_dirs(scenario: &Scenario, results: &Path) -> Result<Vec<(Scenario, PathBuf)>> {
+    let worlds = scenario.worlds();
+    if worlds.iter().any(|(_, sub)| sub.is_some()) {
+        std::fs::create_dir_all(results)
+            .with_context(|| format!("creating the results directory {}", results.display()))?;
+        let listing = Worlds {
+            scenario: scenario.name.clone(),
+            worlds: worlds
+                .iter()
+                .map(|(w, sub)| (w.seed, sub.clone().expect("every world has a directory")))
+                .collect(),
+        };
+        write_json(&results.join(WORLDS_FILE), &listing)?;
+    }
+    Ok(worlds
+        .into_iter()
+        .map(|(w, sub)| {
+            let dir = sub.map_or_else(|| results.to_path_buf(), |s| results.join(s));
+            (w, dir)
+        })
+        .collect())
+}
+
+/// `mirl sweep`: plans the scenario's runs into `results` (with `sweep.dataset_seeds`, each
+/// world's into its subdirectory), generates or reuses each dataset and runs what has no result
+/// yet. Failed runs are listed in the outcome ([`SweepOutcome::check_failures`]); the command
+/// then rebuilds the tables and figures from the run files (`analysis::report`), which this
+/// module does not import.
 pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcome> {
+    let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+    let mut outcome = SweepOutcome::default();
+    for (world, dir) in world_dirs(&scenario, results)? {
+        let o = sweep_world(world, scenario_file, &dir)?;
+        outcome.ran += o.ran;
+        outcome.reused += o.reused;
+        outcome.skipped += o.skipped;
+        outcome.redone.extend(o.redone);
+        outcome.failures.extend(o.failures);
+    }
+    Ok(outcome)
+}
+
+/// One world's sweep into `results`.
+fn sweep_world(
+    scenario: Scenario,
+    scenario_file: Option<&Path>,
+    results: &Path,
+) -> Result<SweepOutcome> {
     let Prepared {
         scenario,
         planned,
         dataset,
         existing,
         unreadable,
-    } = prepare(scenario_file, results)?;
+    } = prepare(scenario, scenario_file, results)?;
     for (_, why) in &unreadable {
         eprintln!("warning: {why}; the run is redone");
     }
@@ -471,33 +516,38 @@ pub fn emit_slurm(
 ) -> Result<usize> {
     std::fs::create_dir_all(dir.join("logs"))
         .with_context(|| format!("creating the Slurm directory {}", dir.display()))?;
-    let Prepared {
-        scenario,
-        planned,
-        existing,
-        ..
-    } = prepare(scenario_file, results)?;
-    let done: std::collections::HashSet<String> = existing.into_iter().map(|r| r.id).collect();
-    let results_abs = absolute(results)?;
+    let all = Scenario::from_file_or_builtin(scenario_file)?;
     let scenario_abs = scenario_file.map(absolute).transpose()?;
     let mut lines = String::new();
     let mut n = 0;
-    for run in planned
-        .iter()
-        .filter(|r| r.skipped.is_none() && !done.contains(&r.id))
-    {
-        let line = TaskLine {
-            index: n,
-            id: run.id.clone(),
-            spec: run.spec.clone(),
-            scenario: scenario.clone(),
-            scenario_file: scenario_abs.clone(),
-            results: results_abs.clone(),
-        };
-        lines.push_str(&serde_json::to_string(&line)?);
-        lines.push('\n');
-        n += 1;
+    // One manifest for every world: each task names its world's scenario and directory.
+    for (world, world_results) in world_dirs(&all, results)? {
+        let Prepared {
+            scenario,
+            planned,
+            existing,
+            ..
+        } = prepare(world, scenario_file, &world_results)?;
+        let done: std::collections::HashSet<String> = existing.into_iter().map(|r| r.id).collect();
+        let results_abs = absolute(&world_results)?;
+        for run in planned
+            .iter()
+            .filter(|r| r.skipped.is_none() && !done.contains(&r.id))
+        {
+            let line = TaskLine {
+                index: n,
+                id: run.id.clone(),
+                spec: run.spec.clone(),
+                scenario: scenario.clone(),
+                scenario_file: scenario_abs.clone(),
+                results: results_abs.clone(),
+            };
+            lines.push_str(&serde_json::to_string(&line)?);
+            lines.push('\n');
+            n += 1;
+        }
     }
+    let scenario = all;
     if max_parallel == 0 {
         bail!("--max-parallel must be at least 1");
     }
@@ -520,7 +570,7 @@ pub fn emit_slurm(
          exec \"{exe}\" run-task --manifest \"{manifest}\" --index \"$SLURM_ARRAY_TASK_ID\"\n",
         name = scenario.name,
         script = absolute(&dir.join("sweep.sbatch"))?.display(),
-        results = results_abs.display(),
+        results = absolute(results)?.display(),
         last = n.saturating_sub(1),
         logs = logs.display(),
         exe = exe.display(),

@@ -266,7 +266,7 @@ impl LongTable {
     }
 
     /// The demonstration counts `method` ran at (plain masks, clear instructions), ascending.
-    fn demo_counts(&self, method: &str) -> Vec<u64> {
+    pub(crate) fn demo_counts(&self, method: &str) -> Vec<u64> {
         let mut counts: Vec<u64> = self
             .rows
             .iter()
@@ -291,6 +291,24 @@ impl LongTable {
             .filter_map(|(s, x)| b.get(&s).map(|y| (s, x - y)))
             .collect()
     }
+}
+
+/// Per seed, the mean win rate of `method`'s runs (plain masks, clear instructions) at `demos`
+/// in `phase`, over the preferences of `density` (every preference when `None`).
+pub(crate) fn per_seed_win_rate(
+    t: &LongTable,
+    method: &str,
+    demos: u64,
+    phase: &str,
+    density: Option<&str>,
+) -> BTreeMap<u64, f64> {
+    t.per_seed(
+        Cell {
+            density,
+            ..Cell::new(method, demos, phase)
+        },
+        Metric::WinRate,
+    )
 }
 
 /// The values of two per-seed maps on their common seeds.
