@@ -10,8 +10,9 @@ use crate::metrics::{
     MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
 };
 use crate::model::RewardModel;
-use crate::trainer::{ContrastPlan, SeededDraws, Trainer};
+use crate::trainer::{ContrastPlan, Draws, SeededDraws, Trainer};
 pub use crate::trainer::{ContrastSet, Demo, Instruction, apply_mask};
+use dfdx::prelude::ZeroGrads;
 use mirl_lang::encoder::{EMBED_DIM, LanguageEncoder};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::demos::sample_demonstrations;
@@ -55,6 +56,16 @@ pub struct TrainSettings {
     /// at the end of each phase). Scenario key `[training] eval_every`.
     #[serde(skip_serializing_if = "is_zero")]
     pub eval_every: usize,
+    /// At each pretraining learning-curve point, also the loss terms on every pretraining
+    /// demonstration and `batch_size` pool samples (L_IRL, the masking loss, the mean
+    /// demonstration and pool costs; [`CurveLosses`]), as the reference's over-seeds fixture
+    /// records them. Their draws come from a stream of their own: training is unchanged.
+    #[serde(skip_serializing_if = "is_false")]
+    pub curve_losses: bool,
+}
+
+fn is_false(v: &bool) -> bool {
+    !*v
 }
 
 fn is_release_contrast(c: &ContrastSet) -> bool {
@@ -78,6 +89,7 @@ impl Default for TrainSettings {
             variance_repeats: 5,
             contrast: ContrastSet::Release,
             eval_every: 0,
+            curve_losses: false,
         }
     }
 }
@@ -107,6 +119,12 @@ impl TrainSettings {
                     format!("must be finite and > 0, got {v}"),
                 ));
             }
+        }
+        if self.curve_losses && self.eval_every == 0 {
+            return Err(LearnError::invalid(
+                format!("{prefix}.curve_losses"),
+                "needs learning-curve points (eval_every > 0)",
+            ));
         }
         Ok(())
     }
@@ -216,6 +234,25 @@ pub struct CurvePoint {
     pub regret: f64,
     /// Mean cost spread (near 0: a near-constant reward).
     pub cost_spread: f64,
+    /// The loss terms at this point (pretraining, train preferences, `curve_losses`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub losses: Option<CurveLosses>,
+}
+
+/// The loss terms of the model at a learning-curve point, evaluated without an update on every
+/// pretraining demonstration and `batch_size` contrast samples drawn (with the masking noise)
+/// from the point's own stream.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurveLosses {
+    /// L_IRL.
+    pub irl: f64,
+    /// The masking loss before lambda (0 for methods without one).
+    pub mask: f64,
+    /// Mean trajectory cost of the demonstrations.
+    pub mean_demo_cost: f64,
+    /// Mean trajectory cost of the contrast samples.
+    pub mean_pool_cost: f64,
 }
 
 /// The two training phases of the protocol.
@@ -340,6 +377,8 @@ use mirl_sim::rng::stream;
 const STREAM_BATCHES: u64 = 1 << 20;
 const STREAM_FINETUNE: u64 = 2 << 20;
 const STREAM_VARIANCE: u64 = 3 << 20;
+/// The loss probes of learning-curve points (`curve_losses`): one stream per epoch.
+const STREAM_LOSS_PROBE: u64 = 4 << 20;
 
 impl<'a> Learner<'a> {
     /// Prepares a learner with clear instructions: embeds the clear instruction of every
@@ -594,35 +633,40 @@ impl<'a> Learner<'a> {
             Phase::Pretrain => vec![("train", &self.split.train), ("test", &self.split.test)],
             Phase::Finetune => vec![("test", &self.split.test)],
         };
-        let mut after_epoch =
-            |epoch: usize, model: &RewardModel, loss: &crate::trainer::EpochLoss| {
-                observer.log(&LogEvent::Epoch {
-                    phase: phase.name().to_string(),
-                    epoch,
-                    loss: loss.loss,
-                    irl: loss.irl,
-                    mask: loss.mask,
-                })?;
-                if s.eval_every > 0 && epoch.is_multiple_of(s.eval_every) {
-                    for (name, set) in &curve_sets {
-                        if set.is_empty() {
-                            continue;
-                        }
-                        let report = self.evaluate_with(model, phase.name(), set, false)?;
-                        observer.log(&LogEvent::Curve(CurvePoint {
-                            phase: phase.name().to_string(),
-                            epoch,
-                            preferences: name.to_string(),
-                            win_rate: report.overall.win_rate,
-                            regret: report.overall.regret,
-                            // Always computed by this evaluation.
-                            cost_spread: report.overall.cost_spread.unwrap_or(f64::NAN),
-                        }))?;
+        let mut after_epoch = |epoch: usize,
+                               model: &RewardModel,
+                               loss: &crate::trainer::EpochLoss| {
+            observer.log(&LogEvent::Epoch {
+                phase: phase.name().to_string(),
+                epoch,
+                loss: loss.loss,
+                irl: loss.irl,
+                mask: loss.mask,
+            })?;
+            if s.eval_every > 0 && epoch.is_multiple_of(s.eval_every) {
+                for (name, set) in &curve_sets {
+                    if set.is_empty() {
+                        continue;
                     }
+                    let report = self.evaluate_with(model, phase.name(), set, false)?;
+                    let losses = (s.curve_losses && phase == Phase::Pretrain && *name == "train")
+                        .then(|| self.probe_losses(model, &demos, epoch))
+                        .transpose()?;
+                    observer.log(&LogEvent::Curve(CurvePoint {
+                        phase: phase.name().to_string(),
+                        epoch,
+                        preferences: name.to_string(),
+                        win_rate: report.overall.win_rate,
+                        regret: report.overall.regret,
+                        // Always computed by this evaluation.
+                        cost_spread: report.overall.cost_spread.unwrap_or(f64::NAN),
+                        losses,
+                    }))?;
                 }
-                observer.progress(progress_offset + epoch, progress_total);
-                Ok(())
-            };
+            }
+            observer.progress(progress_offset + epoch, progress_total);
+            Ok(())
+        };
         self.trainer()
             .train(model, &demos, epochs, lr, &mut draws, &mut after_epoch)
             .map_err(|e| match e {
@@ -633,6 +677,41 @@ impl<'a> Learner<'a> {
                 },
                 other => other,
             })
+    }
+
+    /// The loss terms of `model` on every demonstration of `demos` (in order) and `batch_size`
+    /// contrast samples of the pretraining pool, the samples and masking noise drawn from the
+    /// stream of `epoch`'s probe: no draw of training's streams, no update.
+    fn probe_losses(
+        &self,
+        model: &RewardModel,
+        demos: &[Demo],
+        epoch: usize,
+    ) -> Result<CurveLosses> {
+        let s = self.settings;
+        let mut probe = SeededDraws::new(
+            stream(s.seed, STREAM_LOSS_PROBE + epoch as u64),
+            self.pool.clone(),
+            self.carried_instructions(&self.split.train),
+            ContrastPlan::Permutation { size: s.batch_size },
+        )?;
+        probe.begin_epoch(demos.len());
+        let samples = probe.contrast(0, demos.len());
+        let (step, _) = self.trainer().loss_and_gradients(
+            model,
+            model.net.alloc_grads(),
+            demos,
+            &samples,
+            &mut probe,
+        )?;
+        let mean = |c: &[f32]| c.iter().map(|x| *x as f64).sum::<f64>() / c.len() as f64;
+        let (nd, ns) = (demos.len(), samples.len());
+        Ok(CurveLosses {
+            irl: step.loss.irl,
+            mask: step.loss.mask,
+            mean_demo_cost: mean(&step.costs[..nd]),
+            mean_pool_cost: mean(&step.costs[nd..nd + ns]),
+        })
     }
 
     /// Learned costs of trajectories (`states`: n x 21 x 19) under `pref`'s (first evaluation)

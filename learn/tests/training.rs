@@ -5,7 +5,9 @@ use dfdx::prelude::*;
 use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
-use mirl_learn::protocol::{Learner, LogEvent, Observer, PreferenceSplit, TrainSettings};
+use mirl_learn::protocol::{
+    CurvePoint, Learner, LogEvent, Observer, PreferenceSplit, TrainSettings,
+};
 use mirl_learn::trainer::{ContrastPlan, Demo, Instruction, SeededDraws, Trainer};
 use mirl_sim::dataset::{Dataset, DatasetSpec};
 use mirl_sim::preferences::Preference;
@@ -582,6 +584,68 @@ fn eval_every_logs_learning_curves() {
         .run(&mut Recorder(vec![]))
         .unwrap();
     assert_eq!(format!("{:?}", plain.reports), format!("{:?}", out.reports));
+}
+
+/// `curve_losses`: the loss terms at each pretraining point on the train preferences, from a
+/// stream of their own, so that the run's reports and its other curve values are unchanged to
+/// the bit; the demonstrations' mean cost sits below the pool's once the reward has learnt.
+#[test]
+fn curve_losses_probe_the_loss_terms_without_changing_training() {
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let curves_of = |method: &Method, losses: bool| {
+        let mut s = settings(6);
+        s.eval_every = 3;
+        s.finetune_epochs = 0;
+        s.curve_losses = losses;
+        let mut rec = Recorder(vec![]);
+        let out = Learner::new(data, method, &HashEncoder, &split, s)
+            .unwrap()
+            .run(&mut rec)
+            .unwrap();
+        let curves: Vec<CurvePoint> = rec
+            .0
+            .into_iter()
+            .filter_map(|e| match e {
+                LogEvent::Curve(c) => Some(c),
+                _ => None,
+            })
+            .collect();
+        (out, curves)
+    };
+    for (id, has_mask) in [("masked-oracle", true), ("lcrl", false)] {
+        let method = Method::preset(id, None, 10.0).unwrap();
+        let (plain, plain_curves) = curves_of(&method, false);
+        let (probed, curves) = curves_of(&method, true);
+        assert_eq!(
+            format!("{:?}", plain.reports),
+            format!("{:?}", probed.reports),
+            "{id}"
+        );
+        assert_eq!(curves.len(), plain_curves.len());
+        for (c, p) in curves.iter().zip(&plain_curves) {
+            assert_eq!(
+                (c.win_rate, c.regret, c.cost_spread),
+                (p.win_rate, p.regret, p.cost_spread)
+            );
+            assert!(p.losses.is_none());
+            match (c.preferences.as_str(), &c.losses) {
+                ("train", Some(l)) => {
+                    assert!(l.irl.is_finite() && l.mean_demo_cost.is_finite(), "{l:?}");
+                    assert_eq!(l.mask > 0.0, has_mask, "{id}: {l:?}");
+                }
+                ("test", None) => {}
+                other => panic!("{id}: unexpected {other:?}"),
+            }
+        }
+        let last = curves.iter().rev().find_map(|c| c.losses).unwrap();
+        assert!(last.mean_demo_cost < last.mean_pool_cost, "{id}: {last:?}");
+    }
+    // Without learning-curve points there is nothing to probe: named.
+    let mut s = settings(2);
+    s.curve_losses = true;
+    let e = s.validate("training.settings").unwrap_err().to_string();
+    assert!(e.contains("training.settings.curve_losses"), "{e}");
 }
 
 /// A longer run begins as the shorter one: nothing in the first epochs depends on how many
