@@ -131,15 +131,30 @@ enum Command {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
-    /// Check every quantitative claim of the paper against the committed results (rq1-demos,
-    /// rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table (results/CLAIMS.md).
+    /// Check every quantitative claim of the paper against the committed results
+    /// (rq1-protocol, rq1-demos, rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table
+    /// (results/CLAIMS.md).
     Claims {
-        /// The results root holding rq1-demos/, rq1-cup/, rq2/, rq3/ and table1/.
+        /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2/, rq3/ and table1/.
         #[arg(long, default_value = "results")]
         results: PathBuf,
         /// Output Markdown (default RESULTS/CLAIMS.md).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Compare a results directory of real-robot runs with the reference trainer's runs over
+    /// seeds (release-trainer-real-seeds/runs.json) at every checkpoint: win rates by TOST at
+    /// fixed margins, spreads, loss terms; writes results/CONFORMANCE.md.
+    Conformance {
+        /// Results directory of scenarios/paper-rq3-conformance.toml.
+        #[arg(long, default_value = "results/rq3-conformance")]
+        results: PathBuf,
+        /// The fixture directory (default $MIRL_REFERENCE_DATA/release-trainer-real-seeds).
+        #[arg(long)]
+        fixture: Option<PathBuf>,
+        /// Output Markdown.
+        #[arg(long, default_value = "results/CONFORMANCE.md")]
+        out: PathBuf,
     },
     /// Ask an LLM (or its cache) for state masks or clarified instructions.
     Llm {
@@ -267,6 +282,26 @@ fn main() -> Result<()> {
             let out = out.unwrap_or_else(|| masked_irl::analysis::claims::default_out(&results));
             let md = masked_irl::analysis::claims::write_claims(&results, &out)
                 .with_context(|| format!("checking the claims against {}", results.display()))?;
+            print!("{md}");
+            println!("written to {}", out.display());
+            Ok(())
+        }
+        Command::Conformance {
+            results,
+            fixture,
+            out,
+        } => {
+            let fixture = match fixture {
+                Some(f) => f,
+                None => PathBuf::from(std::env::var_os("MIRL_REFERENCE_DATA").context(
+                    "no --fixture and MIRL_REFERENCE_DATA is not set (the fixture is                      release-trainer-real-seeds/ of the reference data)",
+                )?)
+                .join("release-trainer-real-seeds"),
+            };
+            let md = masked_irl::analysis::conformance::write(&results, &fixture, &out)
+                .with_context(|| {
+                    format!("comparing {} with {}", results.display(), fixture.display())
+                })?;
             print!("{md}");
             println!("written to {}", out.display());
             Ok(())
