@@ -45,9 +45,14 @@ pub enum Verdict {
     Confirmed,
     /// A number: the interval contains the paper's value but misses the precision target.
     Imprecise,
-    /// A number: the interval excludes the paper's value. An ordering: the interval lies on the
-    /// other side of 0.
+    /// A number: the effect is reversed (the interval lies beyond no effect, away from the
+    /// paper's value). An ordering: the interval lies on the other side of 0.
     Contradicted,
+    /// A number farther from no effect than the paper's: the interval excludes the paper's
+    /// value on that side.
+    Larger,
+    /// A number nearer to no effect than the paper's (or, for Table I, below the band).
+    Smaller,
     /// An ordering the seeds do not separate (its text states the largest effect they rule out).
     Inconclusive,
     /// Not committed, or too few seeds.
@@ -56,9 +61,11 @@ pub enum Verdict {
 
 impl Verdict {
     /// Every verdict, in the order the summary line counts them.
-    pub const ALL: [Verdict; 5] = [
+    pub const ALL: [Verdict; 7] = [
         Verdict::Confirmed,
         Verdict::Imprecise,
+        Verdict::Larger,
+        Verdict::Smaller,
         Verdict::Contradicted,
         Verdict::Inconclusive,
         Verdict::NotMeasured,
@@ -70,6 +77,8 @@ impl Verdict {
             Verdict::Confirmed => "confirmed",
             Verdict::Imprecise => "consistent but imprecise",
             Verdict::Contradicted => "contradicted",
+            Verdict::Larger => "larger than the paper",
+            Verdict::Smaller => "smaller than the paper",
             Verdict::Inconclusive => "inconclusive",
             Verdict::NotMeasured => "not measured at this scale",
         }
@@ -401,21 +410,50 @@ fn relative_value(
 }
 
 /// A number's verdict: confirmed when `interval` contains `paper` and meets `precision`,
-/// consistent but imprecise when it contains it without, otherwise contradicted, with the side.
+/// consistent but imprecise when it contains it without. Otherwise the number differs from the
+/// paper's: *contradicted* only when the effect is reversed (the interval lies beyond "no
+/// effect", 0 for a relative change and 1 for a data factor, on the side away from the paper's
+/// value); else *larger* or *smaller than the paper* (farther from or nearer to no effect), a
+/// smaller one saying whether its direction is still shown (the interval excludes no effect).
 fn judge(interval: (f64, f64), paper: f64, precision: Precision) -> (Verdict, &'static str) {
     if interval.0 <= paper && paper <= interval.1 {
-        if precision.met(interval) {
+        return if precision.met(interval) {
             (Verdict::Confirmed, "")
         } else {
             (
                 Verdict::Imprecise,
                 "; the interval misses the precision target",
             )
-        }
-    } else if interval.0 > paper {
-        (Verdict::Contradicted, "; above the paper's value")
+        };
+    }
+    let none = match precision {
+        Precision::Ratio(_) => 1.0,
+        Precision::HalfWidth(_) => 0.0,
+    };
+    let above = interval.0 > paper;
+    // The paper's direction from no effect (a paper value at no effect: the side it lies on).
+    let paper_up = paper > none || (paper == none && above);
+    if (paper_up && interval.1 < none) || (!paper_up && interval.0 > none) {
+        return (
+            Verdict::Contradicted,
+            "; the effect is reversed (the interval lies beyond no effect)",
+        );
+    }
+    if above == paper_up {
+        (
+            Verdict::Larger,
+            "; farther from no effect than the paper's value",
+        )
+    } else if interval.0 > none || interval.1 < none {
+        (
+            Verdict::Smaller,
+            "; nearer to no effect than the paper's value, its direction shown",
+        )
     } else {
-        (Verdict::Contradicted, "; below the paper's value")
+        (
+            Verdict::Smaller,
+            "; nearer to no effect than the paper's value, its direction not shown",
+        )
     }
 }
 
@@ -986,6 +1024,27 @@ pub fn table1_bands(pm: f64) -> (f64, f64) {
     (t * pm * (n + 1.0).sqrt(), t * pm * (1.0 + 1.0 / n).sqrt())
 }
 
+/// One recorded round's value against the paper's mean of [`TABLE1_ROUNDS`] rounds with ± `pm`,
+/// under both readings of ± ([`table1_bands`]): *confirmed* inside both bands, *consistent but
+/// imprecise* inside the SE reading's band only (the verdict depends on the reading, and says
+/// so), otherwise *larger* or *smaller than the paper*.
+pub fn table1_verdict(ours: f64, paper: f64, pm: f64) -> (Verdict, &'static str) {
+    let (band_se, band_sd) = table1_bands(pm);
+    let off = (ours - paper).abs();
+    if off <= band_sd {
+        (Verdict::Confirmed, "")
+    } else if off <= band_se {
+        (
+            Verdict::Imprecise,
+            "; inside the band reading ± as the SE, outside reading it as the SD: the verdict depends on the reading",
+        )
+    } else if ours > paper {
+        (Verdict::Larger, "; outside both bands")
+    } else {
+        (Verdict::Smaller, "; outside both bands")
+    }
+}
+
 fn table1(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
     for (instructions, source, f1, se) in [
         ("clear", "recorded GPT-4o (release)", 0.882, 0.010),
@@ -1026,15 +1085,11 @@ fn table1(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
                 });
                 let all = all.map_or(String::new(), |a| format!("; all 242 preferences {a:.3}"));
                 let (band_se, band_sd) = table1_bands(se);
-                let verdict = if (ours - f1).abs() <= band_se {
-                    Verdict::Confirmed
-                } else {
-                    Verdict::Contradicted
-                };
+                let (verdict, why) = table1_verdict(ours, f1, se);
                 (
                     format!(
                         "{ours:.3} (precision {precision:.3}, recall {recall:.3}; {masks} masks, one recorded round; {} from the paper's; \
-                         one round's 90% band ±{band_se:.3} reading ± as the SE of {TABLE1_ROUNDS} rounds, ±{band_sd:.3} reading it as their SD{all})",
+                         one round's 90% band ±{band_se:.3} reading ± as the SE of {TABLE1_ROUNDS} rounds, ±{band_sd:.3} reading it as their SD{all}){why}",
                         signed(ours - f1)
                     ),
                     verdict,
@@ -1277,9 +1332,11 @@ pub fn markdown(
          (unbounded, and no verdict, when mean(B) is not separated from 0); data factors with the counts at which a paired t test does not separate the baseline from the target \
          (ends at the smallest or largest count measured censored there), from 3 seeds. Both cover 90% at 3 and 5 seeds on normal data (simulated in the tests). \
          *confirmed*: the interval contains the paper's value and meets the precision target (relative change: half-width at most 5 points; data factor: upper / lower at most 2); \
-         *consistent but imprecise*: contains it and misses the target; *contradicted*: excludes it, with the side.\n\
-         - **Table I F1**: the release's recorded masks are one round, compared with one round's 90% spread about the paper's mean of 5 rounds, t(0.95, 4) × SE × sqrt(6) \
-         reading the paper's ± as standard errors (its words; the SD reading's band is shown too): *confirmed* inside, *contradicted* outside.\n\
+         *consistent but imprecise*: contains it and misses the target. An interval that excludes it is *larger than the paper* (farther from no effect: 0 for a relative change, 1 for a factor) \
+         or *smaller than the paper* (nearer to it, saying whether its direction is still shown), and *contradicted* only when the effect is reversed (the interval lies beyond no effect, away from the paper's value).\n\
+         - **Table I F1**: the release's recorded masks are one round, compared with one round's 90% spread about the paper's mean of 5 rounds under both readings of its ±: \
+         t(0.95, 4) × SE × sqrt(6) reading it as standard errors (its words), t(0.95, 4) × SD × sqrt(1.2) reading it as the rounds' SD. *confirmed* inside both; \
+         *consistent but imprecise* inside the first only (the verdict depends on the reading, and the row says so); *larger* or *smaller than the paper* outside both.\n\
          - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods): each cell's ordering with its verdict Holm-adjusted \
          within the family (one-sided paired t tests at 0.05, \"above\" and \"below\" each adjusted): *confirmed* when \"above\" survives, *contradicted* \
          when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive.\n\
@@ -1521,11 +1578,24 @@ mod tests {
         );
         assert_eq!(
             judge((lo, hi), 0.3, RELATIVE_PRECISION),
-            (Verdict::Contradicted, "; below the paper's value")
+            (
+                Verdict::Smaller,
+                "; nearer to no effect than the paper's value, its direction shown"
+            )
         );
         assert_eq!(
             judge((lo, hi), 0.1, RELATIVE_PRECISION),
-            (Verdict::Contradicted, "; above the paper's value")
+            (
+                Verdict::Larger,
+                "; farther from no effect than the paper's value"
+            )
+        );
+        assert_eq!(
+            judge((-0.3, -0.1), 0.2, RELATIVE_PRECISION),
+            (
+                Verdict::Contradicted,
+                "; the effect is reversed (the interval lies beyond no effect)"
+            )
         );
         // The same value, an interval of half-width 0.10: consistent but imprecise.
         assert_eq!(
@@ -1553,7 +1623,10 @@ mod tests {
         // "[> 10x, > 10x]" is [10, inf): 4.7x lies below it.
         assert_eq!(
             judge((10.0, f64::INFINITY), 4.7, FACTOR_PRECISION),
-            (Verdict::Contradicted, "; above the paper's value")
+            (
+                Verdict::Larger,
+                "; farther from no effect than the paper's value"
+            )
         );
         // "[3x, > 10x]" contains 4.7x, unbounded above: imprecise.
         assert_eq!(
@@ -1573,10 +1646,26 @@ mod tests {
                 Verdict::Confirmed,
             ),
             ((0.1, 0.3), 0.2, RELATIVE_PRECISION, Verdict::Imprecise),
+            ((0.1927, 0.2152), 0.3, RELATIVE_PRECISION, Verdict::Smaller),
+            // Reversed: the paper's +30%, an interval below 0.
             (
-                (0.1927, 0.2152),
+                (-0.2, -0.05),
                 0.3,
                 RELATIVE_PRECISION,
+                Verdict::Contradicted,
+            ),
+            // The paper's -59.4% regret, a reduction smaller and not shown (row 33's shape).
+            (
+                (-0.353, 0.062),
+                -0.594,
+                RELATIVE_PRECISION,
+                Verdict::Smaller,
+            ),
+            // A factor below 1: Explicit Mask needing fewer demonstrations, the paper's 1.33x.
+            (
+                (0.5, 0.9),
+                4.0 / 3.0,
+                FACTOR_PRECISION,
                 Verdict::Contradicted,
             ),
             ((1.2, 2.4), 4.0 / 3.0, FACTOR_PRECISION, Verdict::Confirmed),
@@ -1591,7 +1680,7 @@ mod tests {
                 f(DataFactor::MoreThan(10.0), DataFactor::MoreThan(10.0)),
                 4.7,
                 FACTOR_PRECISION,
-                Verdict::Contradicted,
+                Verdict::Larger,
             ),
             (
                 f(DataFactor::Reached(3.0), DataFactor::MoreThan(10.0)),
@@ -1678,7 +1767,7 @@ mod tests {
                     })
                     .collect();
                 let c = up_to(&cells, 0.12);
-                covered += usize::from(c.verdict != Verdict::Contradicted);
+                covered += usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise));
             }
             println!(
                 "up-to interval at {n} seeds covers {:.1}%",
@@ -1860,9 +1949,10 @@ mod tests {
             "{}",
             up.value
         );
-        assert_eq!(up.verdict, Verdict::Contradicted);
+        assert_eq!(up.verdict, Verdict::Smaller);
         assert!(
-            up.value.ends_with("; below the paper's value"),
+            up.value
+                .ends_with("; nearer to no effect than the paper's value, its direction shown"),
             "{}",
             up.value
         );
@@ -1947,8 +2037,10 @@ mod tests {
 
     #[test]
     fn a_table_one_row_is_judged_against_one_rounds_band() {
-        // The clear row: the paper 0.882 +- 0.010, band 0.0522. 0.930 (+0.048) is inside,
-        // 0.940 (+0.058) outside; the all-242 value is shown beside it.
+        // The clear row: the paper 0.882 +- 0.010, bands 0.0522 (SE reading) and 0.0234 (SD
+        // reading). 0.900 (+0.018) is inside both, 0.930 (+0.048) inside the SE reading's only
+        // (the verdict depends on the reading: not confirmed), 0.940 (+0.058) and 0.820
+        // (-0.062) outside both; the all-242 value is shown beside it.
         let row = |f1: f64| {
             let dir = tempfile::tempdir().unwrap();
             let path = dir.path().join("table1.json");
@@ -1964,8 +2056,14 @@ mod tests {
             table1(read_table1(&path).unwrap().as_ref(), &mut out);
             out.remove(0)
         };
+        assert_eq!(row(0.900).verdict, Verdict::Confirmed);
         let inside = row(0.930);
-        assert_eq!(inside.verdict, Verdict::Confirmed, "{}", inside.value);
+        assert_eq!(inside.verdict, Verdict::Imprecise, "{}", inside.value);
+        assert!(
+            inside.value.contains("the verdict depends on the reading"),
+            "{}",
+            inside.value
+        );
         assert!(
             inside.value.contains("+0.048 from the paper's"),
             "{}",
@@ -1976,7 +2074,8 @@ mod tests {
             "{}",
             inside.value
         );
-        assert_eq!(row(0.940).verdict, Verdict::Contradicted);
+        assert_eq!(row(0.940).verdict, Verdict::Larger);
+        assert_eq!(row(0.820).verdict, Verdict::Smaller);
     }
 
     #[test]
@@ -2033,7 +2132,7 @@ mod tests {
         ];
         assert_eq!(
             summary_line(&c),
-            "4 claims: 2 confirmed, 0 consistent but imprecise, 0 contradicted, 1 inconclusive, 1 not measured at this scale."
+            "4 claims: 2 confirmed, 0 consistent but imprecise, 0 larger than the paper, 0 smaller than the paper, 0 contradicted, 1 inconclusive, 1 not measured at this scale."
         );
     }
 
@@ -2046,7 +2145,11 @@ mod tests {
             c.iter().all(|c| c.verdict == Verdict::NotMeasured),
             "{c:#?}"
         );
-        assert!(c.iter().all(|c| c.value.starts_with("not committed")));
+        assert!(
+            c.iter().all(
+                |c| c.value.starts_with("not committed") || c.value.starts_with("not measured")
+            )
+        );
     }
 
     fn write_long(dir: &Path, rows: &[(&str, &str, u64, u64, &str, f64)]) {

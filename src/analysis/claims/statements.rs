@@ -486,14 +486,10 @@ pub(super) fn table1_scores(rows: Option<&serde_json::Value>, out: &mut Vec<Clai
                 None => missing(&format!("table1 row {source:?}, {instructions}")),
                 Some(ours) => {
                     let (band_se, band_sd) = table1_bands(pm);
-                    let verdict = if (ours - paper).abs() <= band_se {
-                        Verdict::Confirmed
-                    } else {
-                        Verdict::Contradicted
-                    };
+                    let (verdict, why) = super::table1_verdict(ours, paper, pm);
                     (
                         format!(
-                            "{ours:.3} (one recorded round; {} from the paper's; one round's 90% band ±{band_se:.3} reading ± as the SE, ±{band_sd:.3} as the SD)",
+                            "{ours:.3} (one recorded round; {} from the paper's; one round's 90% band ±{band_se:.3} reading ± as the SE, ±{band_sd:.3} as the SD){why}",
                             signed(ours - paper)
                         ),
                         verdict,
@@ -668,11 +664,11 @@ fn capitalised(s: &str) -> String {
 pub(super) fn conclusion(factor: Option<&Claim>, factor_row: usize) -> Claim {
     let sim = match factor {
         Some(c) => format!(
-            "simulation: row {factor_row}, {} ({})",
+            "not measured on the real robot; simulation: row {factor_row}, {} ({})",
             c.value,
             c.verdict.name()
         ),
-        None => "simulation: no data-factor row".into(),
+        None => "not measured on the real robot; simulation: no data-factor row".into(),
     };
     Claim {
         section: "Conclusion",
