@@ -90,7 +90,7 @@ fn bad_results_are_named_by_file_and_row() {
     let stdout = ok(&claims());
     assert!(
         stdout.contains(
-            "52 claims: 0 confirmed, 0 consistent but imprecise, 0 larger than the paper, 0 smaller than the paper, 0 contradicted, 0 inconclusive, 52 not measured at this scale."
+            "53 claims: 0 confirmed, 0 consistent but imprecise, 0 larger than the paper, 0 smaller than the paper, 0 contradicted, 0 inconclusive, 53 not measured at this scale."
         ),
         "{stdout}"
     );

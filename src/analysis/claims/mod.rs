@@ -519,7 +519,7 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     rq2(table(RQ2)?.as_ref(), &mut out);
     let table1_rows = read_table1(&root.join("table1/table1.json"))?;
     table1(table1_rows.as_ref(), &mut out);
-    rq3(table("rq3")?.as_ref(), &mut out);
+    let rq3_family = rq3(table("rq3")?.as_ref(), &mut out);
     // The results section's statements without digits (after the numbered rows, which keep
     // their numbers).
     let factor_row = out
@@ -532,6 +532,8 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     let conclusion =
         statements::conclusion(factor_row.map(|i| &out[i]), factor_row.map_or(0, |i| i + 1));
     out.push(conclusion);
+    // RQ3's sentence as one family (after every numbered row, which keep their numbers).
+    out.push(rq3_family);
     Ok(out)
 }
 
@@ -1109,69 +1111,90 @@ fn table1(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
     }
 }
 
-fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
+/// RQ3's "higher average win rates and lower reward variance than all baselines": per Masked
+/// IRL method and metric one row, a family of its three baselines (Holm within the row, as
+/// [`statements::family_row`] judges), then the paper's sentence as one family of all twelve.
+fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
     let phase = "zero_shot";
     let baselines = ["lcrl", "explicit-oracle", "explicit-llm"];
+    let paper = "\"Masked IRL achieves higher average win rates and lower reward variance than all baselines\"";
+    let mut sentence: Vec<FamilyCell> = Vec::new();
     for masked in ["masked-oracle", "masked-llm"] {
         for (metric, what, higher) in [
             (Metric::WinRate, "highest win rate", true),
             (Metric::RewardVariance, "lowest reward variance", false),
         ] {
-            let (value, verdict) = match t {
-                None => missing("rq3"),
-                Some(t) => {
-                    let mine = t.per_seed(Cell::new(masked, RQ3_DEMOS, phase), metric);
-                    let tests: Vec<(String, Option<Ordering>)> = baselines
-                        .iter()
-                        .map(|b| {
-                            let theirs = t.per_seed(Cell::new(b, RQ3_DEMOS, phase), metric);
-                            let (a, c) = paired(&mine, &theirs);
-                            let o = if higher {
-                                ordering(&a, &c)
-                            } else {
-                                ordering(&c, &a)
-                            };
-                            (paper_name(b).to_string(), o)
-                        })
-                        .collect();
-                    if tests.iter().any(|(_, o)| o.is_none()) {
-                        missing(&format!("{masked} and every baseline on 2 matched seeds"))
-                    } else {
-                        let tests: Vec<(String, Ordering)> =
-                            tests.into_iter().map(|(n, o)| (n, o.unwrap())).collect();
-                        let verdict = if tests
-                            .iter()
-                            .any(|(_, o)| o.verdict == Verdict::Contradicted)
-                        {
-                            Verdict::Contradicted
-                        } else if tests.iter().all(|(_, o)| o.verdict == Verdict::Confirmed) {
-                            Verdict::Confirmed
+            // Per baseline the pair whose difference is the claimed direction: (it, baseline)
+            // for the win rate, (baseline, it) for the variance.
+            let cells: Vec<FamilyCell> = baselines
+                .iter()
+                .map(|b| {
+                    let pair = t.and_then(|t| {
+                        let mine = t.per_seed(Cell::new(masked, RQ3_DEMOS, phase), metric);
+                        let theirs = t.per_seed(Cell::new(b, RQ3_DEMOS, phase), metric);
+                        let (a, c) = if higher {
+                            paired(&mine, &theirs)
                         } else {
-                            Verdict::Inconclusive
+                            paired(&theirs, &mine)
                         };
-                        let number = if higher { signed } else { scientific };
-                        let text: Vec<String> = tests
-                            .iter()
-                            .map(|(n, o)| format!("vs {n}: {}", ordering_text_with(o, number)))
-                            .collect();
-                        (text.join("; "), verdict)
-                    }
-                }
-            };
-            out.push(Claim {
-                section: "RQ3",
-                claim: format!(
-                    "{} has the {what} of all methods, real robot, zero-shot on the test preferences{}",
-                    paper_name(masked),
-                    if higher { "" } else { " (baseline minus it)" }
-                ),
-                paper: format!("\"Masked IRL achieves higher average win rates and lower reward variance than all baselines\" ({what})"),
-                value,
-                verdict,
-                source: "rq3".into(),
-            });
+                        (a.len() >= 2).then_some((a, c))
+                    });
+                    (format!("vs {}", paper_name(b)), pair)
+                })
+                .collect();
+            sentence.extend(cells.iter().map(|(label, pair)| {
+                (
+                    format!(
+                        "{} {label} ({})",
+                        paper_name(masked),
+                        if higher { "win rate" } else { "variance" }
+                    ),
+                    pair.clone(),
+                )
+            }));
+            let claim = format!(
+                "{} has the {what} of all methods, real robot, zero-shot on the test preferences{}",
+                paper_name(masked),
+                if higher { "" } else { " (baseline minus it)" }
+            );
+            let mut row = statements::family_row(
+                &cells,
+                statements::FamilyRow {
+                    section: "RQ3",
+                    claim,
+                    paper: format!("{paper} ({what})"),
+                    source: "rq3",
+                    margin: 0.0,
+                    number: if higher { signed } else { scientific },
+                },
+            );
+            // The unadjusted intervals, as before, after the family's verdict.
+            if cells.iter().all(|(_, p)| p.is_some()) {
+                let number = if higher { signed } else { scientific };
+                let text: Vec<String> = cells
+                    .iter()
+                    .map(|(n, p)| {
+                        let (a, b) = p.as_ref().expect("measured");
+                        let o = ordering(a, b).expect("2 or more seeds");
+                        format!("{n}: {} (unadjusted 90%)", ordering_text_with(&o, number))
+                    })
+                    .collect();
+                row.value = format!("{}. Intervals: {}", row.value, text.join("; "));
+            }
+            out.push(row);
         }
     }
+    let family = statements::family_row(
+        &sentence,
+        statements::FamilyRow {
+            section: "RQ3",
+            claim: "The family: both Masked IRL methods above every baseline on win rate and below on reward variance (the four rows above as one family of 12)".into(),
+            paper: paper.into(),
+            source: "rq3",
+            margin: 0.0,
+            number: scientific,
+        },
+    );
     for (masked, paper_value) in [("masked-oracle", -0.594), ("masked-llm", -0.448)] {
         let (value, verdict) = match t {
             None => missing("rq3"),
@@ -1202,6 +1225,7 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
             source: "rq3".into(),
         });
     }
+    family
 }
 
 /// A measurement beyond the paper's claims, read from the committed results.
@@ -1337,7 +1361,7 @@ pub fn markdown(
          - **Table I F1**: the release's recorded masks are one round, compared with one round's 90% spread about the paper's mean of 5 rounds under both readings of its ±: \
          t(0.95, 4) × SE × sqrt(6) reading it as standard errors (its words), t(0.95, 4) × SD × sqrt(1.2) reading it as the rounds' SD. *confirmed* inside both; \
          *consistent but imprecise* inside the first only (the verdict depends on the reading, and the row says so); *larger* or *smaller than the paper* outside both.\n\
-         - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods): each cell's ordering with its verdict Holm-adjusted \
+         - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods, RQ3's 3 baselines per row and its sentence's 12 in the last row): each cell's ordering with its verdict Holm-adjusted \
          within the family (one-sided paired t tests at 0.05, \"above\" and \"below\" each adjusted): *confirmed* when \"above\" survives, *contradicted* \
          when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive.\n\
          - **Families in one row** (the results section's statements without digits, rows after the numbered claims): the same Holm rule within the row, \
@@ -1767,7 +1791,8 @@ mod tests {
                     })
                     .collect();
                 let c = up_to(&cells, 0.12);
-                covered += usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise));
+                covered +=
+                    usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise));
             }
             println!(
                 "up-to interval at {n} seeds covers {:.1}%",
@@ -2022,7 +2047,7 @@ mod tests {
             write_cells(dir.path(), &rows);
             let t = LongTable::read(dir.path()).unwrap().unwrap();
             let mut out = Vec::new();
-            rq3(Some(&t), &mut out);
+            let _family = rq3(Some(&t), &mut out);
             out.into_iter()
                 .find(|c| {
                     c.claim
