@@ -162,6 +162,9 @@ pub fn welch(a: &[f64], b: &[f64]) -> Option<(f64, (f64, f64))> {
 /// The spread's comparison (Brown-Forsythe): Welch's difference of the mean absolute deviations
 /// from each sample's median, `a` minus `b`.
 pub fn spread_difference(a: &[f64], b: &[f64]) -> Option<(f64, (f64, f64))> {
+    if a.len() < 2 || b.len() < 2 {
+        return None;
+    }
     let deviations = |v: &[f64]| {
         let mut s = v.to_vec();
         s.sort_by(f64::total_cmp);
@@ -393,6 +396,8 @@ mod tests {
         let wide: Vec<f64> = (0..15)
             .map(|i| 0.5 + 0.02 * ((i % 5) as f64 - 2.0))
             .collect();
+        assert_eq!(spread_difference(&[], &narrow), None);
+        assert_eq!(spread_difference(&[0.5], &narrow), None);
         let (d, (lo, _)) = spread_difference(&wide, &narrow).unwrap();
         assert!(d > 0.0 && lo > 0.0, "{d} {lo}");
         let (m, (mlo, mhi)) = welch(&wide, &narrow).unwrap();
