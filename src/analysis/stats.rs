@@ -230,14 +230,20 @@ mod tests {
 
     #[test]
     fn intervals_cover_what_they_claim_at_three_and_five_seeds() {
-        // Nominal 90%; required at least 85% (20,000 simulated experiments: the simulation's own
-        // SE is 0.2%). Measured: t 90.1% and 90.0%, Fieller 90.0% and 89.6% at 3 and 5 seeds;
-        // the percentile bootstrap over every resample (what the claims used before) 61.2% and
-        // 77.8%.
+        // Nominal 90%; required at least 88.5% (20,000 simulated experiments: the simulation's
+        // own SE is 0.2%, so a rule built for 85% fails, as the t interval at 85% shows below).
+        // Measured: t 90.1% and 90.0%, Fieller 90.0% and 89.6% at 3 and 5 seeds; the percentile
+        // bootstrap over every resample (what the claims used before) 61.2% and 77.8%.
         for n in [3, 5] {
             let t = coverage(n, 20_000, |rng, n| {
                 let v: Vec<f64> = (0..n).map(|_| 0.7 + 0.02 * normal(rng)).collect();
                 let (_, (lo, hi)) = t_interval(&v, 0.9).unwrap();
+                lo <= 0.7 && 0.7 <= hi
+            });
+            // The wrong rule this test must fail: the t interval built for 85%.
+            let t85 = coverage(n, 20_000, |rng, n| {
+                let v: Vec<f64> = (0..n).map(|_| 0.7 + 0.02 * normal(rng)).collect();
+                let (_, (lo, hi)) = t_interval(&v, 0.85).unwrap();
                 lo <= 0.7 && 0.7 <= hi
             });
             let fieller = coverage(n, 20_000, |rng, n| {
@@ -277,9 +283,10 @@ mod tests {
                 100.0 * fieller,
                 100.0 * bootstrap
             );
-            assert!(t >= 0.85, "t interval at {n} seeds covers {t}");
+            assert!(t >= 0.885, "t interval at {n} seeds covers {t}");
+            assert!(t85 < 0.885, "an 85% rule passes at {n} seeds: {t85}");
             assert!(
-                fieller >= 0.85,
+                fieller >= 0.885,
                 "Fieller interval at {n} seeds covers {fieller}"
             );
             // Why the bootstrap is not used at these seed counts.

@@ -735,12 +735,17 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
 /// cover together with at least 90%; the maximum then lies between the largest lower end and
 /// the largest upper end. "%" read both ways: relative (judged) and in win-rate points.
 fn up_to(cells: &[FamilyCell], paper: f64) -> Claim {
+    up_to_at(cells, paper, 1.0 - (1.0 - COVERAGE) / cells.len() as f64)
+}
+
+/// [`up_to`] with every cell's interval at `level` (the rule is Bonferroni's level; tests show
+/// a lower one failing).
+fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
     let claim = "Largest win-rate advantage of Masked IRL over LC-RL among the Fig. 3 cells above"
         .to_string();
     let paper_text =
         "\"outperforms prior language-conditioned IRL methods by up to 15%\"".to_string();
     let m = cells.len();
-    let level = 1.0 - (1.0 - COVERAGE) / m as f64;
     let measured: Vec<(&String, &Vec<f64>, &Vec<f64>)> = cells
         .iter()
         .filter_map(|(c, p)| p.as_ref().map(|(a, b)| (c, a, b)))
@@ -1765,40 +1770,61 @@ mod tests {
         use rand::SeedableRng;
         use rand_chacha::ChaCha8Rng;
         use rand_distr::{Distribution, StandardNormal};
-        // 12 cells, LC-RL at 0.60-0.71, Masked IRL 0-12% above it, seeds with SD 0.03 each and
-        // correlation 0.5 within a cell; the largest true change is 12%. Required at least 85%
-        // of 1,000 simulated experiments at 3 and 5 seeds; measured 99.7% and 99.8% (the
-        // simultaneous intervals are conservative).
+        // 12 cells, LC-RL at 0.60-0.71, seeds with SD 0.03 each and correlation 0.5 within a
+        // cell. Two shapes: Masked IRL 0-11% above LC-RL (the largest true change 11%), and all
+        // twelve 8% above it, where selecting the largest of twelve lower ends biases the
+        // unadjusted rule most. Required at least 88.5% of 2,000 simulated experiments at 3 and
+        // 5 seeds; the same rule without Bonferroni (each cell at 90%) must fail the equal
+        // shape. Measured: printed below.
         let mut rng = ChaCha8Rng::seed_from_u64(15);
-        for n in [3, 5] {
-            let mut covered = 0;
-            for _ in 0..1000 {
-                let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
-                let cells: Vec<FamilyCell> = (0..12)
-                    .map(|k| {
-                        let base = 0.60 + 0.01 * k as f64;
-                        let gain = 0.01 * k as f64;
-                        let (a, b): (Vec<f64>, Vec<f64>) = (0..n)
-                            .map(|_| {
-                                let (z1, z2) = (z(), z());
-                                let b = base + 0.03 * z1;
-                                let a =
-                                    base * (1.0 + gain) + 0.03 * (0.5 * z1 + 0.75f64.sqrt() * z2);
-                                (a, b)
-                            })
-                            .unzip();
-                        (format!("cell {k}"), Some((a, b)))
-                    })
-                    .collect();
-                let c = up_to(&cells, 0.12);
-                covered +=
-                    usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise));
+        for (shape, gain_of, truth) in [
+            (
+                "rising",
+                (|k: usize| 0.01 * k as f64) as fn(usize) -> f64,
+                0.11,
+            ),
+            ("equal", (|_k: usize| 0.08) as fn(usize) -> f64, 0.08),
+        ] {
+            for n in [3, 5] {
+                let (mut covered, mut naive) = (0, 0);
+                for _ in 0..2000 {
+                    let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+                    let cells: Vec<FamilyCell> = (0..12)
+                        .map(|k| {
+                            let base = 0.60 + 0.01 * k as f64;
+                            let gain = gain_of(k);
+                            let (a, b): (Vec<f64>, Vec<f64>) = (0..n)
+                                .map(|_| {
+                                    let (z1, z2) = (z(), z());
+                                    let b = base + 0.03 * z1;
+                                    let a = base * (1.0 + gain)
+                                        + 0.03 * (0.5 * z1 + 0.75f64.sqrt() * z2);
+                                    (a, b)
+                                })
+                                .unzip();
+                            (format!("cell {k}"), Some((a, b)))
+                        })
+                        .collect();
+                    let holds = |c: Claim| {
+                        usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise))
+                    };
+                    covered += holds(up_to(&cells, truth));
+                    naive += holds(up_to_at(&cells, truth, COVERAGE));
+                }
+                let (c, u) = (covered as f64 / 2000.0, naive as f64 / 2000.0);
+                println!(
+                    "up-to interval, {shape} gains, {n} seeds: covers {:.1}%, without Bonferroni {:.1}%",
+                    100.0 * c,
+                    100.0 * u
+                );
+                assert!(c >= 0.885, "{shape}, {n} seeds: {c}");
+                if shape == "equal" {
+                    assert!(
+                        u < 0.885,
+                        "the unadjusted rule passes: {shape}, {n} seeds: {u}"
+                    );
+                }
             }
-            println!(
-                "up-to interval at {n} seeds covers {:.1}%",
-                covered as f64 / 10.0
-            );
-            assert!(covered >= 850, "{n} seeds: {covered} of 1000");
         }
     }
 
@@ -1981,6 +2007,19 @@ mod tests {
             "{}",
             up.value
         );
+    }
+
+    #[test]
+    fn orderings_are_paired_so_an_unpaired_rule_fails_this_fixture() {
+        // Seeds that move both methods together (SD 0.05 between seeds) and a steady gain of
+        // +0.02: paired, the gain is plain; unpaired (Welch), the seeds' spread hides it.
+        let b = [0.55, 0.62, 0.70, 0.58, 0.66];
+        let noise = [0.003, -0.002, 0.001, -0.003, 0.002];
+        let a: Vec<f64> = b.iter().zip(noise).map(|(x, e)| x + 0.02 + e).collect();
+        let paired = ordering(&a, &b).unwrap();
+        assert_eq!(paired.verdict, Verdict::Confirmed, "{paired:?}");
+        let (_, (lo, hi)) = crate::analysis::conformance::welch(&a, &b).unwrap();
+        assert!(lo < 0.0 && hi > 0.0, "Welch would not decide: [{lo}, {hi}]");
     }
 
     #[test]
