@@ -625,6 +625,49 @@ struct Family {
     claim: &'static str,
 }
 
+/// Per cell of a family, an interval at the level its Holm verdict used: the lower end one-sided
+/// at FAMILY_ALPHA / r, where r is the number of hypotheses left at the cell's step of the
+/// "above" family (the step where Holm stopped, for every cell after it), the upper end likewise
+/// from the "below" family. So a cell is confirmed exactly when its lower end is above 0 and
+/// contradicted exactly when its upper end is below 0. `diffs` are the cells' paired
+/// differences (2 or more each).
+pub fn holm_step_intervals(diffs: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let m = diffs.len();
+    // For one direction: per cell the hypotheses left at its (or the stopping) step.
+    let left_at_step = |sign: f64| -> Vec<usize> {
+        let p: Vec<f64> = diffs
+            .iter()
+            .map(|d| {
+                let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
+                p_above(&d).expect("2 or more seeds")
+            })
+            .collect();
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_by(|a, b| p[*a].total_cmp(&p[*b]));
+        let stop = order
+            .iter()
+            .enumerate()
+            .find(|(k, i)| p[**i] > FAMILY_ALPHA / (m - k) as f64)
+            .map_or(m, |(k, _)| k);
+        let mut left = vec![0; m];
+        for (k, i) in order.iter().enumerate() {
+            left[*i] = m - k.min(stop);
+        }
+        left
+    };
+    let (up, down) = (left_at_step(1.0), left_at_step(-1.0));
+    diffs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let df = (d.len() - 1) as f64;
+            let (mu, se) = (mean(d), std_err(d));
+            let q = |r: usize| t_quantile(1.0 - FAMILY_ALPHA / r as f64, df);
+            (mu - q(up[i]) * se, mu + q(down[i]) * se)
+        })
+        .collect()
+}
+
 /// A family claim judged as the paper states it: each cell is a paired ordering whose verdict
 /// is Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above"
 /// survives, contradicted when "below" does), then one family row, confirmed when every cell
@@ -654,6 +697,11 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
     } else {
         (Vec::new(), Vec::new())
     };
+    let steps = if measured {
+        holm_step_intervals(&diffs)
+    } else {
+        Vec::new()
+    };
     let m = cells.len();
     let mut verdicts = Vec::new();
     for (k, (claim, pair)) in cells.iter().enumerate() {
@@ -664,7 +712,11 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                 Verdict::NotMeasured,
             ),
             Some((a, b)) => {
-                let o = ordering(a, b).expect("2 or more seeds");
+                let (lo, hi) = steps[k];
+                let o = Ordering {
+                    interval: (lo, hi),
+                    ..ordering(a, b).expect("2 or more seeds")
+                };
                 let verdict = if above[k] <= FAMILY_ALPHA {
                     Verdict::Confirmed
                 } else if below[k] <= FAMILY_ALPHA {
@@ -672,9 +724,10 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                 } else {
                     Verdict::Inconclusive
                 };
+                let o = Ordering { verdict, ..o };
                 (
                     format!(
-                        "{}; Holm-adjusted one-sided p {:.3} above, {:.3} below (family of {m})",
+                        "{} (interval at its Holm step, one-sided {FAMILY_ALPHA} / hypotheses left, each end); Holm-adjusted one-sided p {:.3} above, {:.3} below (family of {m})",
                         ordering_text(&o),
                         above[k],
                         below[k]
@@ -781,12 +834,20 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
         let (v, side) = judge((lo, hi), paper, RELATIVE_PRECISION);
         (
             format!(
-                "relative (judged): largest {} [{}, {}] ({}); in win-rate points: largest {:+.1} [{:+.1}, {:+.1}] ({}); \
+                "relative (judged): largest {} ({}; that cell's own simultaneous interval {}), interval for the largest true change [{}, {}]; \
+                 in win-rate points: largest {:+.1} [{:+.1}, {:+.1}] ({}); \
                  {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}",
                 percent(rel[best].0 - 1.0),
+                measured[best].0,
+                rel[best]
+                    .1
+                    .map_or("unbounded".to_string(), |(a, b)| format!(
+                        "[{}, {}]",
+                        percent(a - 1.0),
+                        percent(b - 1.0)
+                    )),
                 percent(lo),
                 percent(hi),
-                measured[best].0,
                 100.0 * points[best_points].0,
                 100.0 * p_lo,
                 100.0 * p_hi,
@@ -1368,7 +1429,9 @@ pub fn markdown(
          *consistent but imprecise* inside the first only (the verdict depends on the reading, and the row says so); *larger* or *smaller than the paper* outside both.\n\
          - **Families** (a claim the paper states of several cells: Fig. 3's 12, RQ2's 3 methods, RQ3's 3 baselines per row and its sentence's 12 in the last row): each cell's ordering with its verdict Holm-adjusted \
          within the family (one-sided paired t tests at 0.05, \"above\" and \"below\" each adjusted): *confirmed* when \"above\" survives, *contradicted* \
-         when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive.\n\
+         when \"below\" does; the family row is confirmed when every cell is, contradicted when one is, otherwise inconclusive. \
+         A cell's interval (and its \"rules out\" bound) is at the level its Holm step used: each end one-sided at 0.05 / the hypotheses left at the cell's step \
+         (or at the step where Holm stopped), so it lies above 0 exactly when the cell is confirmed and below 0 exactly when contradicted.\n\
          - **Families in one row** (the results section's statements without digits, rows after the numbered claims): the same Holm rule within the row, \
          each cell's mean difference and adjusted p above / below shown in the row. *Non-inferiority* (\"matches or outperforms\"): the cell's difference plus the \
          margin of {NON_INFERIORITY_MARGIN} win rate (fixed before the 10-seed runs) is tested instead: *confirmed* when it is above -{NON_INFERIORITY_MARGIN}, \
@@ -1990,8 +2053,7 @@ mod tests {
         });
         let up = &c[13];
         assert!(
-            up.value
-                .starts_with("relative (judged): largest +11.0% [+11.0%, +11.0%]"),
+            up.value.starts_with("relative (judged): largest +11.0% ("),
             "{}",
             up.value
         );
@@ -2007,6 +2069,49 @@ mod tests {
             "{}",
             up.value
         );
+    }
+
+    #[test]
+    fn holm_step_intervals_agree_with_the_holm_verdicts() {
+        use rand::{Rng, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        // Random families (2 to 12 cells, 3 or 5 seeds, effects from -0.1 to 0.1): a cell's
+        // lower end is above 0 exactly when "above" survives Holm, its upper end below 0 exactly
+        // when "below" does.
+        let mut rng = ChaCha8Rng::seed_from_u64(38);
+        for _ in 0..500 {
+            let m = rng.random_range(2..=12);
+            let n = if rng.random_bool(0.5) { 3 } else { 5 };
+            let diffs: Vec<Vec<f64>> = (0..m)
+                .map(|_| {
+                    let effect = rng.random_range(-0.1..0.1);
+                    (0..n)
+                        .map(|_| effect + rng.random_range(-0.05..0.05))
+                        .collect()
+                })
+                .collect();
+            let p = |sign: f64| -> Vec<f64> {
+                diffs
+                    .iter()
+                    .map(|d| p_above(&d.iter().map(|x| sign * x).collect::<Vec<_>>()).unwrap())
+                    .collect()
+            };
+            let (above, below) = (holm(&p(1.0)), holm(&p(-1.0)));
+            for (k, (lo, hi)) in holm_step_intervals(&diffs).into_iter().enumerate() {
+                assert_eq!(
+                    lo > 0.0,
+                    above[k] <= FAMILY_ALPHA,
+                    "{diffs:?} cell {k}: {lo} {}",
+                    above[k]
+                );
+                assert_eq!(
+                    hi < 0.0,
+                    below[k] <= FAMILY_ALPHA,
+                    "{diffs:?} cell {k}: {hi} {}",
+                    below[k]
+                );
+            }
+        }
     }
 
     #[test]

@@ -102,15 +102,20 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         } else {
             String::new()
         };
+        // Intervals at each cell's Holm step, on the shifted differences, shifted back.
+        let steps = super::holm_step_intervals(&diffs);
         let detail: Vec<String> = cells
             .iter()
             .enumerate()
             .map(|(k, (label, p))| {
                 let (a, b) = p.as_ref().expect("measured");
                 let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+                let (lo, hi) = steps[k];
                 format!(
-                    "{label} {} (p {:.3} / {:.3}: {})",
+                    "{label} {} [{}, {}] (p {:.3} / {:.3}: {})",
                     (row.number)(mean(&d)),
+                    (row.number)(lo - row.margin),
+                    (row.number)(hi - row.margin),
                     above[k],
                     below[k],
                     verdicts[k].name()
@@ -120,7 +125,7 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         (
             format!(
                 "{} of {m} cells confirmed, {} contradicted, {} inconclusive ({seeds}; mean difference{margin}, \
-                 Holm-adjusted one-sided p above / below, {FAMILY_ALPHA} each way): {}",
+                 its interval at the cell's Holm step, Holm-adjusted one-sided p above / below, {FAMILY_ALPHA} each way): {}",
                 count(Verdict::Confirmed),
                 count(Verdict::Contradicted),
                 count(Verdict::Inconclusive),
