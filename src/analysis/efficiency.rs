@@ -25,8 +25,6 @@ use std::fmt;
 pub const TARGET_DEMOS: u64 = 5;
 /// Two-sided coverage of the intervals.
 pub const COVERAGE: f64 = 0.90;
-/// Points per measured interval of log demonstrations at which the factor's test is inverted.
-const GRID_STEPS: usize = 200;
 /// Fewest demonstration counts a curve needs for sample efficiency to be computed.
 pub const MIN_COUNTS: usize = 3;
 
@@ -221,77 +219,87 @@ pub fn isotonic(win: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// `win` (over `demos`) at `log_demos`, linear in log demonstrations between measured counts.
-fn at(demos: &[u64], win: &[f64], log_demos: f64) -> f64 {
-    let k = demos
-        .windows(2)
-        .position(|w| log_demos <= (w[1] as f64).ln())
-        .unwrap_or(demos.len() - 2);
-    let (l0, l1) = ((demos[k] as f64).ln(), (demos[k + 1] as f64).ln());
-    let t = ((log_demos - l0) / (l1 - l0)).clamp(0.0, 1.0);
-    win[k] + t * (win[k + 1] - win[k])
-}
-
 /// The [`COVERAGE`] interval of the data factor of the baseline curves `base` (per seed, over
-/// `demos`) against the per-seed goals `goal` (the target's win rate at [`TARGET_DEMOS`]): the
-/// demonstration counts x at which a paired two-sided t test does not separate base(x) from the
-/// goal, from the smallest such x to the largest (on a grid of [`GRID_STEPS`] points per measured
-/// interval). An end at the smallest (largest) count is censored: "<=" ("> ") that count. When
-/// no count is accepted, both ends are the side the curve lies on. Exact at the true factor on
-/// normal seeds (the t test's level), so it covers at least [`COVERAGE`].
+/// `demos`) against the per-seed goals `goal` (the target's win rate at [`TARGET_DEMOS`]), from
+/// the measured counts alone and assuming only that the baseline's true curve rises with
+/// demonstrations (no interpolation, so a curved learning curve cannot bias it). At each count
+/// a paired one-sided t test at (1 - [`COVERAGE`]) / 2 asks whether the baseline lies below the
+/// goal, and one whether it lies above: the crossing lies beyond the largest count shown below
+/// (the lower end) and before the smallest count shown above (the upper end). A count shown
+/// below above one shown above contradicts a rising curve; the ends are then the two counts,
+/// swapped, so that the interval still spans every count the data cannot place. No count shown
+/// below: the lower end is censored "<=" the smallest count; none shown above: the upper end
+/// "> " the largest. Each end errs only when a test errs at the count next to the crossing, so
+/// the interval covers the true crossing with at least [`COVERAGE`] less the chance of both
+/// tests erring at once (simulated: `the_factor_interval_covers_on_curved_learning_curves`).
 pub fn factor_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (DataFactor, DataFactor) {
     let scale = TARGET_DEMOS as f64;
     let n = goal.len();
-    let q = (n >= 2).then(|| t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64));
-    let (first, last) = ((demos[0] as f64).ln(), (demos[demos.len() - 1] as f64).ln());
-    let steps = GRID_STEPS * (demos.len() - 1);
-    let mut accepted: Vec<usize> = Vec::new();
-    let mut below = true;
-    for i in 0..=steps {
-        let x = first + (last - first) * i as f64 / steps as f64;
-        let d: Vec<f64> = base
-            .iter()
-            .zip(goal)
-            .map(|(b, g)| at(demos, b, x) - g)
-            .collect();
+    let side = |k: usize| -> (bool, bool) {
+        let d: Vec<f64> = base.iter().zip(goal).map(|(b, g)| b[k] - g).collect();
         let m = mean(&d);
-        below &= m < 0.0;
-        let keep = match q {
-            Some(q) => m.abs() <= q * std_err(&d),
-            None => m == 0.0,
-        };
-        if keep {
-            accepted.push(i);
+        if n < 2 {
+            return (false, false);
         }
-    }
-    let x = |i: usize| (first + (last - first) * i as f64 / steps as f64).exp() / scale;
-    let (lo_end, hi_end) = (
-        demos[0] as f64 / scale,
-        demos[demos.len() - 1] as f64 / scale,
-    );
-    match (accepted.first(), accepted.last()) {
-        (Some(&lo), Some(&hi)) => (
-            if lo == 0 {
-                DataFactor::AtMost(lo_end)
-            } else {
-                DataFactor::Reached(x(lo))
-            },
-            if hi == steps {
-                DataFactor::MoreThan(hi_end)
-            } else {
-                DataFactor::Reached(x(hi))
-            },
+        let se = std_err(&d);
+        if se == 0.0 {
+            return (m < 0.0, m > 0.0);
+        }
+        let q = t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64);
+        (m < -q * se, m > q * se)
+    };
+    let sides: Vec<(bool, bool)> = (0..demos.len()).map(side).collect();
+    let below = sides.iter().rposition(|s| s.0);
+    let above = sides.iter().position(|s| s.1);
+    let count = |k: usize| demos[k] as f64 / scale;
+    let (first, last) = (0, demos.len() - 1);
+    let lower = |k: Option<usize>| match k {
+        Some(k) => DataFactor::Reached(count(k)),
+        None => DataFactor::AtMost(count(first)),
+    };
+    let upper = |k: Option<usize>| match k {
+        Some(k) => DataFactor::Reached(count(k)),
+        None => DataFactor::MoreThan(count(last)),
+    };
+    let (below, above) = match (below, above) {
+        (Some(b), Some(a)) if b > a => (Some(a), Some(b)),
+        other => other,
+    };
+    // The point estimate (the pooled mean curve's crossing) lies inside: where pooling moves
+    // it past an end, that end moves out to the count beyond the estimate.
+    let estimate = data_factor(demos, &isotonic(&mean_curve(base)), mean(goal));
+    let (below, above) = match estimate {
+        DataFactor::Reached(e) => (
+            below.and_then(|b| {
+                if count(b) > e {
+                    demos.iter().rposition(|d| *d as f64 / scale <= e)
+                } else {
+                    Some(b)
+                }
+            }),
+            above.and_then(|a| {
+                if count(a) < e {
+                    demos.iter().position(|d| *d as f64 / scale >= e)
+                } else {
+                    Some(a)
+                }
+            }),
         ),
-        _ if below => (DataFactor::MoreThan(hi_end), DataFactor::MoreThan(hi_end)),
-        _ => {
-            // Above the goal somewhere and never accepted: above everywhere, or a crossing
-            // sharper than the seeds' spread (then the point itself).
-            let mean_base: Vec<f64> = (0..demos.len())
-                .map(|k| base.iter().map(|b| b[k]).sum::<f64>() / base.len() as f64)
-                .collect();
-            let f = data_factor(demos, &mean_base, mean(goal));
-            (f, f)
-        }
+        DataFactor::AtMost(_) => (None, above),
+        DataFactor::MoreThan(_) => (below, None),
+    };
+    match (below, above) {
+        // Below at every count: more than the largest, both ends.
+        (Some(b), None) if b == last => (
+            DataFactor::MoreThan(count(last)),
+            DataFactor::MoreThan(count(last)),
+        ),
+        // Above at every count: at most the smallest, both ends.
+        (None, Some(0)) => (
+            DataFactor::AtMost(count(first)),
+            DataFactor::AtMost(count(first)),
+        ),
+        (b, a) => (lower(b), upper(a)),
     }
 }
 
@@ -584,52 +592,191 @@ mod tests {
         assert!((x - 4.0108).abs() < 1e-3, "{x}");
     }
 
+    /// Whether the interval `(lo, hi)` holds the factor `truth`.
+    fn holds((lo, hi): (DataFactor, DataFactor), truth: f64) -> bool {
+        let lo_ok = match lo {
+            DataFactor::Reached(x) => x <= truth,
+            DataFactor::AtMost(x) => {
+                truth <= x || matches!(hi, DataFactor::Reached(_) | DataFactor::MoreThan(_))
+            }
+            DataFactor::MoreThan(x) => truth > x,
+        };
+        let hi_ok = match hi {
+            DataFactor::Reached(x) => x >= truth,
+            DataFactor::MoreThan(x) => {
+                truth > x || matches!(lo, DataFactor::Reached(_) | DataFactor::AtMost(_))
+            }
+            DataFactor::AtMost(x) => truth <= x,
+        };
+        lo_ok && hi_ok
+    }
+
+    /// The rule before issue #38 (a wrong rule here): the counts x at which a paired two-sided
+    /// t test does not separate the log-interpolated baseline from the goal, on a fine grid.
+    fn interpolated_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (f64, f64) {
+        let q = t_quantile(0.5 + COVERAGE / 2.0, (goal.len() - 1) as f64);
+        let (first, last) = ((demos[0] as f64).ln(), (demos[demos.len() - 1] as f64).ln());
+        let at = |win: &[f64], x: f64| {
+            let k = demos
+                .windows(2)
+                .position(|w| x <= (w[1] as f64).ln())
+                .unwrap_or(demos.len() - 2);
+            let (l0, l1) = ((demos[k] as f64).ln(), (demos[k + 1] as f64).ln());
+            let t = ((x - l0) / (l1 - l0)).clamp(0.0, 1.0);
+            win[k] + t * (win[k + 1] - win[k])
+        };
+        let kept: Vec<f64> = (0..=600)
+            .map(|i| first + (last - first) * i as f64 / 600.0)
+            .filter(|&x| {
+                let d: Vec<f64> = base.iter().zip(goal).map(|(b, g)| at(b, x) - g).collect();
+                mean(&d).abs() <= q * std_err(&d)
+            })
+            .map(|x| x.exp() / TARGET_DEMOS as f64)
+            .collect();
+        match (kept.first(), kept.last()) {
+            (Some(a), Some(b)) => (*a, *b),
+            _ => (f64::NAN, f64::NAN),
+        }
+    }
+
     #[test]
-    fn the_factor_interval_covers_what_it_claims_at_three_and_five_seeds() {
+    fn the_factor_interval_covers_on_curved_learning_curves() {
         use rand::SeedableRng;
         use rand_chacha::ChaCha8Rng;
         use rand_distr::{Distribution, StandardNormal};
-        // A baseline linear in log demonstrations, 0.60 at 5 and +0.05 per e-fold, seeds with
-        // SD 0.02 at each count; a target whose mean at 5 is 0.70: the true factor is e^2 =
-        // 7.39 (between 20 and 50). Required at least 85% of 2,000 simulated experiments;
-        // measured 91.2% and 89.4% at 3 and 5 seeds.
-        let demos = [1, 3, 5, 10, 20, 50];
-        let truth = std::f64::consts::E.powi(2);
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
-        for n in [3, 5] {
-            let mut covered = 0;
-            for _ in 0..2000 {
-                let mut z = || -> f64 {
-                    let x: f64 = StandardNormal.sample(&mut rng);
-                    0.02 * x
-                };
-                let base: Vec<Vec<f64>> = (0..n)
-                    .map(|_| {
-                        demos
-                            .iter()
-                            .map(|d| 0.60 + 0.05 * (*d as f64 / 5.0).ln() + z())
-                            .collect()
-                    })
-                    .collect();
-                let goal: Vec<f64> = (0..n).map(|_| 0.70 + z()).collect();
-                let rows: Vec<&[f64]> = base.iter().map(|r| r.as_slice()).collect();
-                let (lo, hi) = factor_interval(&demos, &rows, &goal);
-                let lo_ok = match lo {
-                    DataFactor::Reached(x) => x <= truth,
-                    DataFactor::AtMost(_) => true,
-                    DataFactor::MoreThan(_) => false,
-                };
-                let hi_ok = match hi {
-                    DataFactor::Reached(x) => x >= truth,
-                    DataFactor::MoreThan(_) => true,
-                    DataFactor::AtMost(_) => false,
-                };
-                covered += usize::from(lo_ok && hi_ok);
+        // Baselines rising in demonstrations, linear in log demonstrations or saturating
+        // (a power law like rq1-protocol's LC-RL, 0.66 to 0.72 from 5 to 50; an exponential
+        // approach, 0.59 to 0.75), on the protocol's grid (5, 10, 20, 50) and the 300-epoch
+        // grid (1 to 50), per-seed SD 0.02, 0.01 and 0.005 (rq1-demos' and rq1-protocol's
+        // spreads), correlation 0.5 between a seed's counts, a target 1.4 to 7.4 times away.
+        // Required: at least 88% of 4,000 simulated experiments at 3 and at 5 seeds for every
+        // shape, and the point estimate inside its interval; the interpolated rule before it
+        // must fail on the exponential approach at SD 0.005.
+        let grids: [&[u64]; 2] = [&[5, 10, 20, 50], &[1, 3, 5, 10, 20, 50]];
+        type Shape = (&'static str, fn(f64) -> f64);
+        let shapes: [Shape; 3] = [
+            ("log-linear", |d| 0.60 + 0.05 * (d / 5.0).ln()),
+            ("power law", |d| 0.74 - 0.2 * d.powf(-0.6)),
+            ("exponential", |d| 0.75 - 0.3 * (-d / 8.0).exp()),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(38);
+        let mut worst_interpolated: f64 = 1.0;
+        for demos in grids {
+            for (shape, curve) in shapes {
+                for crossing in [7.0, 14.0, 37.0] {
+                    for sd in [0.02, 0.01, 0.005] {
+                        for n in [3, 5] {
+                            let (mut covered, mut interpolated, mut inside) = (0, 0, 0);
+                            let reps = 4000;
+                            for _ in 0..reps {
+                                let mut z = || -> f64 { StandardNormal.sample(&mut rng) };
+                                let mut base: Vec<Vec<f64>> = Vec::new();
+                                let mut goal: Vec<f64> = Vec::new();
+                                for _ in 0..n {
+                                    let common = z();
+                                    base.push(
+                                        demos
+                                            .iter()
+                                            .map(|d| {
+                                                curve(*d as f64)
+                                                    + sd * (0.5f64.sqrt() * common
+                                                        + 0.5f64.sqrt() * z())
+                                            })
+                                            .collect(),
+                                    );
+                                    goal.push(curve(crossing) + sd * z());
+                                }
+                                let rows: Vec<&[f64]> = base.iter().map(|r| r.as_slice()).collect();
+                                let truth = crossing / TARGET_DEMOS as f64;
+                                let iv = factor_interval(demos, &rows, &goal);
+                                covered += usize::from(holds(iv, truth));
+                                let estimate =
+                                    data_factor(demos, &isotonic(&mean_curve(&rows)), mean(&goal));
+                                let (lo, hi) = crate::analysis::claims::factor_bounds(iv);
+                                let e = match estimate {
+                                    DataFactor::Reached(x) => x,
+                                    // A censored estimate lies at its interval's censored end.
+                                    DataFactor::AtMost(_) => lo,
+                                    DataFactor::MoreThan(_) => hi.min(f64::MAX),
+                                };
+                                inside += usize::from(lo <= e && e <= hi);
+                                if shape == "exponential" && sd == 0.005 {
+                                    let (a, b) = interpolated_interval(demos, &rows, &goal);
+                                    interpolated += usize::from(a <= truth && truth <= b);
+                                }
+                            }
+                            let c = covered as f64 / reps as f64;
+                            let i = interpolated as f64 / reps as f64;
+                            if shape == "exponential" && sd == 0.005 {
+                                worst_interpolated = worst_interpolated.min(i);
+                                println!(
+                                    "{shape}, grid {demos:?}, crossing at {crossing}, SD {sd}, {n} seeds: the interpolated rule covers {:.1}%",
+                                    100.0 * i
+                                );
+                            }
+                            let what = format!(
+                                "{shape}, grid {demos:?}, crossing at {crossing}, SD {sd}, {n} seeds"
+                            );
+                            assert!(c >= 0.88, "{what}: covers {c}");
+                            assert_eq!(inside, reps, "{what}: estimate outside its interval");
+                            if c < 0.92 {
+                                println!("{what}: covers {:.1}%", 100.0 * c);
+                            }
+                        }
+                    }
+                }
             }
-            let c = covered as f64 / 2000.0;
-            println!("factor interval at {n} seeds covers {:.1}%", 100.0 * c);
-            assert!(c >= 0.85, "{n} seeds: {c}");
         }
+        println!(
+            "the interpolated rule's worst coverage: {:.1}%",
+            100.0 * worst_interpolated
+        );
+        assert!(
+            worst_interpolated < 0.88,
+            "the interpolated rule passes: {worst_interpolated}"
+        );
+    }
+
+    #[test]
+    fn the_factor_interval_ends_match_hand_values() {
+        // Three seeds on the protocol's grid; per count the differences from the goals and their
+        // one-sided 95% t test (t(0.95, 2) = 2.919986):
+        //   5:  -0.05, -0.06, -0.04 (mean -0.05, SE 0.005774, t -8.66): below;
+        //   10: -0.02, -0.03, -0.02 (mean -0.02333, SE 0.003333, t -7.0): below;
+        //   20: +0.01, -0.01, +0.02 (mean +0.00667, SE 0.008819, t 0.76): neither;
+        //   50: +0.03, +0.02, +0.04 (mean +0.03, SE 0.005774, t 5.20): above.
+        // So the crossing lies beyond 10 and before 50: [2x, 10x] (never rounded inward).
+        let demos = [5, 10, 20, 50];
+        let goal = [0.70, 0.71, 0.72];
+        let diffs = [
+            [-0.05, -0.02, 0.01, 0.03],
+            [-0.06, -0.03, -0.01, 0.02],
+            [-0.04, -0.02, 0.02, 0.04],
+        ];
+        let base: Vec<Vec<f64>> = diffs
+            .iter()
+            .zip(goal)
+            .map(|(d, g)| d.iter().map(|x| g + x).collect())
+            .collect();
+        let rows: Vec<&[f64]> = base.iter().map(|r| r.as_slice()).collect();
+        assert_eq!(
+            factor_interval(&demos, &rows, &goal),
+            (DataFactor::Reached(2.0), DataFactor::Reached(10.0))
+        );
+        // The 20-count difference made significant (+0.01, +0.012, +0.011): the upper end moves
+        // to 20 (4x).
+        let mut tight = base.clone();
+        for (row, d) in tight.iter_mut().zip([0.01, 0.012, 0.011]) {
+            row[2] = row[2] - (row[2] - 0.0) + d;
+        }
+        for (row, g) in tight.iter_mut().zip(goal) {
+            row[2] += g;
+        }
+        let rows: Vec<&[f64]> = tight.iter().map(|r| r.as_slice()).collect();
+        assert_eq!(
+            factor_interval(&demos, &rows, &goal),
+            (DataFactor::Reached(2.0), DataFactor::Reached(4.0))
+        );
     }
 
     #[test]
@@ -642,14 +789,12 @@ mod tests {
             factor_interval(&demos, &base, &goal),
             (DataFactor::MoreThan(2.0), DataFactor::MoreThan(2.0))
         );
-        // Level with the goal at 10 but never above: the lower end is a number, the upper end
+        // Level with the goal at 10 but never above: the lower end is a count, the upper end
         // censored (the crossing may lie beyond 10), never "everything".
         let goal = [0.58, 0.63, 0.59];
         let (lo, hi) = factor_interval(&demos, &base, &goal);
-        assert!(
-            matches!(lo, DataFactor::Reached(x) if x > 1.0 && x < 2.0),
-            "{lo:?}"
-        );
+        // 5 is shown below (t -3.2 against 2.92), 10 is not: the crossing lies beyond 5.
+        assert_eq!(lo, DataFactor::Reached(1.0));
         assert_eq!(hi, DataFactor::MoreThan(2.0));
         // Above at every count: at most 0.2x, both ends.
         let goal = [0.3, 0.31, 0.3];
@@ -709,7 +854,8 @@ mod tests {
         // At 10 LC-RL (0.75, 0.70, 0.73) is not separated from the goals (0.72, 0.75, 0.73), so
         // the crossing may lie beyond 10: the upper end is censored.
         assert!(matches!(row.interval.1, DataFactor::MoreThan(x) if x == 2.0));
-        assert!(matches!(row.interval.0, DataFactor::Reached(x) if x > 1.0 && x < 2.0));
+        // At 5 it is (0.6 against 0.70, 0.74, 0.72): shown below, so the crossing lies beyond 5.
+        assert_eq!(row.interval.0, DataFactor::Reached(1.0));
         let area = e.areas.iter().find(|a| a.name == "lcrl").expect("an area");
         let (t, d, (lo, hi)) = area.against.clone().expect("against masked");
         assert_eq!(t, "masked-oracle");

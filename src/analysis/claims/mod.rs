@@ -8,7 +8,7 @@
 //!   above 0; *contradicted*: below 0; otherwise *inconclusive*, with the largest difference the
 //!   interval rules out (an equivalence bound).
 //! - **Numbers** (a relative change, a data factor): a relative change with Fieller's 90%
-//!   interval of the ratio of paired means; a data factor with the inverted paired t test of
+//!   interval of the ratio of paired means; a data factor with the monotone interval of
 //!   [`efficiency::factor_interval`] (censored ends stay censored), from 3 seeds. *confirmed*:
 //!   the interval contains the paper's value and meets the kind's [`Precision`] (relative
 //!   change: half-width at most 5 points; factor: upper / lower at most 2); *consistent but
@@ -1419,8 +1419,9 @@ pub fn markdown(
          - **Orderings** (\"A above B\"): per seed, the difference of the mean win rates (or the metric named), seeds matched; its 90% two-sided t interval (shown). \
          *confirmed*: the interval lies above 0; *contradicted*: below 0; otherwise *inconclusive*, with the largest difference either way the interval rules out.\n\
          - **Numbers** (relative changes, data factors): relative changes (mean(A) / mean(B) - 1) with Fieller's 90% interval of the ratio of paired means \
-         (unbounded, and no verdict, when mean(B) is not separated from 0); data factors with the counts at which a paired t test does not separate the baseline from the target \
-         (ends at the smallest or largest count measured censored there), from 3 seeds. Both cover 90% at 3 and 5 seeds on normal data (simulated in the tests). \
+         (unbounded, and no verdict, when mean(B) is not separated from 0); data factors from the measured counts alone, assuming only a rising curve: the crossing lies beyond the largest count where a one-sided paired t test at 5% shows the baseline below the target \
+         and before the smallest count where one shows it above (no interpolation; ends censored at the smallest or largest count; the estimate always inside), from 3 seeds. \
+         Relative changes cover 90% at 3 and 5 seeds on normal data; the factor interval at least 88% on linear, power-law and exponential learning curves over both grids at 3 and 5 seeds (simulated in the tests). \
          *confirmed*: the interval contains the paper's value and meets the precision target (relative change: half-width at most 5 points; data factor: upper / lower at most 2); \
          *consistent but imprecise*: contains it and misses the target. An interval that excludes it is *larger than the paper* (farther from no effect: 0 for a relative change, 1 for a factor) \
          or *smaller than the paper* (nearer to it, saying whether its direction is still shown), and *contradicted* only when the effect is reversed (the interval lies beyond no effect, away from the paper's value).\n\
