@@ -55,6 +55,8 @@ fn the_committed_claims_table_is_regenerated_from_the_committed_results() {
         "significantly lower reward variance compared to LC-RL and Explicit Mask",
         "lower win rates on optimized trajectories than baselines",
         "up to 4.7 times fewer demonstrations",
+        // The table-wide line (issue #38).
+        "Across the table: Benjamini-Hochberg at 10%",
     ] {
         assert!(fresh.contains(needle), "no claim {needle:?}");
     }

@@ -126,6 +126,11 @@ pub struct Claim {
     pub verdict: Verdict,
     /// The results directory (relative to the results root).
     pub source: String,
+    /// For an ordering-type row (an ordering, a family cell, a family), the two-sided p-value of
+    /// its test in the direction it decides (for an undecided row, the smaller of the two),
+    /// unadjusted for a cell or single ordering and the family's adjusted one for a family row:
+    /// the input of the table-wide Benjamini-Hochberg line. `None` for numbers and Table I.
+    pub p_value: Option<f64>,
 }
 
 /// One row of a `runs_long.csv`: a run's result on one preference in one phase.
@@ -493,11 +498,48 @@ fn scientific(x: f64) -> String {
 }
 
 /// An ordering's value and verdict, or what is missing when the pairs are too few.
-fn ordering_value(a: &[f64], b: &[f64], what: &str) -> (String, Verdict) {
+fn ordering_value(a: &[f64], b: &[f64], what: &str) -> (String, Verdict, Option<f64>) {
     match ordering(a, b) {
-        Some(o) => (ordering_text(&o), o.verdict),
-        None => missing(what),
+        Some(o) => {
+            let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+            let neg: Vec<f64> = d.iter().map(|x| -x).collect();
+            let (above, below) = (
+                p_above(&d).expect("2 or more seeds"),
+                p_above(&neg).expect("2 or more seeds"),
+            );
+            (
+                ordering_text(&o),
+                o.verdict,
+                decided_p(o.verdict, above, below),
+            )
+        }
+        None => {
+            let (v, verdict) = missing(what);
+            (v, verdict, None)
+        }
     }
+}
+
+/// The two-sided p-value of a decided ordering-type verdict from its one-sided p-values "above"
+/// and "below" (adjusted or not): twice the one of the decided direction, and for an undecided
+/// one twice the smaller (capped at 1).
+pub fn decided_p(verdict: Verdict, above: f64, below: f64) -> Option<f64> {
+    let p = match verdict {
+        Verdict::Confirmed => above,
+        Verdict::Contradicted => below,
+        Verdict::Inconclusive => above.min(below),
+        _ => return None,
+    };
+    Some((2.0 * p).min(1.0))
+}
+
+/// The family row's one-sided p-values from its cells' adjusted ones: "above" holds only when
+/// every cell's does (the largest), "below" when any cell's does (the smallest).
+fn family_p(above: &[f64], below: &[f64]) -> (f64, f64) {
+    (
+        above.iter().copied().fold(0.0, f64::max),
+        below.iter().copied().fold(1.0, f64::min),
+    )
 }
 
 /// Where a method's runs are missing.
@@ -683,7 +725,8 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                 .unwrap_or_default()
         })
         .collect();
-    let (above, below) = if measured {
+    // One-sided p-values per cell, raw (the table-wide line's) and Holm-adjusted (the verdict's).
+    let (raw_above, raw_below) = if measured {
         let p = |sign: f64| -> Vec<f64> {
             diffs
                 .iter()
@@ -693,10 +736,11 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                 })
                 .collect()
         };
-        (holm(&p(1.0)), holm(&p(-1.0)))
+        (p(1.0), p(-1.0))
     } else {
         (Vec::new(), Vec::new())
     };
+    let (above, below) = (holm(&raw_above), holm(&raw_below));
     let steps = if measured {
         holm_step_intervals(&diffs)
     } else {
@@ -737,6 +781,11 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
             }
         };
         verdicts.push(verdict);
+        let p_value = if measured && pair.is_some() {
+            decided_p(verdict, raw_above[k], raw_below[k])
+        } else {
+            None
+        };
         out.push(Claim {
             section: family.section,
             claim: claim.clone(),
@@ -744,6 +793,7 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
             value,
             verdict,
             source: family.source.into(),
+            p_value,
         });
     }
     let count = |v: Verdict| verdicts.iter().filter(|x| **x == v).count();
@@ -771,6 +821,12 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
             verdict,
         )
     };
+    let p_value = measured
+        .then(|| {
+            let (a, b) = family_p(&above, &below);
+            decided_p(verdict, a, b)
+        })
+        .flatten();
     out.push(Claim {
         section: family.section,
         claim: family.claim.into(),
@@ -778,6 +834,7 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
         value,
         verdict,
         source: family.source.into(),
+        p_value,
     });
     out
 }
@@ -865,6 +922,7 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
         value,
         verdict,
         source: PROTOCOL.into(),
+        p_value: None,
     }
 }
 
@@ -973,6 +1031,7 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
             value,
             verdict,
             source: source.into(),
+            p_value: None,
         });
     }
     Ok(())
@@ -981,8 +1040,11 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
 /// Explicit Mask (LLM) against Masked IRL (LLM) from 1 to 50 demonstrations (the grid).
 fn rq1_llm_gap(t: Option<&LongTable>, out: &mut Vec<Claim>) {
     for phase in FIG3_PHASES {
-        let (value, verdict) = match t {
-            None => missing(GRID),
+        let (value, verdict, p_value) = match t {
+            None => {
+                let (v, verdict) = missing(GRID);
+                (v, verdict, None)
+            }
             Some(t) => {
                 // Per seed: (Masked IRL (LLM) - Explicit Mask (LLM)) at 50 minus at 1.
                 let gap = |demos| {
@@ -1010,6 +1072,7 @@ fn rq1_llm_gap(t: Option<&LongTable>, out: &mut Vec<Claim>) {
             value,
             verdict,
             source: GRID.into(),
+            p_value,
         });
     }
 }
@@ -1076,6 +1139,7 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
         value,
         verdict,
         source: RQ2.into(),
+        p_value: None,
     });
 }
 
@@ -1173,6 +1237,7 @@ fn table1(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
             value,
             verdict,
             source: "table1".into(),
+            p_value: None,
         });
     }
 }
@@ -1223,7 +1288,7 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
                 paper_name(masked),
                 if higher { "" } else { " (baseline minus it)" }
             );
-            let mut row = statements::family_row(
+            let row = statements::family_row(
                 &cells,
                 statements::FamilyRow {
                     section: "RQ3",
@@ -1234,19 +1299,6 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
                     number: if higher { signed } else { scientific },
                 },
             );
-            // The unadjusted intervals, as before, after the family's verdict.
-            if cells.iter().all(|(_, p)| p.is_some()) {
-                let number = if higher { signed } else { scientific };
-                let text: Vec<String> = cells
-                    .iter()
-                    .map(|(n, p)| {
-                        let (a, b) = p.as_ref().expect("measured");
-                        let o = ordering(a, b).expect("2 or more seeds");
-                        format!("{n}: {} (unadjusted 90%)", ordering_text_with(&o, number))
-                    })
-                    .collect();
-                row.value = format!("{}. Intervals: {}", row.value, text.join("; "));
-            }
             out.push(row);
         }
     }
@@ -1289,6 +1341,7 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
             value,
             verdict,
             source: "rq3".into(),
+            p_value: None,
         });
     }
     family
@@ -1470,7 +1523,7 @@ pub fn markdown(
             c.verdict.name(),
         );
     }
-    let _ = writeln!(md, "\n{}", summary_line(claims));
+    let _ = writeln!(md, "\n{}\n\n{}", summary_line(claims), fdr_line(claims));
     if !findings.is_empty() {
         let missed = match cup_misses {
             Some((absent, weighted)) => {
@@ -1592,6 +1645,52 @@ pub fn summary_line(claims: &[Claim]) -> String {
         })
         .collect();
     format!("{} claims: {}.", claims.len(), counts.join(", "))
+}
+
+/// The false discovery rate of the table-wide line.
+pub const TABLE_FDR: f64 = 0.10;
+
+/// The rows that survive Benjamini-Hochberg at `q` over every row with a p-value: the largest
+/// k with p_(k) <= k q / m sets the threshold, and every row at or below it survives.
+pub fn benjamini_hochberg(claims: &[Claim], q: f64) -> Vec<bool> {
+    let mut p: Vec<f64> = claims.iter().filter_map(|c| c.p_value).collect();
+    p.sort_by(f64::total_cmp);
+    let m = p.len() as f64;
+    let threshold = p
+        .iter()
+        .enumerate()
+        .filter(|(k, pk)| **pk <= (*k + 1) as f64 * q / m)
+        .map(|(_, pk)| *pk)
+        .fold(f64::NEG_INFINITY, f64::max);
+    claims
+        .iter()
+        .map(|c| c.p_value.is_some_and(|p| p <= threshold))
+        .collect()
+}
+
+/// The table-wide line: how many confirmed and contradicted ordering-type rows survive
+/// Benjamini-Hochberg at [`TABLE_FDR`].
+pub fn fdr_line(claims: &[Claim]) -> String {
+    let survives = benjamini_hochberg(claims, TABLE_FDR);
+    let tested = claims.iter().filter(|c| c.p_value.is_some()).count();
+    let count = |v: Verdict| {
+        let rows = claims
+            .iter()
+            .filter(|c| c.p_value.is_some() && c.verdict == v);
+        let kept = claims
+            .iter()
+            .zip(&survives)
+            .filter(|(c, s)| **s && c.verdict == v)
+            .count();
+        (kept, rows.count())
+    };
+    let (c, ct) = count(Verdict::Confirmed);
+    let (x, xt) = count(Verdict::Contradicted);
+    format!(
+        "Across the table: Benjamini-Hochberg at {:.0}% over the {tested} ordering-type rows (orderings, family cells and families; each row's two-sided p in the direction it decides, unadjusted for a cell or a single ordering, the family's Holm-adjusted one for a family row): \
+         {c} of {ct} confirmed and {x} of {xt} contradicted rows survive. Numbers and Table I rows are estimates against the paper's values, not tests of an effect, and are not in it.",
+        100.0 * TABLE_FDR
+    )
 }
 
 /// `mirl claims`: checks every claim against `root` and writes the table to `out` (through a
@@ -2116,6 +2215,45 @@ mod tests {
     }
 
     #[test]
+    fn benjamini_hochberg_matches_a_hand_computation() {
+        // p = 0.01, 0.04, 0.03, 0.20, none (m = 4 tested) at q = 0.10: thresholds 0.025, 0.05,
+        // 0.075, 0.10; sorted 0.01, 0.03, 0.04, 0.20 -> the largest k with p_(k) <= k q / m is
+        // 3 (0.04 <= 0.075), so 0.01, 0.04 and 0.03 survive, 0.20 and the untested row do not.
+        let row = |p: Option<f64>| Claim {
+            section: "RQ1",
+            claim: String::new(),
+            paper: String::new(),
+            value: String::new(),
+            verdict: Verdict::Confirmed,
+            source: String::new(),
+            p_value: p,
+        };
+        let rows: Vec<Claim> = [Some(0.01), Some(0.04), Some(0.03), Some(0.20), None]
+            .into_iter()
+            .map(row)
+            .collect();
+        assert_eq!(
+            benjamini_hochberg(&rows, 0.10),
+            vec![true, true, true, false, false]
+        );
+        // Step-up, not step-down: 0.09 alone at k = 1 fails, but with three at 0.07 all pass
+        // (0.09 <= 4 x 0.10 / 4).
+        let rows: Vec<Claim> = [0.07, 0.07, 0.07, 0.09]
+            .into_iter()
+            .map(|p| row(Some(p)))
+            .collect();
+        assert!(benjamini_hochberg(&rows, 0.10).iter().all(|s| *s));
+        assert!(
+            fdr_line(&rows).contains("4 of 4 confirmed"),
+            "{}",
+            fdr_line(&rows)
+        );
+        assert_eq!(decided_p(Verdict::Confirmed, 0.03, 0.9), Some(0.06));
+        assert_eq!(decided_p(Verdict::Inconclusive, 0.7, 0.6), Some(1.0));
+        assert_eq!(decided_p(Verdict::Imprecise, 0.01, 0.01), None);
+    }
+
+    #[test]
     fn orderings_are_paired_so_an_unpaired_rule_fails_this_fixture() {
         // Seeds that move both methods together (SD 0.05 between seeds) and a steady gain of
         // +0.02: paired, the gain is plain; unpaired (Welch), the seeds' spread hides it.
@@ -2293,6 +2431,7 @@ mod tests {
             value: String::new(),
             verdict: v,
             source: String::new(),
+            p_value: None,
         };
         let c = [
             claim(Verdict::Confirmed),

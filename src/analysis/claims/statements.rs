@@ -40,6 +40,7 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         .filter(|(_, p)| p.is_none())
         .map(|(c, _)| c.as_str())
         .collect();
+    let mut p_value = None;
     let (value, verdict) = if !missing_cells.is_empty() {
         missing(&format!(
             "{}: {} of the {m} cells on 2 matched seeds ({})",
@@ -84,6 +85,8 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         } else {
             Verdict::Inconclusive
         };
+        let (p_all_above, p_any_below) = super::family_p(&above, &below);
+        p_value = super::decided_p(verdict, p_all_above, p_any_below);
         let seeds: Vec<usize> = cells
             .iter()
             .map(|(_, p)| p.as_ref().expect("measured").0.len())
@@ -141,6 +144,7 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         value,
         verdict,
         source: row.source.into(),
+        p_value,
     }
 }
 
@@ -511,6 +515,7 @@ pub(super) fn table1_scores(rows: Option<&serde_json::Value>, out: &mut Vec<Clai
                 value,
                 verdict,
                 source: "table1".into(),
+                p_value: None,
             });
         }
     }
@@ -553,6 +558,7 @@ pub(super) fn table1_scores(rows: Option<&serde_json::Value>, out: &mut Vec<Clai
         value,
         verdict,
         source: "table1".into(),
+        p_value: None,
     });
     disambiguation(rows, out);
 }
@@ -598,6 +604,7 @@ fn disambiguation(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
         value,
         verdict,
         source: "table1".into(),
+        p_value: None,
     });
     let (value, verdict) = match row.and_then(|r| {
         Some((
@@ -630,6 +637,7 @@ fn disambiguation(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
         value,
         verdict,
         source: "table1".into(),
+        p_value: None,
     });
 }
 
@@ -684,6 +692,7 @@ pub(super) fn conclusion(factor: Option<&Claim>, factor_row: usize) -> Claim {
         ),
         verdict: Verdict::NotMeasured,
         source: "rq3".into(),
+        p_value: None,
     }
 }
 
