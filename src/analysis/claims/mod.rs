@@ -33,6 +33,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+mod power;
 mod statements;
 pub use statements::{NON_INFERIORITY_MARGIN, log_area, wilson};
 
@@ -414,6 +415,21 @@ fn relative_value(
     }
 }
 
+/// A relative change's value, with the seeds it needs for a decisive verdict when it is
+/// imprecise ([`power::relative_seeds`]).
+fn with_seeds_needed(
+    (value, verdict): (String, Verdict),
+    a: &[f64],
+    b: &[f64],
+    paper: f64,
+) -> (String, Verdict) {
+    if verdict != Verdict::Imprecise {
+        return (value, verdict);
+    }
+    let n = power::relative_seeds(a, b, paper, RELATIVE_PRECISION, row_seed(&value));
+    (format!("{value}{}", power::text(n)), verdict)
+}
+
 /// A number's verdict: confirmed when `interval` contains `paper` and meets `precision`,
 /// consistent but imprecise when it contains it without. Otherwise the number differs from the
 /// paper's: *contradicted* only when the effect is reversed (the interval lies beyond "no
@@ -507,8 +523,13 @@ fn ordering_value(a: &[f64], b: &[f64], what: &str) -> (String, Verdict, Option<
                 p_above(&d).expect("2 or more seeds"),
                 p_above(&neg).expect("2 or more seeds"),
             );
+            let needed = if o.verdict == Verdict::Inconclusive {
+                power::text(power::ordering_seeds(&d, row_seed(what)))
+            } else {
+                String::new()
+            };
             (
-                ordering_text(&o),
+                format!("{}{needed}", ordering_text(&o)),
                 o.verdict,
                 decided_p(o.verdict, above, below),
             )
@@ -540,6 +561,13 @@ fn family_p(above: &[f64], below: &[f64]) -> (f64, f64) {
         above.iter().copied().fold(0.0, f64::max),
         below.iter().copied().fold(1.0, f64::min),
     )
+}
+
+/// A stable seed for a row's simulations: the FNV-1a hash of its claim.
+fn row_seed(claim: &str) -> u64 {
+    claim.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// Where a method's runs are missing.
@@ -746,6 +774,11 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
     } else {
         Vec::new()
     };
+    let (cell_seeds, row_seeds) = if measured {
+        power::family_seeds(&diffs, 0.0, row_seed(family.claim))
+    } else {
+        (Vec::new(), None)
+    };
     let m = cells.len();
     let mut verdicts = Vec::new();
     for (k, (claim, pair)) in cells.iter().enumerate() {
@@ -769,9 +802,14 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                     Verdict::Inconclusive
                 };
                 let o = Ordering { verdict, ..o };
+                let needed = if verdict == Verdict::Inconclusive {
+                    power::text(cell_seeds[k])
+                } else {
+                    String::new()
+                };
                 (
                     format!(
-                        "{} (interval at its Holm step, one-sided {FAMILY_ALPHA} / hypotheses left, each end); Holm-adjusted one-sided p {:.3} above, {:.3} below (family of {m})",
+                        "{} (interval at its Holm step, one-sided {FAMILY_ALPHA} / hypotheses left, each end); Holm-adjusted one-sided p {:.3} above, {:.3} below (family of {m}){needed}",
                         ordering_text(&o),
                         above[k],
                         below[k]
@@ -811,9 +849,14 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
         } else {
             Verdict::Inconclusive
         };
+        let needed = if verdict == Verdict::Inconclusive {
+            power::text(row_seeds)
+        } else {
+            String::new()
+        };
         (
             format!(
-                "{} of {m} cells confirmed, {} contradicted, {} inconclusive (Holm within the family, one-sided {FAMILY_ALPHA} each way)",
+                "{} of {m} cells confirmed, {} contradicted, {} inconclusive (Holm within the family, one-sided {FAMILY_ALPHA} each way){needed}",
                 count(Verdict::Confirmed),
                 count(Verdict::Contradicted),
                 count(Verdict::Inconclusive)
@@ -893,7 +936,7 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
             format!(
                 "relative (judged): largest {} ({}; that cell's own simultaneous interval {}), interval for the largest true change [{}, {}]; \
                  in win-rate points: largest {:+.1} [{:+.1}, {:+.1}] ({}); \
-                 {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}",
+                 {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}{}",
                 percent(rel[best].0 - 1.0),
                 measured[best].0,
                 rel[best]
@@ -910,7 +953,12 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
                 100.0 * p_hi,
                 measured[best_points].0,
                 100.0 * level,
-                measured[best].1.len()
+                measured[best].1.len(),
+                if v == Verdict::Imprecise {
+                    "; seeds needed: not simulated for the maximum over cells"
+                } else {
+                    ""
+                }
             ),
             v,
         )
@@ -1016,7 +1064,18 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                 let (lo, hi) = f.interval;
                 let (v, side) = judge(factor_bounds(f.interval), paper_value, FACTOR_PRECISION);
                 (
-                    format!("{} [{}, {}], {} seeds{side}", f.factor, lo, hi, f.seeds),
+                    format!(
+                        "{} [{}, {}], {} seeds{side}{}",
+                        f.factor,
+                        lo,
+                        hi,
+                        f.seeds,
+                        if v == Verdict::Imprecise {
+                            "; seeds needed: not simulated for the factor procedure"
+                        } else {
+                            ""
+                        }
+                    ),
                     v,
                 )
             }
@@ -1122,11 +1181,16 @@ fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                 Metric::WinRate,
             );
             match relative_change(&a, &b) {
-                Some(change) => relative_value(
-                    change,
-                    a.len(),
+                Some(change) => with_seeds_needed(
+                    relative_value(
+                        change,
+                        a.len(),
+                        0.214,
+                        &format!(" (absolute {})", signed(mean(&a) - mean(&b))),
+                    ),
+                    &a,
+                    &b,
                     0.214,
-                    &format!(" (absolute {})", signed(mean(&a) - mean(&b))),
                 ),
                 None => missing("masked-llm DI and lcrl AI on 2 matched seeds"),
             }
@@ -1323,7 +1387,12 @@ fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
                     Metric::Regret,
                 );
                 match relative_change(&a, &b) {
-                    Some(change) => relative_value(change, a.len(), paper_value, ""),
+                    Some(change) => with_seeds_needed(
+                        relative_value(change, a.len(), paper_value, ""),
+                        &a,
+                        &b,
+                        paper_value,
+                    ),
                     None => missing(&format!("{masked} and lcrl on 2 matched seeds")),
                 }
             }
@@ -1496,6 +1565,9 @@ pub fn markdown(
          these three judged as numbers (precision target: half-width 5 points).\n\
          - **\"Up to\"**: the largest cell, with an interval for the largest true value from every cell's Fieller interval at the simultaneous level \
          1 - 0.10 / cells (Bonferroni); judged as a number.\n\
+         - **Seeds needed**: an inconclusive ordering, cell or family, or an imprecise relative change, names the seeds at which its observed effect and spread give an 80% chance \
+         of a decisive verdict under its own rule (simulated: normal seeds with each cell's observed mean and SD, cells independent, Holm within its family; 1,000 experiments per count, \
+         2 to 40 seeds); the factor and \"up to\" rows say they are not simulated, and Table I's rows are one recorded round.\n\
          - Results not committed, or too few matched seeds: *not measured at this scale*, naming what is missing.\n\n",
     ));
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");

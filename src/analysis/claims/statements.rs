@@ -125,6 +125,16 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
                 )
             })
             .collect();
+        let needed = if verdict == Verdict::Inconclusive {
+            let raw: Vec<Vec<f64>> = diffs
+                .iter()
+                .map(|d| d.iter().map(|x| x - row.margin).collect())
+                .collect();
+            let (_, n) = super::power::family_seeds(&raw, row.margin, super::row_seed(&row.claim));
+            super::power::text(n)
+        } else {
+            String::new()
+        };
         (
             format!(
                 "{} of {m} cells confirmed, {} contradicted, {} inconclusive ({seeds}; mean difference{margin}, \
@@ -133,7 +143,7 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
                 count(Verdict::Contradicted),
                 count(Verdict::Inconclusive),
                 detail.join("; ")
-            ),
+            ) + &needed,
             verdict,
         )
     };
