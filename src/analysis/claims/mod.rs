@@ -415,6 +415,60 @@ fn relative_value(
     }
 }
 
+/// The seeds an imprecise data factor needs: the baseline's and Masked IRL (Oracle)'s observed
+/// per-count means and SDs in pretraining, simulated through the factor procedure.
+fn factor_seeds_needed(runs: &[RunResult], baseline: &str, paper: f64) -> String {
+    let curves = efficiency::curves(runs);
+    let find = |m: &str| {
+        curves
+            .iter()
+            .find(|c| c.method == m && c.phase == "pretrain" && c.instructions == "clear")
+    };
+    let (Some(base), Some(target)) = (find(baseline), find("masked-oracle")) else {
+        return String::new();
+    };
+    let Some(k5) = target
+        .demos
+        .iter()
+        .position(|d| *d == efficiency::TARGET_DEMOS)
+    else {
+        return String::new();
+    };
+    let column = |c: &efficiency::Curve, k: usize| -> (f64, f64) {
+        let v: Vec<f64> = c.win.iter().map(|r| r[k]).collect();
+        (mean(&v), crate::analysis::stats::std_dev(&v))
+    };
+    let base_moments: Vec<(f64, f64)> = (0..base.demos.len()).map(|k| column(base, k)).collect();
+    let n = power::factor_seeds(
+        &base.demos,
+        &base_moments,
+        column(target, k5),
+        paper,
+        row_seed(baseline),
+    );
+    power::text(n)
+}
+
+/// The seeds an imprecise "up to" row needs: every cell drawn with its observed pairs' means,
+/// SDs and correlation, judged by [`up_to`].
+fn up_to_seeds_needed(cells: &[FamilyCell], paper: f64) -> String {
+    let models: Vec<(String, power::PairModel)> = cells
+        .iter()
+        .filter_map(|(c, p)| {
+            p.as_ref()
+                .map(|(a, b)| (c.clone(), power::PairModel::of(a, b)))
+        })
+        .collect();
+    let n = power::smallest(row_seed("up to"), |n, rng| {
+        let sim: Vec<FamilyCell> = models
+            .iter()
+            .map(|(c, m)| (c.clone(), Some(m.draw(n, rng))))
+            .collect();
+        up_to_at(&sim, paper, bonferroni(sim.len())).verdict != Verdict::Imprecise
+    });
+    power::text(n)
+}
+
 /// A relative change's value, with the seeds it needs for a decisive verdict when it is
 /// imprecise ([`power::relative_seeds`]).
 fn with_seeds_needed(
@@ -888,7 +942,16 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
 /// cover together with at least 90%; the maximum then lies between the largest lower end and
 /// the largest upper end. "%" read both ways: relative (judged) and in win-rate points.
 fn up_to(cells: &[FamilyCell], paper: f64) -> Claim {
-    up_to_at(cells, paper, 1.0 - (1.0 - COVERAGE) / cells.len() as f64)
+    let mut c = up_to_at(cells, paper, bonferroni(cells.len()));
+    if c.verdict == Verdict::Imprecise {
+        c.value.push_str(&up_to_seeds_needed(cells, paper));
+    }
+    c
+}
+
+/// The simultaneous level of `m` intervals that cover together with at least [`COVERAGE`].
+fn bonferroni(m: usize) -> f64 {
+    1.0 - (1.0 - COVERAGE) / m as f64
 }
 
 /// [`up_to`] with every cell's interval at `level` (the rule is Bonferroni's level; tests show
@@ -936,7 +999,7 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
             format!(
                 "relative (judged): largest {} ({}; that cell's own simultaneous interval {}), interval for the largest true change [{}, {}]; \
                  in win-rate points: largest {:+.1} [{:+.1}, {:+.1}] ({}); \
-                 {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}{}",
+                 {:.1}% simultaneous intervals over the {m} cells, {} seeds{side}",
                 percent(rel[best].0 - 1.0),
                 measured[best].0,
                 rel[best]
@@ -954,11 +1017,6 @@ fn up_to_at(cells: &[FamilyCell], paper: f64, level: f64) -> Claim {
                 measured[best_points].0,
                 100.0 * level,
                 measured[best].1.len(),
-                if v == Verdict::Imprecise {
-                    "; seeds needed: not simulated for the maximum over cells"
-                } else {
-                    ""
-                }
             ),
             v,
         )
@@ -1071,9 +1129,9 @@ fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Result<()> {
                         hi,
                         f.seeds,
                         if v == Verdict::Imprecise {
-                            "; seeds needed: not simulated for the factor procedure"
+                            factor_seeds_needed(&runs, baseline, paper_value)
                         } else {
-                            ""
+                            String::new()
                         }
                     ),
                     v,
@@ -1567,7 +1625,7 @@ pub fn markdown(
          1 - 0.10 / cells (Bonferroni); judged as a number.\n\
          - **Seeds needed**: an inconclusive ordering, cell or family, or an imprecise relative change, names the seeds at which its observed effect and spread give an 80% chance \
          of a decisive verdict under its own rule (simulated: normal seeds with each cell's observed mean and SD, cells independent, Holm within its family; 1,000 experiments per count, \
-         2 to 40 seeds); the factor and \"up to\" rows say they are not simulated, and Table I's rows are one recorded round.\n\
+         2 to 40 seeds); a data factor and the \"up to\" row likewise, through their own procedures; Table I's rows are one recorded round.\n\
          - Results not committed, or too few matched seeds: *not measured at this scale*, naming what is missing.\n\n",
     ));
     md.push_str("| # | section | claim | paper | this harness | verdict | from |\n|---|---|---|---|---|---|---|\n");
@@ -2043,7 +2101,7 @@ mod tests {
                     let holds = |c: Claim| {
                         usize::from(matches!(c.verdict, Verdict::Confirmed | Verdict::Imprecise))
                     };
-                    covered += holds(up_to(&cells, truth));
+                    covered += holds(up_to_at(&cells, truth, bonferroni(12)));
                     naive += holds(up_to_at(&cells, truth, COVERAGE));
                 }
                 let (c, u) = (covered as f64 / 2000.0, naive as f64 / 2000.0);

@@ -18,7 +18,7 @@ pub const MAX_SEEDS: usize = 40;
 /// Simulated experiments per seed count.
 const REPS: usize = 1000;
 
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
+pub(super) fn normal(rng: &mut ChaCha8Rng) -> f64 {
     // Box-Muller: two uniforms in (0, 1].
     let u1: f64 = 1.0 - rng.random::<f64>();
     let u2: f64 = rng.random::<f64>();
@@ -28,7 +28,10 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 /// The smallest seed count from 2 to [`MAX_SEEDS`] at which `decisive(n, rng)` holds in at least
 /// [`POWER`] of [`REPS`] simulated experiments (bisected: the chance grows with the seeds);
 /// `None` when even [`MAX_SEEDS`] do not reach it.
-fn smallest(seed: u64, decisive: impl Fn(usize, &mut ChaCha8Rng) -> bool) -> Option<usize> {
+pub(super) fn smallest(
+    seed: u64,
+    decisive: impl Fn(usize, &mut ChaCha8Rng) -> bool,
+) -> Option<usize> {
     let reaches = |n: usize| {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ n as u64);
         let hits = (0..REPS).filter(|_| decisive(n, &mut rng)).count();
@@ -128,25 +131,9 @@ pub fn relative_seeds(
     precision: Precision,
     seed: u64,
 ) -> Option<usize> {
-    let (ma, mb, sa, sb) = (mean(a), mean(b), std_dev(a), std_dev(b));
-    let cov = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - ma) * (y - mb))
-        .sum::<f64>()
-        / (a.len() - 1) as f64;
-    let rho = if sa > 0.0 && sb > 0.0 {
-        (cov / (sa * sb)).clamp(-1.0, 1.0)
-    } else {
-        0.0
-    };
+    let model = PairModel::of(a, b);
     smallest(seed, |n, rng| {
-        let (mut xa, mut xb) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for _ in 0..n {
-            let (z1, z2) = (normal(rng), normal(rng));
-            xb.push(mb + sb * z1);
-            xa.push(ma + sa * (rho * z1 + (1.0 - rho * rho).sqrt() * z2));
-        }
+        let (xa, xb) = model.draw(n, rng);
         match fieller_ratio(&xa, &xb, COVERAGE) {
             Some((_, Some((lo, hi)))) => {
                 let (v, _) = judge((lo - 1.0, hi - 1.0), paper, precision);
@@ -154,6 +141,74 @@ pub fn relative_seeds(
             }
             _ => false,
         }
+    })
+}
+
+/// Paired per-seed values drawn with the means, SDs and correlation observed in `a`, `b`.
+pub(super) struct PairModel {
+    ma: f64,
+    mb: f64,
+    sa: f64,
+    sb: f64,
+    rho: f64,
+}
+
+impl PairModel {
+    /// The model of the observed pairs.
+    pub(super) fn of(a: &[f64], b: &[f64]) -> PairModel {
+        let (ma, mb, sa, sb) = (mean(a), mean(b), std_dev(a), std_dev(b));
+        let cov = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - ma) * (y - mb))
+            .sum::<f64>()
+            / (a.len() - 1) as f64;
+        let rho = if sa > 0.0 && sb > 0.0 {
+            (cov / (sa * sb)).clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+        PairModel {
+            ma,
+            mb,
+            sa,
+            sb,
+            rho,
+        }
+    }
+
+    /// `n` simulated pairs.
+    pub(super) fn draw(&self, n: usize, rng: &mut ChaCha8Rng) -> (Vec<f64>, Vec<f64>) {
+        let (mut xa, mut xb) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for _ in 0..n {
+            let (z1, z2) = (normal(rng), normal(rng));
+            xb.push(self.mb + self.sb * z1);
+            xa.push(self.ma + self.sa * (self.rho * z1 + (1.0 - self.rho * self.rho).sqrt() * z2));
+        }
+        (xa, xb)
+    }
+}
+
+/// A data factor judged against `paper` (the monotone interval of
+/// [`crate::analysis::efficiency::factor_interval`] and the factor precision target): seeds at
+/// which it is decisive with an [`POWER`] chance, each count of the baseline and the goal drawn
+/// independently with their observed means and SDs.
+pub fn factor_seeds(
+    demos: &[u64],
+    base: &[(f64, f64)],
+    goal: (f64, f64),
+    paper: f64,
+    seed: u64,
+) -> Option<usize> {
+    smallest(seed, |n, rng| {
+        let rows: Vec<Vec<f64>> = (0..n)
+            .map(|_| base.iter().map(|(m, sd)| m + sd * normal(rng)).collect())
+            .collect();
+        let goals: Vec<f64> = (0..n).map(|_| goal.0 + goal.1 * normal(rng)).collect();
+        let rows: Vec<&[f64]> = rows.iter().map(|r| r.as_slice()).collect();
+        let iv = crate::analysis::efficiency::factor_interval(demos, &rows, &goals);
+        let (v, _) = judge(super::factor_bounds(iv), paper, super::FACTOR_PRECISION);
+        v != super::Verdict::Imprecise
     })
 }
 
