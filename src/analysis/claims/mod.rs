@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 
 mod power;
 mod statements;
-pub use statements::{NON_INFERIORITY_MARGIN, log_area, wilson};
+pub use statements::{NON_INFERIORITY_MARGIN, wilson};
 
 /// The verdict on one claim, in four levels (and "not measured" where the runs are missing).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -339,23 +339,12 @@ fn area_pair(
                     .iter()
                     .map(|m| m.get(&s).copied())
                     .collect::<Option<_>>()?;
-                Some((s, log_area(&counts, &ys)))
+                Some((s, crate::analysis::efficiency::log_area(&counts, &ys)))
             })
             .collect()
     };
     let (a, b) = super::paired(&area(masked), &area(baseline));
     (a.len() >= 2).then_some((a, b))
-}
-
-/// The trapezoid area under `ys` against ln(`counts`), divided by ln(last / first): the mean
-/// of the curve over the log-spaced range.
-pub fn log_area(counts: &[u64], ys: &[f64]) -> f64 {
-    let x: Vec<f64> = counts.iter().map(|&d| (d as f64).ln()).collect();
-    let width = x[x.len() - 1] - x[0];
-    let sum: f64 = (1..x.len())
-        .map(|i| (x[i] - x[i - 1]) * (ys[i] + ys[i - 1]) / 2.0)
-        .sum();
-    sum / width
 }
 
 /// RQ2's Fig. 4 caption: both mask methods significantly above LC-RL on the train preferences
@@ -774,6 +763,7 @@ mod tests {
     #[test]
     fn the_log_area_and_the_wilson_interval_match_hand_values() {
         // ln-spaced 1, 10, 100 with 0, 1, 1: (0.5 + 1) ln 10 / (2 ln 10) = 0.75.
+        let log_area = crate::analysis::efficiency::log_area;
         assert!((log_area(&[1, 10, 100], &[0.0, 1.0, 1.0]) - 0.75).abs() < 1e-12);
         // A flat curve's area is its level, whatever the counts.
         assert!((log_area(&[1, 3, 5, 10, 20, 50], &[0.6; 6]) - 0.6).abs() < 1e-12);
