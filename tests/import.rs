@@ -219,11 +219,11 @@ fn a_zero_shot_sweep_imports_its_dataset_and_draws_fig5() {
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn the_real_robot_data_imports_and_runs_the_rq3_protocol() {
-    let Some(reference) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped the real-robot import: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let reference = std::env::var_os("MIRL_REFERENCE_DATA")
+        .map(PathBuf::from)
+        .expect("MIRL_REFERENCE_DATA is set");
     let dir = reference.join("real-robot");
     assert!(
         dir.join("filtered_trajs.npy").is_file(),

@@ -266,6 +266,7 @@ fn llm_masks_and_disambiguations_are_cached_and_replay_offline() {
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
@@ -307,37 +308,33 @@ fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
         "{e}"
     );
 
-    match std::env::var("MIRL_REFERENCE_DATA") {
-        Err(_) => eprintln!("skipped the recorded rows: MIRL_REFERENCE_DATA is not set"),
-        Ok(_) => {
-            let stdout = ok(&mirl(&[
-                "table1",
-                "--data",
-                s(&data),
-                "--demos",
-                "3",
-                "--out",
-                s(&out),
-            ]));
-            assert!(
-                stdout.contains("| recorded GPT-4o (release) | clear, all 242 preferences | 0.846 | 0.905 | 0.875 | 242 |"),
-                "{stdout}"
-            );
-            assert!(stdout.contains("| all | 88 | 0.750 | 1.125 |"), "{stdout}");
-            // The mask errors: the release's GPT-4o masks leave the cup's R20 out of 149 of the
-            // 162 masks of preferences that weight it, 22 of 23 among the release's train ones.
-            let md = read(&out.join("table1.md"));
-            for row in [
-                "### recorded GPT-4o (release), clear, all 242 preferences (242 masks)",
-                "| coffee | R20 | 162 | 13 | 149 | 0.080 | R20: 149 |",
-                "| R20 (9) | coffee | 162 | 13 | 149 | 0 | 1.000 | 0.080 |",
-                "| human_z (14) | none | 0 | 69 | 0 | 69 | 0.000 | - |",
-                "### recorded GPT-4o (release), clear, the release's 40 train preferences (40 masks)",
-                "| coffee | R20 | 23 | 1 | 22 | 0.043 | R20: 22 |",
-            ] {
-                assert!(md.contains(row), "{row:?} not in\n{md}");
-            }
-        }
+    std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
+    let stdout = ok(&mirl(&[
+        "table1",
+        "--data",
+        s(&data),
+        "--demos",
+        "3",
+        "--out",
+        s(&out),
+    ]));
+    assert!(
+        stdout.contains("| recorded GPT-4o (release) | clear, all 242 preferences | 0.846 | 0.905 | 0.875 | 242 |"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("| all | 88 | 0.750 | 1.125 |"), "{stdout}");
+    // The mask errors: the release's GPT-4o masks leave the cup's R20 out of 149 of the
+    // 162 masks of preferences that weight it, 22 of 23 among the release's train ones.
+    let md = read(&out.join("table1.md"));
+    for row in [
+        "### recorded GPT-4o (release), clear, all 242 preferences (242 masks)",
+        "| coffee | R20 | 162 | 13 | 149 | 0.080 | R20: 149 |",
+        "| R20 (9) | coffee | 162 | 13 | 149 | 0 | 1.000 | 0.080 |",
+        "| human_z (14) | none | 0 | 69 | 0 | 69 | 0.000 | - |",
+        "### recorded GPT-4o (release), clear, the release's 40 train preferences (40 masks)",
+        "| coffee | R20 | 23 | 1 | 22 | 0.043 | R20: 22 |",
+    ] {
+        assert!(md.contains(row), "{row:?} not in\n{md}");
     }
 }
 

@@ -46,10 +46,9 @@ struct Replay {
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn the_real_robot_run_replays_the_reference_trainer() {
-    let Some(fixture) = support::reference("release-trainer-real") else {
-        return;
-    };
+    let fixture = support::reference("release-trainer-real").expect("MIRL_REFERENCE_DATA is set");
     let expected = json(&fixture.join("expected.json"));
     let scenario_file = Path::new(SCENARIO);
     let scenario = Scenario::from_file(scenario_file).unwrap();

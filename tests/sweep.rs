@@ -393,6 +393,7 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
 /// The README's main command in small: LLM methods are skipped, with the reason, when no
 /// recorded masks are there, and run when `MIRL_REFERENCE_DATA` points at them.
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without() {
     let tmp = tempfile::tempdir().unwrap();
     let base = read(&tiny_scenario(tmp.path(), 4));
@@ -435,10 +436,7 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
     let long = read(&without.join("tables/runs_long.csv"));
     assert!(!long.contains("explicit-llm"), "skipped runs in the table");
 
-    let Ok(reference) = std::env::var("MIRL_REFERENCE_DATA") else {
-        eprintln!("skipped the run with recorded masks: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let reference = std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
     let masks = Path::new(&reference).join("llm/gpt4o_masks_clear.json");
     assert!(masks.is_file(), "{} missing", masks.display());
     let with = tmp.path().join("with");
@@ -680,6 +678,7 @@ instructions = ["ambiguous", "disambiguated"]
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig4() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = rq2_scenario(
@@ -739,10 +738,7 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
     assert!(again.contains("0 runs run, 8 reused"), "{again}");
 
     // The recorded GPT-4o masks and GPT-5 disambiguations of the release.
-    let Ok(reference) = std::env::var("MIRL_REFERENCE_DATA") else {
-        eprintln!("skipped the RQ2 sweep from recorded outputs: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let reference = std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
     for f in [
         "llm/gpt4o_masks_ambiguous.json",
         "llm/llm_disambiguation_per_pref.json",

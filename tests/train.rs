@@ -270,11 +270,9 @@ fn every_preset_beats_0_6_on_the_smoke_train_preferences() {
 /// table whose rows are the committed table's.
 #[cfg(feature = "minilm")]
 #[test]
+#[ignore = "needs MIRL_MINILM_MODEL"]
 fn embed_with_minilm_reproduces_the_committed_table() {
-    let Some(model) = std::env::var_os("MIRL_MINILM_MODEL") else {
-        eprintln!("skipped: MIRL_MINILM_MODEL is not set");
-        return;
-    };
+    let model = std::env::var_os("MIRL_MINILM_MODEL").expect("MIRL_MINILM_MODEL is set");
     let tmp = tempfile::tempdir().unwrap();
     let stem = tmp.path().join("t");
     let out = ok(&mirl(&[
