@@ -749,6 +749,32 @@ struct Family {
     claim: &'static str,
 }
 
+/// Per cell of a family the one-sided p-values of "above 0" and "below 0" of its paired
+/// differences (2 or more each), before any adjustment.
+fn one_sided_ps(diffs: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let p = |sign: f64| -> Vec<f64> {
+        diffs
+            .iter()
+            .map(|d| {
+                let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
+                p_above(&d).expect("2 or more seeds")
+            })
+            .collect()
+    };
+    (p(1.0), p(-1.0))
+}
+
+/// A family cell's verdict from its Holm-adjusted one-sided p-values.
+fn holm_verdict(above: f64, below: f64) -> Verdict {
+    if above <= FAMILY_ALPHA {
+        Verdict::Confirmed
+    } else if below <= FAMILY_ALPHA {
+        Verdict::Contradicted
+    } else {
+        Verdict::Inconclusive
+    }
+}
+
 /// Per cell of a family, an interval at the level its Holm verdict used: the lower end one-sided
 /// at FAMILY_ALPHA / r, where r is the number of hypotheses left at the cell's step of the
 /// "above" family (the step where Holm stopped, for every cell after it), the upper end likewise
@@ -758,14 +784,8 @@ struct Family {
 pub fn holm_step_intervals(diffs: &[Vec<f64>]) -> Vec<(f64, f64)> {
     let m = diffs.len();
     // For one direction: per cell the hypotheses left at its (or the stopping) step.
-    let left_at_step = |sign: f64| -> Vec<usize> {
-        let p: Vec<f64> = diffs
-            .iter()
-            .map(|d| {
-                let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
-                p_above(&d).expect("2 or more seeds")
-            })
-            .collect();
+    let (p_up, p_down) = one_sided_ps(diffs);
+    let left_at_step = |p: &[f64]| -> Vec<usize> {
         let mut order: Vec<usize> = (0..m).collect();
         order.sort_by(|a, b| p[*a].total_cmp(&p[*b]));
         let stop = order
@@ -779,7 +799,7 @@ pub fn holm_step_intervals(diffs: &[Vec<f64>]) -> Vec<(f64, f64)> {
         }
         left
     };
-    let (up, down) = (left_at_step(1.0), left_at_step(-1.0));
+    let (up, down) = (left_at_step(&p_up), left_at_step(&p_down));
     diffs
         .iter()
         .enumerate()
@@ -809,16 +829,7 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
         .collect();
     // One-sided p-values per cell, raw (the table-wide line's) and Holm-adjusted (the verdict's).
     let (raw_above, raw_below) = if measured {
-        let p = |sign: f64| -> Vec<f64> {
-            diffs
-                .iter()
-                .map(|d| {
-                    let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
-                    p_above(&d).expect("2 or more seeds")
-                })
-                .collect()
-        };
-        (p(1.0), p(-1.0))
+        one_sided_ps(&diffs)
     } else {
         (Vec::new(), Vec::new())
     };
@@ -848,13 +859,7 @@ fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
                     interval: (lo, hi),
                     ..ordering(a, b).expect("2 or more seeds")
                 };
-                let verdict = if above[k] <= FAMILY_ALPHA {
-                    Verdict::Confirmed
-                } else if below[k] <= FAMILY_ALPHA {
-                    Verdict::Contradicted
-                } else {
-                    Verdict::Inconclusive
-                };
+                let verdict = holm_verdict(above[k], below[k]);
                 let o = Ordering { verdict, ..o };
                 let needed = if verdict == Verdict::Inconclusive {
                     power::text(cell_seeds[k])

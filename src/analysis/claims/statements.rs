@@ -10,7 +10,7 @@ use super::{
     RQ1_DEMOS, RQ3_DEMOS, Verdict, judge, missing, percent, scientific, signed, table1_bands,
 };
 use crate::analysis::efficiency::COVERAGE;
-use crate::analysis::stats::{holm, mean, p_above, t_quantile};
+use crate::analysis::stats::{holm, mean, t_quantile};
 use crate::records::labels::paper_name;
 
 /// The non-inferiority margin of "matches or outperforms" (win rate): a cell matches LC-RL
@@ -56,26 +56,10 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
                 a.iter().zip(b).map(|(x, y)| x - y + row.margin).collect()
             })
             .collect();
-        let p = |sign: f64| -> Vec<f64> {
-            diffs
-                .iter()
-                .map(|d| {
-                    let d: Vec<f64> = d.iter().map(|x| sign * x).collect();
-                    p_above(&d).expect("2 or more seeds")
-                })
-                .collect()
-        };
-        let (above, below) = (holm(&p(1.0)), holm(&p(-1.0)));
+        let (raw_above, raw_below) = super::one_sided_ps(&diffs);
+        let (above, below) = (holm(&raw_above), holm(&raw_below));
         let verdicts: Vec<Verdict> = (0..m)
-            .map(|k| {
-                if above[k] <= FAMILY_ALPHA {
-                    Verdict::Confirmed
-                } else if below[k] <= FAMILY_ALPHA {
-                    Verdict::Contradicted
-                } else {
-                    Verdict::Inconclusive
-                }
-            })
+            .map(|k| super::holm_verdict(above[k], below[k]))
             .collect();
         let count = |v: Verdict| verdicts.iter().filter(|x| **x == v).count();
         let verdict = if count(Verdict::Contradicted) > 0 {
