@@ -9,19 +9,10 @@
 //! note of issue #38 measured one per commit once.)
 
 use masked_irl::records::results::{RunResult, load_results};
-use masked_irl::run::sweep::{dataset_for, execute};
+use masked_irl::run::sweep::{Quiet, dataset_for, execute};
 use masked_irl::scenario::Scenario;
-use mirl_learn::protocol::{LogEvent, Observer};
 use std::collections::BTreeMap;
 use std::path::Path;
-
-struct Silent;
-
-impl Observer for Silent {
-    fn log(&mut self, _: &LogEvent) -> mirl_learn::Result<()> {
-        Ok(())
-    }
-}
 
 /// Per commit, the cheapest run that needs no reference data: LC-RL before the oracle-mask
 /// methods, fewest demonstrations first.
@@ -69,7 +60,7 @@ fn every_learner_commit_of_the_protocol_runs_is_reproduced_to_its_first_curve_po
         let mut spec = run.spec.clone();
         spec.training.settings.epochs = 25;
         spec.training.settings.finetune_epochs = 0;
-        let fresh = execute(&spec, &scenario, Some(&file), &dataset, &mut Silent).unwrap();
+        let fresh = execute(&spec, &scenario, Some(&file), &dataset, &mut Quiet).unwrap();
         let points = |r: &RunResult| -> Vec<(String, usize, String, u64, f64, f64)> {
             r.curves
                 .as_ref()
