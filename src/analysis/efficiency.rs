@@ -532,6 +532,21 @@ pub fn markdown(e: &SampleEfficiency) -> String {
     md
 }
 
+/// A data factor interval's ends as numbers. Censored ends stay censored: "<= x" as a lower end
+/// is 0 and "> x" as an upper end unbounded; "> x" as a lower end is x and "<= x" as an upper
+/// end x (so "[> 10x, > 10x]" is [10, inf), never everything).
+pub fn factor_bounds((lo, hi): (DataFactor, DataFactor)) -> (f64, f64) {
+    let lo = match lo {
+        DataFactor::AtMost(_) => 0.0,
+        DataFactor::Reached(x) | DataFactor::MoreThan(x) => x,
+    };
+    let hi = match hi {
+        DataFactor::MoreThan(_) => f64::INFINITY,
+        DataFactor::Reached(x) | DataFactor::AtMost(x) => x,
+    };
+    (lo, hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -692,7 +707,7 @@ mod tests {
                                 covered += usize::from(holds(iv, truth));
                                 let estimate =
                                     data_factor(demos, &isotonic(&mean_curve(&rows)), mean(&goal));
-                                let (lo, hi) = crate::analysis::claims::factor_bounds(iv);
+                                let (lo, hi) = factor_bounds(iv);
                                 let e = match estimate {
                                     DataFactor::Reached(x) => x,
                                     // A censored estimate lies at its interval's censored end.

@@ -5,8 +5,9 @@
 //! an ordering; Holm within a family, one-sided at 0.05 each way, with the row's margin; Fieller
 //! and the precision target for a relative change). Deterministic: a fixed seed per row.
 
-use super::{FAMILY_ALPHA, Precision, judge};
+use super::verdict::{FACTOR_PRECISION, FAMILY_ALPHA, Precision, judge};
 use crate::analysis::efficiency::COVERAGE;
+use crate::analysis::efficiency::factor_bounds;
 use crate::analysis::stats::{fieller_ratio, mean, std_dev, t_quantile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -207,7 +208,7 @@ pub fn factor_seeds(
         let goals: Vec<f64> = (0..n).map(|_| goal.0 + goal.1 * normal(rng)).collect();
         let rows: Vec<&[f64]> = rows.iter().map(|r| r.as_slice()).collect();
         let iv = crate::analysis::efficiency::factor_interval(demos, &rows, &goals);
-        let (v, _) = judge(super::factor_bounds(iv), paper, super::FACTOR_PRECISION);
+        let (v, _) = judge(factor_bounds(iv), paper, FACTOR_PRECISION);
         v != super::Verdict::Imprecise
     })
 }

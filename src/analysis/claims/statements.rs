@@ -5,12 +5,15 @@
 //! written as one row each ([`family_row`]: Holm within the row), with a non-inferiority margin
 //! where the paper says "matches".
 
-use super::{
-    Cell, Claim, FAMILY_ALPHA, FamilyCell, GRID, LongTable, Metric, PROTOCOL, RELATIVE_PRECISION,
-    RQ1_DEMOS, RQ3_DEMOS, Verdict, judge, missing, percent, scientific, signed, table1_bands,
-};
+use super::long_table::{Cell, LongTable, Metric};
+use super::rules::{FamilyCell, percent, scientific, signed};
+use super::sources::RQ3_DEMOS;
+use super::sources::{GRID, PROTOCOL};
+use super::table1::table1_bands;
+use super::verdict::{Claim, FAMILY_ALPHA, RELATIVE_PRECISION, Verdict, judge, missing};
 use crate::analysis::efficiency::COVERAGE;
 use crate::analysis::stats::{holm, mean, t_quantile};
+use crate::records::labels::FIG3_DEMOS;
 use crate::records::labels::paper_name;
 
 /// The non-inferiority margin of "matches or outperforms" (win rate): a cell matches LC-RL
@@ -56,10 +59,10 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
                 a.iter().zip(b).map(|(x, y)| x - y + row.margin).collect()
             })
             .collect();
-        let (raw_above, raw_below) = super::one_sided_ps(&diffs);
+        let (raw_above, raw_below) = super::rules::one_sided_ps(&diffs);
         let (above, below) = (holm(&raw_above), holm(&raw_below));
         let verdicts: Vec<Verdict> = (0..m)
-            .map(|k| super::holm_verdict(above[k], below[k]))
+            .map(|k| super::rules::holm_verdict(above[k], below[k]))
             .collect();
         let count = |v: Verdict| verdicts.iter().filter(|x| **x == v).count();
         let verdict = if count(Verdict::Contradicted) > 0 {
@@ -69,8 +72,8 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
         } else {
             Verdict::Inconclusive
         };
-        let (p_all_above, p_any_below) = super::family_p(&above, &below);
-        p_value = super::decided_p(verdict, p_all_above, p_any_below);
+        let (p_all_above, p_any_below) = super::rules::family_p(&above, &below);
+        p_value = super::rules::decided_p(verdict, p_all_above, p_any_below);
         let seeds: Vec<usize> = cells
             .iter()
             .map(|(_, p)| p.as_ref().expect("measured").0.len())
@@ -90,7 +93,7 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
             String::new()
         };
         // Intervals at each cell's Holm step, on the shifted differences, shifted back.
-        let steps = super::holm_step_intervals(&diffs);
+        let steps = super::rules::holm_step_intervals(&diffs);
         let detail: Vec<String> = cells
             .iter()
             .enumerate()
@@ -114,7 +117,8 @@ pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
                 .iter()
                 .map(|d| d.iter().map(|x| x - row.margin).collect())
                 .collect();
-            let (_, n) = super::power::family_seeds(&raw, row.margin, super::row_seed(&row.claim));
+            let (_, n) =
+                super::power::family_seeds(&raw, row.margin, super::rules::row_seed(&row.claim));
             super::power::text(n)
         } else {
             String::new()
@@ -173,7 +177,7 @@ pub(super) fn rq1(protocol: Option<&LongTable>, grid: Option<&LongTable>, out: &
             for density in crate::records::labels::DENSITIES {
                 let cell = |m| Cell {
                     density: Some(density),
-                    ..Cell::new(m, RQ1_DEMOS, phase)
+                    ..Cell::new(m, FIG3_DEMOS, phase)
                 };
                 let mask = if masked == "masked-oracle" {
                     "Oracle"
@@ -192,7 +196,7 @@ pub(super) fn rq1(protocol: Option<&LongTable>, grid: Option<&LongTable>, out: &
         FamilyRow {
             section: "RQ1",
             claim: format!(
-                "Masked IRL (Oracle and LLM) matches or outperforms LC-RL in every Fig. 3 cell (win rate no more than {NON_INFERIORITY_MARGIN} below), {RQ1_DEMOS} demonstrations"
+                "Masked IRL (Oracle and LLM) matches or outperforms LC-RL in every Fig. 3 cell (win rate no more than {NON_INFERIORITY_MARGIN} below), {FIG3_DEMOS} demonstrations"
             ),
             paper: "\"Masked IRL with both Oracle and LLM-generated masks consistently matches or outperforms the language-conditioned baseline (LC-RL) across different reward densities, both for train and test preferences\"".into(),
             source: PROTOCOL,
@@ -209,8 +213,8 @@ pub(super) fn rq1(protocol: Option<&LongTable>, grid: Option<&LongTable>, out: &
                 format!("{}, {}", paper_name(method), phase_short(phase)),
                 pair(
                     protocol,
-                    Cell::new(method, RQ1_DEMOS, phase),
-                    Cell::new("lcrl", RQ1_DEMOS, phase),
+                    Cell::new(method, FIG3_DEMOS, phase),
+                    Cell::new("lcrl", FIG3_DEMOS, phase),
                     Metric::WinRate,
                 ),
             ));
@@ -221,7 +225,7 @@ pub(super) fn rq1(protocol: Option<&LongTable>, grid: Option<&LongTable>, out: &
         FamilyRow {
             section: "RQ1",
             claim: format!(
-                "Explicit Mask (Oracle) and Masked IRL (Oracle) both above LC-RL, train and test, all preferences, {RQ1_DEMOS} demonstrations"
+                "Explicit Mask (Oracle) and Masked IRL (Oracle) both above LC-RL, train and test, all preferences, {FIG3_DEMOS} demonstrations"
             ),
             paper: "\"Both explicit masking and Masked IRL outperform LC-RL when oracle masks are provided\"".into(),
             source: PROTOCOL,
@@ -327,7 +331,7 @@ fn area_pair(
             })
             .collect()
     };
-    let (a, b) = super::paired(&area(masked), &area(baseline));
+    let (a, b) = super::long_table::paired(&area(masked), &area(baseline));
     (a.len() >= 2).then_some((a, b))
 }
 
@@ -337,7 +341,7 @@ fn area_pair(
 pub(super) fn rq2(t: Option<&LongTable>, source: &str, out: &mut Vec<Claim>) {
     let cell = |method, instructions, phase| Cell {
         instructions,
-        ..Cell::new(method, RQ1_DEMOS, phase)
+        ..Cell::new(method, FIG3_DEMOS, phase)
     };
     let short = |i: &str| if i == "ambiguous" { "AI" } else { "DI" };
     let mut cells: Vec<FamilyCell> = Vec::new();
@@ -478,7 +482,7 @@ pub(super) fn table1_scores(rows: Option<&serde_json::Value>, out: &mut Vec<Clai
                 None => missing(&format!("table1 row {source:?}, {instructions}")),
                 Some(ours) => {
                     let (band_se, band_sd) = table1_bands(pm);
-                    let (verdict, why) = super::table1_verdict(ours, paper, pm);
+                    let (verdict, why) = super::table1::table1_verdict(ours, paper, pm);
                     (
                         format!(
                             "{ours:.3} (one recorded round; {} from the paper's; one round's 90% band ±{band_se:.3} reading ± as the SE, ±{band_sd:.3} as the SD){why}",

@@ -1,0 +1,18 @@
+//! The results directories the claims read and the protocol values they select runs by
+//! (Fig. 3's demonstration count is `records::labels::FIG3_DEMOS`).
+
+/// The results directory of RQ1 at the paper's protocol: Fig. 3 and the data-factor points at
+/// 1000 pretraining epochs and 5 seeds.
+pub(super) const PROTOCOL: &str = "rq1-protocol";
+
+/// The demonstration grid at 300 pretraining epochs and 3 seeds (1 to 50 demonstrations).
+pub(super) const GRID: &str = "rq1-demos";
+
+/// The phases Fig. 3 shows: after pretraining (train preferences) and fine-tuned (test).
+pub(super) const FIG3_PHASES: [&str; 2] = ["pretrain", "finetuned"];
+
+/// The results directory RQ2's rows read.
+pub(super) const RQ2: &str = "rq2";
+
+/// Demonstrations per preference on the real robot (the recorded set).
+pub(super) const RQ3_DEMOS: u64 = 24;
