@@ -9,7 +9,8 @@ use masked_irl::scenario::Scenario;
 use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
-use mirl_learn::protocol::{Learner, LogEvent, Observer, Phase, PreferenceSplit};
+use mirl_learn::phase::{EvalPhase, TrainingPhase};
+use mirl_learn::protocol::{Learner, LogEvent, Observer, PreferenceSplit};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::robot::PandaModel;
 
@@ -40,19 +41,19 @@ fn learner_benches(c: &mut Criterion) {
     group.bench_function("paper_epoch_masked_oracle", |b| {
         b.iter(|| {
             learner
-                .train(&mut model, Phase::Pretrain, 1, &mut Silent, 0, 1)
+                .train(&mut model, TrainingPhase::Pretrain, 1, &mut Silent, 0, 1)
                 .unwrap()
         })
     });
     let all: Vec<_> = split.train.iter().chain(&split.test).copied().collect();
     group.bench_function("evaluate_70_preferences", |b| {
-        b.iter(|| learner.evaluate(&model, "eval", &all).unwrap())
+        b.iter(|| learner.evaluate(&model, EvalPhase::Pretrain, &all).unwrap())
     });
     let mut with_variance = settings;
     with_variance.variance_repeats = 5;
     let learner = Learner::new(&dataset, &method, &HashEncoder, &split, with_variance).unwrap();
     group.bench_function("evaluate_70_preferences_with_variance", |b| {
-        b.iter(|| learner.evaluate(&model, "eval", &all).unwrap())
+        b.iter(|| learner.evaluate(&model, EvalPhase::Pretrain, &all).unwrap())
     });
     group.finish();
 }

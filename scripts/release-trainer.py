@@ -429,6 +429,27 @@ def real(args):
         if rec and epoch < args.record_epochs:
             for k, v in params.items():
                 save(v.astype(np.float64), f"after-epoch{epoch}", k + ".npy")
+        if args.probe_every and (epoch + 1) % args.probe_every == 0:
+            # The loss terms on every demonstration and batch_size pool samples, drawn from a
+            # generator of their own (training's draws unchanged), under both readings of the
+            # release's L_IRL line: as executed (the (B, 1) / (B,) broadcast) and as it reads
+            # (elementwise, the importance-sampled log partition of the paper).
+            probe_rng = np.random.default_rng([args.seed, epoch + 1])
+            s = probe_rng.permutation(npool)[:bs]
+            costs = lambda states, e: net.forward(states, e)[0].astype(np.float64).sum(1)
+            cd = costs(train_states[demo_traj], pref_emb[demo_pref])
+            cs = costs(train_states[pool[s % len(pool)]], pref_emb[s // len(pool)])
+            lse = lambda v: log_mean_exp(v) + math.log(len(v))
+            executed = lambda c: log_mean_exp(-c) + log_mean_exp(c + lse(-c))
+            both = lambda f: cd.mean() + np.logaddexp(f(cd), f(cs))
+            elementwise = lambda c: lse(-c)
+            print(json.dumps({"probe_epoch": epoch + 1, "l_irl_executed": float(both(executed)),
+                              "l_irl_elementwise": float(both(elementwise)),
+                              "mean_demo_cost": float(cd.mean()),
+                              "mean_pool_cost": float(cs.mean()),
+                              "demo_cost_range": [float(cd.min()), float(cd.max())],
+                              "pool_cost_range": [float(cs.min()), float(cs.max())]}),
+                  file=sys.stderr, flush=True)
         if (epoch + 1) % 10 == 0:
             irl, mask = np.mean(losses, axis=0)
             print(f"epoch {epoch + 1}: L_IRL {irl:.4f}, masking loss {mask:.3e}", file=sys.stderr,
@@ -486,6 +507,10 @@ def main():
     r.add_argument("--dtype", choices=["float64", "float32"], default="float64",
                    help="float64 as the release; float32 runs the network and Adam in f32 "
                         "(loss reductions stay float64, as this project's learner)")
+    r.add_argument("--probe-every", type=int, default=0,
+                   help="every N epochs print (stderr, JSON) L_IRL on every demonstration and "
+                        "batch_size pool samples under both readings of the release's line, "
+                        "and the mean and range of the costs")
     r.add_argument("--record", help="write the run's inputs, draws, loss terms and parameters "
                    "here, in the layout of release-trainer-real/")
     r.add_argument("--record-epochs", type=int, default=1 << 30,

@@ -12,6 +12,7 @@ use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
 use mirl_learn::instructions::{InstructionKind, Labelling};
 use mirl_learn::method::Method;
 use mirl_learn::model::RewardModel;
+use mirl_learn::phase::EvalPhase;
 use mirl_learn::protocol::{Learner, PhaseReport, PreferenceSplit, TrainSettings};
 use mirl_sim::dataset::{Dataset, check_output_dir};
 use mirl_sim::preferences::{Density, InstructionStyle, Preference};
@@ -295,10 +296,10 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
         2,
         "preference sets",
     );
-    let mut reports = vec![learner.evaluate(&model, "train_prefs", &split.train)?];
+    let mut reports = vec![learner.evaluate(&model, EvalPhase::TrainPreferences, &split.train)?];
     progress.inc(1);
     if !split.test.is_empty() {
-        reports.push(learner.evaluate(&model, "test_prefs", &split.test)?);
+        reports.push(learner.evaluate(&model, EvalPhase::TestPreferences, &split.test)?);
     }
     progress.inc(1);
     progress.finish();

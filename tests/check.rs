@@ -6,6 +6,7 @@
 
 use masked_irl::gate::{self, Baseline};
 use masked_irl::records::results::{PlannedRun, RunResult, load_results};
+use mirl_learn::phase::EvalPhase;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -185,7 +186,7 @@ fn the_baseline_supports_masked_irl_above_lcrl_and_detects_drops_of_003() {
         .iter()
         .find(|o| o.claim.better == "masked-oracle (lambda 10)" && o.claim.worse == "lcrl")
         .expect("the Masked IRL ordering is gated");
-    assert_eq!(masked.claim.phase, "pretrain");
+    assert_eq!(masked.claim.phase, EvalPhase::Pretrain);
     assert!(masked.margin > 0.0, "{masked:?}");
     assert!(gate::unsupported_claims(&own).is_empty());
 }
@@ -223,7 +224,7 @@ fn planned_runs_without_a_result_fail_the_gate_by_cell_and_seed() {
 
 /// Writes `runs` with `method`'s win rates lowered, per phase, by `fraction` of its cell's
 /// minimum detectable drop, into a new results directory.
-fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(String, u64, f64)]) {
+fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(EvalPhase, u64, f64)]) {
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     for r in runs {
         let mut r = r.clone();
@@ -260,13 +261,13 @@ fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
     assert_eq!(methods.len(), 2, "{methods:?}");
     for method in &methods {
         for (fraction, fails) in [(1.0, true), (0.5, false)] {
-            let drops: Vec<(String, u64, f64)> = own
+            let drops: Vec<(EvalPhase, u64, f64)> = own
                 .cells
                 .iter()
                 .filter(|c| &c.method == method)
                 .map(|c| {
                     assert!(c.detectable_drop > 0.0 && c.detectable_drop < 0.05, "{c:?}");
-                    (c.phase.clone(), c.demos, fraction * c.detectable_drop)
+                    (c.phase, c.demos, fraction * c.detectable_drop)
                 })
                 .collect();
             let dir = tmp

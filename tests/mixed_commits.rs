@@ -11,6 +11,7 @@
 use masked_irl::records::results::{RunResult, load_results};
 use masked_irl::run::sweep::{Quiet, dataset_for, execute};
 use masked_irl::scenario::Scenario;
+use mirl_learn::phase::TrainingPhase;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -61,15 +62,15 @@ fn every_learner_commit_of_the_protocol_runs_is_reproduced_to_its_first_curve_po
         spec.training.settings.epochs = 25;
         spec.training.settings.finetune_epochs = 0;
         let fresh = execute(&spec, &scenario, Some(&file), &dataset, &mut Quiet).unwrap();
-        let points = |r: &RunResult| -> Vec<(String, usize, String, u64, f64, f64)> {
+        let points = |r: &RunResult| -> Vec<(TrainingPhase, usize, String, u64, f64, f64)> {
             r.curves
                 .as_ref()
                 .expect("curves")
                 .iter()
-                .filter(|c| c.phase == "pretrain" && c.epoch == 25)
+                .filter(|c| c.phase == TrainingPhase::Pretrain && c.epoch == 25)
                 .map(|c| {
                     (
-                        c.phase.clone(),
+                        c.phase,
                         c.epoch,
                         c.preferences.clone(),
                         c.win_rate.to_bits(),

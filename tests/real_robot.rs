@@ -18,6 +18,7 @@ use masked_irl::run::assemble::RunParts;
 use masked_irl::run::sweep::{dataset_for, plan};
 use masked_irl::scenario::Scenario;
 use mirl_learn::model::RewardModel;
+use mirl_learn::phase::EvalPhase;
 use mirl_learn::trainer::{Demo, EpochLoss, StepTerms};
 use mirl_sim::preferences::Preference;
 use std::path::Path;
@@ -260,7 +261,9 @@ fn the_real_robot_run_replays_the_reference_trainer() {
             .collect();
         assert_eq!(want.len(), prefs.len(), "{set}");
         for (run, order) in runs.iter().zip(["recorded order", "samples reversed"]) {
-            let report = learner.evaluate(&run.model, "pretrain", prefs).unwrap();
+            let report = learner
+                .evaluate(&run.model, EvalPhase::Pretrain, prefs)
+                .unwrap();
             let got: Vec<f64> = report.preferences.iter().map(|m| m.win_rate).collect();
             let pairs = dataset.test.states.shape[0] / 2;
             let flips: Vec<String> = got

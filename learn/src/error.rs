@@ -1,5 +1,6 @@
 //! Typed errors of the learning crate.
 
+use crate::phase::TrainingPhase;
 use std::path::PathBuf;
 
 /// Everything that can go wrong while reading masks, training or evaluating.
@@ -30,10 +31,10 @@ pub enum LearnError {
         source: std::io::Error,
     },
     /// Training produced a non-finite loss.
-    #[error("{phase}: non-finite loss {value} at epoch {epoch}")]
+    #[error("{}: non-finite loss {value} at epoch {epoch}", phase.map_or("training", TrainingPhase::name))]
     NonFinite {
-        /// Training phase (pretrain or finetune).
-        phase: String,
+        /// The training phase (set by the protocol; `None` inside a step).
+        phase: Option<TrainingPhase>,
         /// The epoch (1-based).
         epoch: usize,
         /// The value.

@@ -14,6 +14,7 @@ pub mod method;
 pub mod metrics;
 pub mod model;
 pub mod network;
+pub mod phase;
 pub mod protocol;
 pub mod trainer;
 

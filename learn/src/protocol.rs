@@ -5,11 +5,13 @@
 use crate::error::{LearnError, Result};
 use crate::frozen::FrozenModel;
 use crate::instructions::{InstructionKind, LabelMasks, Labelling};
-use crate::method::Method;
+use crate::loss::{IrlSpec, irl_loss};
+use crate::method::{IrlForm, Method};
 use crate::metrics::{
     MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
 };
 use crate::model::RewardModel;
+pub use crate::phase::{EvalPhase, TrainingPhase};
 use crate::trainer::{ContrastPlan, Draws, SeededDraws, Trainer};
 pub use crate::trainer::{ContrastSet, Demo, Instruction, apply_mask};
 use dfdx::prelude::ZeroGrads;
@@ -200,8 +202,8 @@ impl PreferenceSplit {
 pub enum LogEvent {
     /// Mean losses of one epoch.
     Epoch {
-        /// `pretrain` or `finetune`.
-        phase: String,
+        /// The training phase.
+        phase: TrainingPhase,
         /// 1-based epoch.
         epoch: usize,
         /// Total loss.
@@ -222,8 +224,8 @@ pub enum LogEvent {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurvePoint {
-    /// `pretrain` or `finetune`.
-    pub phase: String,
+    /// The training phase.
+    pub phase: TrainingPhase,
     /// 1-based epoch.
     pub epoch: usize,
     /// `train` or `test` preferences.
@@ -245,8 +247,14 @@ pub struct CurvePoint {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurveLosses {
-    /// L_IRL.
+    /// L_IRL, in the method's form (the reference's executed one unless the method says
+    /// otherwise).
     pub irl: f64,
+    /// L_IRL on the same costs in the elementwise reading of the release's line,
+    /// `mean(c_D) + log( sum e^{-c_S} + sum e^{-c_D} )` (q the softmax of these costs): the
+    /// value the reference's over-seeds fixture records as `l_irl`. It is at most the executed
+    /// value, equal when every cost is equal.
+    pub irl_elementwise: f64,
     /// The masking loss before lambda (0 for methods without one).
     pub mask: f64,
     /// Mean trajectory cost of the demonstrations.
@@ -255,30 +263,11 @@ pub struct CurveLosses {
     pub mean_pool_cost: f64,
 }
 
-/// The two training phases of the protocol.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
-    /// Training on the train preferences at `lr`.
-    Pretrain,
-    /// Training on the test preferences at `lr * finetune_lr_factor`.
-    Finetune,
-}
-
-impl Phase {
-    /// The phase's name in logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Pretrain => "pretrain",
-            Phase::Finetune => "finetune",
-        }
-    }
-}
-
 /// Metrics of one evaluated phase.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PhaseReport {
-    /// `pretrain` (train preferences), `zero_shot` or `finetuned` (test preferences).
-    pub phase: String,
+    /// What was evaluated.
+    pub phase: EvalPhase,
     /// Per-preference metrics.
     pub preferences: Vec<PreferenceMetrics>,
     /// Means over all preferences.
@@ -296,14 +285,14 @@ impl PhaseReport {
             .map(|(_, s)| s.win_rate)
     }
 
-    fn new(phase: &str, preferences: Vec<PreferenceMetrics>) -> Self {
+    fn new(phase: EvalPhase, preferences: Vec<PreferenceMetrics>) -> Self {
         let by_density = Density::ALL
             .iter()
             .map(|d| (*d, summarize(&preferences, Some(*d))))
             .filter(|(_, s)| s.preferences > 0)
             .collect();
         PhaseReport {
-            phase: phase.to_string(),
+            phase,
             overall: summarize(&preferences, None),
             by_density,
             preferences,
@@ -575,18 +564,18 @@ impl<'a> Learner<'a> {
 
     /// The seeded draws of `phase`: its stream of the run's seed, and the contrast set
     /// `settings.contrast` says (see [`ContrastSet`]).
-    pub fn phase_draws(&self, phase: Phase) -> Result<SeededDraws> {
+    pub fn phase_draws(&self, phase: TrainingPhase) -> Result<SeededDraws> {
         let s = self.settings;
         let (prefs, stream_id) = match phase {
-            Phase::Pretrain => (&self.split.train, STREAM_BATCHES),
-            Phase::Finetune => (&self.split.test, STREAM_FINETUNE),
+            TrainingPhase::Pretrain => (&self.split.train, STREAM_BATCHES),
+            TrainingPhase::Finetune => (&self.split.test, STREAM_FINETUNE),
         };
         let (instructions, plan) = match (s.contrast, phase) {
-            (ContrastSet::Release, Phase::Pretrain) => (
+            (ContrastSet::Release, TrainingPhase::Pretrain) => (
                 self.carried_instructions(&self.split.train),
                 ContrastPlan::Permutation { size: s.batch_size },
             ),
-            (ContrastSet::Release, Phase::Finetune) => (
+            (ContrastSet::Release, TrainingPhase::Finetune) => (
                 self.carried_instructions(&self.split.train),
                 ContrastPlan::Uniform,
             ),
@@ -610,7 +599,7 @@ impl<'a> Learner<'a> {
     pub fn train(
         &self,
         model: &mut RewardModel,
-        phase: Phase,
+        phase: TrainingPhase,
         epochs: usize,
         observer: &mut dyn Observer,
         progress_offset: usize,
@@ -618,8 +607,8 @@ impl<'a> Learner<'a> {
     ) -> Result<()> {
         let s = self.settings;
         let (prefs, lr) = match phase {
-            Phase::Pretrain => (&self.split.train, s.lr),
-            Phase::Finetune => (&self.split.test, s.lr * s.finetune_lr_factor),
+            TrainingPhase::Pretrain => (&self.split.train, s.lr),
+            TrainingPhase::Finetune => (&self.split.test, s.lr * s.finetune_lr_factor),
         };
         let demos = self.demonstrations(prefs);
         if demos.is_empty() {
@@ -629,31 +618,35 @@ impl<'a> Learner<'a> {
             ));
         }
         let mut draws = self.phase_draws(phase)?;
-        let curve_sets: Vec<(&str, &[Preference])> = match phase {
-            Phase::Pretrain => vec![("train", &self.split.train), ("test", &self.split.test)],
-            Phase::Finetune => vec![("test", &self.split.test)],
+        let curve_sets: Vec<(&str, EvalPhase, &[Preference])> = match phase {
+            TrainingPhase::Pretrain => vec![
+                ("train", EvalPhase::Pretrain, &self.split.train),
+                ("test", EvalPhase::ZeroShot, &self.split.test),
+            ],
+            TrainingPhase::Finetune => vec![("test", EvalPhase::Finetuned, &self.split.test)],
         };
         let mut after_epoch = |epoch: usize,
                                model: &RewardModel,
                                loss: &crate::trainer::EpochLoss| {
             observer.log(&LogEvent::Epoch {
-                phase: phase.name().to_string(),
+                phase,
                 epoch,
                 loss: loss.loss,
                 irl: loss.irl,
                 mask: loss.mask,
             })?;
             if s.eval_every > 0 && epoch.is_multiple_of(s.eval_every) {
-                for (name, set) in &curve_sets {
+                for (name, evaluated, set) in &curve_sets {
                     if set.is_empty() {
                         continue;
                     }
-                    let report = self.evaluate_with(model, phase.name(), set, false)?;
-                    let losses = (s.curve_losses && phase == Phase::Pretrain && *name == "train")
-                        .then(|| self.probe_losses(model, &demos, epoch))
-                        .transpose()?;
+                    let report = self.evaluate_with(model, *evaluated, set, false)?;
+                    let losses =
+                        (s.curve_losses && phase == TrainingPhase::Pretrain && *name == "train")
+                            .then(|| self.probe_losses(model, &demos, epoch))
+                            .transpose()?;
                     observer.log(&LogEvent::Curve(CurvePoint {
-                        phase: phase.name().to_string(),
+                        phase,
                         epoch,
                         preferences: name.to_string(),
                         win_rate: report.overall.win_rate,
@@ -671,7 +664,7 @@ impl<'a> Learner<'a> {
             .train(model, &demos, epochs, lr, &mut draws, &mut after_epoch)
             .map_err(|e| match e {
                 LearnError::NonFinite { epoch, value, .. } => LearnError::NonFinite {
-                    phase: phase.name().to_string(),
+                    phase: Some(phase),
                     epoch,
                     value,
                 },
@@ -706,8 +699,24 @@ impl<'a> Learner<'a> {
         )?;
         let mean = |c: &[f32]| c.iter().map(|x| *x as f64).sum::<f64>() / c.len() as f64;
         let (nd, ns) = (demos.len(), samples.len());
+        let wide = |c: &[f32]| c.iter().map(|x| *x as f64).collect::<Vec<f64>>();
+        let groups = |d: &[Demo]| d.iter().map(|x| x.instruction).collect::<Vec<usize>>();
+        let (demo_groups, sample_groups) = (groups(demos), groups(&samples));
+        let elementwise = IrlSpec {
+            estimator: self.method.irl,
+            form: IrlForm::Elementwise,
+            demo_groups: &demo_groups,
+            sample_groups: &sample_groups,
+        };
+        let (irl_elementwise, ..) = irl_loss(
+            &wide(&step.costs[..nd]),
+            &wide(&step.costs[nd..nd + ns]),
+            &elementwise,
+            None,
+        );
         Ok(CurveLosses {
             irl: step.loss.irl,
+            irl_elementwise,
             mask: step.loss.mask,
             mean_demo_cost: mean(&step.costs[..nd]),
             mean_pool_cost: mean(&step.costs[nd..nd + ns]),
@@ -782,7 +791,7 @@ impl<'a> Learner<'a> {
     pub fn evaluate(
         &self,
         model: &RewardModel,
-        phase: &str,
+        phase: EvalPhase,
         prefs: &[Preference],
     ) -> Result<PhaseReport> {
         self.evaluate_with(model, phase, prefs, true)
@@ -792,7 +801,7 @@ impl<'a> Learner<'a> {
     fn evaluate_with(
         &self,
         model: &RewardModel,
-        phase: &str,
+        phase: EvalPhase,
         prefs: &[Preference],
         variance: bool,
     ) -> Result<PhaseReport> {
@@ -865,23 +874,30 @@ impl<'a> Learner<'a> {
                 s.finetune_epochs
             };
         let mut model = RewardModel::new(s.seed);
-        self.train(&mut model, Phase::Pretrain, s.epochs, observer, 0, total)?;
-        let mut reports = vec![self.evaluate(&model, "pretrain", &split.train)?];
+        self.train(
+            &mut model,
+            TrainingPhase::Pretrain,
+            s.epochs,
+            observer,
+            0,
+            total,
+        )?;
+        let mut reports = vec![self.evaluate(&model, EvalPhase::Pretrain, &split.train)?];
         let pretrained = model.clone();
         if !split.test.is_empty() {
-            reports.push(self.evaluate(&model, "zero_shot", &split.test)?);
+            reports.push(self.evaluate(&model, EvalPhase::ZeroShot, &split.test)?);
         }
         // No fine-tuning epochs: the zero-shot protocol (RQ3).
         if !split.test.is_empty() && s.finetune_epochs > 0 {
             self.train(
                 &mut model,
-                Phase::Finetune,
+                TrainingPhase::Finetune,
                 s.finetune_epochs,
                 observer,
                 s.epochs,
                 total,
             )?;
-            reports.push(self.evaluate(&model, "finetuned", &split.test)?);
+            reports.push(self.evaluate(&model, EvalPhase::Finetuned, &split.test)?);
         }
         for r in &reports {
             observer.log(&LogEvent::Evaluation(r.clone()))?;

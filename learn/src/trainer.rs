@@ -399,7 +399,7 @@ impl<'a> Trainer<'a> {
         let loss = batch_loss(&values, nd, ns, &irl, &mask, proposal);
         if !loss.total.is_finite() {
             return Err(LearnError::NonFinite {
-                phase: String::new(),
+                phase: None,
                 epoch: 0,
                 value: loss.total as f32,
             });

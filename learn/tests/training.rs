@@ -5,6 +5,7 @@ use dfdx::prelude::*;
 use mirl_lang::encoder::HashEncoder;
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
+use mirl_learn::phase::{EvalPhase, TrainingPhase};
 use mirl_learn::protocol::{
     CurvePoint, Learner, LogEvent, Observer, PreferenceSplit, TrainSettings,
 };
@@ -455,7 +456,7 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
     // A preference outside the split is an error, not a panic.
     let model = RewardModel::new(1);
     let e = clear
-        .evaluate(&model, "x", &[key("0_1_0_0_0")])
+        .evaluate(&model, EvalPhase::Pretrain, &[key("0_1_0_0_0")])
         .unwrap_err()
         .to_string();
     assert!(e.contains("0_1_0_0_0"), "{e}");
@@ -466,7 +467,7 @@ fn demonstrations_carry_ambiguous_or_disambiguated_instructions_with_their_masks
 /// preferences' instructions; `demo_instructions` draws the trained demonstrations' own.
 #[test]
 fn contrast_sets_are_drawn_as_the_reference_draws_them() {
-    use mirl_learn::protocol::{ContrastSet, Phase};
+    use mirl_learn::protocol::ContrastSet;
     use mirl_learn::trainer::Draws;
     let data = smoke_dataset();
     let split = PreferenceSplit::seeded(4, 2, 1).unwrap();
@@ -482,7 +483,7 @@ fn contrast_sets_are_drawn_as_the_reference_draws_them() {
     };
     let (train_ids, test_ids) = (instructions_of(&train_demos), instructions_of(&test_demos));
     assert!(train_ids.iter().all(|i| !test_ids.contains(i)));
-    let mut pre = learner.phase_draws(Phase::Pretrain).unwrap();
+    let mut pre = learner.phase_draws(TrainingPhase::Pretrain).unwrap();
     let mut seen_epochs = Vec::new();
     for _ in 0..2 {
         let order = pre.begin_epoch(train_demos.len());
@@ -504,7 +505,7 @@ fn contrast_sets_are_drawn_as_the_reference_draws_them() {
         seen_epochs[0], seen_epochs[1],
         "a fresh permutation each epoch"
     );
-    let mut fine = learner.phase_draws(Phase::Finetune).unwrap();
+    let mut fine = learner.phase_draws(TrainingPhase::Finetune).unwrap();
     fine.begin_epoch(test_demos.len());
     let s = fine.contrast(0, test_demos.len());
     assert_eq!(s.len(), test_demos.len());
@@ -515,10 +516,10 @@ fn contrast_sets_are_drawn_as_the_reference_draws_them() {
     let mut alt = settings(6);
     alt.contrast = ContrastSet::DemoInstructions;
     let learner = Learner::new(data, &method, &HashEncoder, &split, alt).unwrap();
-    let mut pre = learner.phase_draws(Phase::Pretrain).unwrap();
+    let mut pre = learner.phase_draws(TrainingPhase::Pretrain).unwrap();
     pre.begin_epoch(train_demos.len());
     assert_eq!(pre.contrast(0, train_demos.len()).len(), train_demos.len());
-    let mut fine = learner.phase_draws(Phase::Finetune).unwrap();
+    let mut fine = learner.phase_draws(TrainingPhase::Finetune).unwrap();
     fine.begin_epoch(test_demos.len());
     let s = fine.contrast(0, test_demos.len());
     assert!(s.iter().all(|d| test_ids.contains(&d.instruction)));
@@ -537,12 +538,12 @@ fn eval_every_logs_learning_curves() {
     let learner = Learner::new(data, &method, &HashEncoder, &split, s).unwrap();
     let mut rec = Recorder(vec![]);
     let out = learner.run(&mut rec).unwrap();
-    let curves: Vec<(String, usize, String, f64, f64)> = rec
+    let curves: Vec<(TrainingPhase, usize, String, f64, f64)> = rec
         .0
         .iter()
         .filter_map(|e| match e {
             LogEvent::Curve(c) => Some((
-                c.phase.clone(),
+                c.phase,
                 c.epoch,
                 c.preferences.clone(),
                 c.win_rate,
@@ -553,7 +554,7 @@ fn eval_every_logs_learning_curves() {
         .collect();
     let keys: Vec<(&str, usize, &str)> = curves
         .iter()
-        .map(|(p, e, s, _, _)| (p.as_str(), *e, s.as_str()))
+        .map(|(p, e, s, _, _)| (p.name(), *e, s.as_str()))
         .collect();
     assert_eq!(
         keys,
@@ -632,6 +633,9 @@ fn curve_losses_probe_the_loss_terms_without_changing_training() {
             match (c.preferences.as_str(), &c.losses) {
                 ("train", Some(l)) => {
                     assert!(l.irl.is_finite() && l.mean_demo_cost.is_finite(), "{l:?}");
+                    // The elementwise reading is at most the executed one (Cauchy-Schwarz:
+                    // mean e^{-c} * mean e^{c} >= 1 on each side), strictly once costs differ.
+                    assert!(l.irl_elementwise < l.irl, "{id}: {l:?}");
                     assert_eq!(l.mask > 0.0, has_mask, "{id}: {l:?}");
                 }
                 ("test", None) => {}

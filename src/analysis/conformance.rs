@@ -9,6 +9,7 @@ use crate::analysis::efficiency::COVERAGE;
 use crate::analysis::stats::{mean, std_dev, t_quantile};
 use crate::records::results::{RunResult, load_results};
 use anyhow::{Context, Result, bail};
+use mirl_learn::phase::TrainingPhase;
 use serde::Deserialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -47,8 +48,13 @@ pub enum Quantity {
     TrainWin,
     /// Mean win rate over the test preferences, zero-shot.
     ZeroShotWin,
-    /// L_IRL on every demonstration and the pool samples.
+    /// L_IRL on every demonstration and the pool samples, in the elementwise reading of the
+    /// release's line: the fixture's `l_irl` is that reading (measured with the transcription,
+    /// `scripts/release-trainer.py real --probe-every`, which computes both on one model).
     Irl,
+    /// L_IRL in the executed form this learner and the release train by (this learner only:
+    /// the fixture does not record it).
+    IrlExecuted,
     /// The masking loss (Masked IRL only: this learner has none for LC-RL).
     Mask,
     /// Mean trajectory cost of the demonstrations.
@@ -59,10 +65,11 @@ pub enum Quantity {
 
 impl Quantity {
     /// Every quantity, in the order of the tables.
-    pub const ALL: [Quantity; 6] = [
+    pub const ALL: [Quantity; 7] = [
         Quantity::TrainWin,
         Quantity::ZeroShotWin,
         Quantity::Irl,
+        Quantity::IrlExecuted,
         Quantity::Mask,
         Quantity::DemoCost,
         Quantity::PoolCost,
@@ -73,7 +80,8 @@ impl Quantity {
         match self {
             Quantity::TrainWin => "train preferences' win rate",
             Quantity::ZeroShotWin => "zero-shot win rate",
-            Quantity::Irl => "L_IRL",
+            Quantity::Irl => "L_IRL (elementwise reading, the fixture's)",
+            Quantity::IrlExecuted => "L_IRL (executed form, as trained)",
             Quantity::Mask => "masking loss",
             Quantity::DemoCost => "mean demonstration cost",
             Quantity::PoolCost => "mean pool cost",
@@ -89,8 +97,14 @@ impl Quantity {
         }
     }
 
+    /// Whether the fixture records it.
+    fn in_fixture(self) -> bool {
+        self != Quantity::IrlExecuted
+    }
+
     fn of_fixture(self, r: &FixtureRun, k: usize) -> Option<f64> {
         let v = match self {
+            Quantity::IrlExecuted => return None,
             Quantity::TrainWin => &r.train_win,
             Quantity::ZeroShotWin => &r.zero_shot_win,
             Quantity::Irl => &r.l_irl,
@@ -104,15 +118,15 @@ impl Quantity {
     /// This run's value after `epoch` pretraining epochs (from its curve points).
     fn of_run(self, r: &RunResult, epoch: usize) -> Option<f64> {
         let point = |prefs: &str| {
-            r.curves
-                .as_ref()?
-                .iter()
-                .find(|c| c.phase == "pretrain" && c.epoch == epoch && c.preferences == prefs)
+            r.curves.as_ref()?.iter().find(|c| {
+                c.phase == TrainingPhase::Pretrain && c.epoch == epoch && c.preferences == prefs
+            })
         };
         match self {
             Quantity::TrainWin => point("train").map(|c| c.win_rate),
             Quantity::ZeroShotWin => point("test").map(|c| c.win_rate),
-            Quantity::Irl => point("train")?.losses.map(|l| l.irl),
+            Quantity::Irl => point("train")?.losses.map(|l| l.irl_elementwise),
+            Quantity::IrlExecuted => point("train")?.losses.map(|l| l.irl),
             Quantity::Mask => point("train")?.losses.map(|l| l.mask),
             Quantity::DemoCost => point("train")?.losses.map(|l| l.mean_demo_cost),
             Quantity::PoolCost => point("train")?.losses.map(|l| l.mean_pool_cost),
@@ -239,6 +253,7 @@ pub fn compare(results: &Path, fixture_dir: &Path) -> Result<Vec<Comparison>> {
                 }
                 let theirs: Vec<f64> = reference
                     .iter()
+                    .filter(|_| quantity.in_fixture())
                     .map(|r| {
                         quantity.of_fixture(r, k).with_context(|| {
                             format!(
@@ -304,7 +319,12 @@ pub fn markdown(comparisons: &[Comparison], source: &str) -> String {
          median (Brown-Forsythe), Welch's 90% interval. The loss terms and mean costs (on every \
          demonstration and 512 pool samples, drawn apart from training) carry no verdict: they \
          show where a difference starts. This learner has no masking loss for LC-RL, so only \
-         Masked IRL's is compared.\n\n"
+         Masked IRL's is compared. The fixture's `l_irl` is the elementwise reading of the \
+         release's L_IRL line, `mean(c_D) + log(sum e^(-c_S) + sum e^(-c_D))`, not the executed \
+         form both trainers minimise (its (B, 1) costs broadcast against (B,) weights): on one \
+         model the transcription `scripts/release-trainer.py real --probe-every 25` gives the \
+         fixture's values in the one and this learner's in the other. So L_IRL is compared in \
+         the elementwise reading, and the executed value is shown for this learner alone.\n\n"
     );
     for (_, preset) in METHODS {
         let _ = write!(
@@ -332,7 +352,11 @@ pub fn markdown(comparisons: &[Comparison], source: &str) -> String {
                 c.epoch,
                 c.quantity.name(),
                 sample(&c.ours),
-                sample(&c.reference),
+                if c.quantity.in_fixture() {
+                    sample(&c.reference)
+                } else {
+                    "not recorded".into()
+                },
                 interval_text(c.difference),
                 interval_text(c.spread)
             );

@@ -8,6 +8,7 @@ use crate::analysis::stats;
 use crate::records::labels::{DisplayNames, lambda_value, method_rank};
 use crate::records::results::RunResult;
 use anyhow::Result;
+use mirl_learn::phase::TrainingPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -45,7 +46,7 @@ pub fn curve_table(results: &[RunResult]) -> Result<Option<DataFrame>> {
             label_col.push(l.clone());
             seed.push(r.spec.seed());
             demos.push(r.spec.demos() as u64);
-            phase.push(p.phase.clone());
+            phase.push(p.phase.name());
             epoch.push(p.epoch as u64);
             preferences.push(p.preferences.clone());
             win_rate.push(p.win_rate);
@@ -123,7 +124,7 @@ pub struct MeanCurve {
     /// Demonstrations per preference.
     pub demos: usize,
     /// `pretrain` or `finetune`.
-    pub phase: String,
+    pub phase: TrainingPhase,
     /// `train` or `test` preferences.
     pub preferences: String,
     /// The epochs measured, ascending.
@@ -132,7 +133,8 @@ pub struct MeanCurve {
 
 /// Per curve (method rank, label, demonstrations, phase, preferences), each run's points by
 /// epoch.
-type PerRun = BTreeMap<(usize, String, usize, String, String), Vec<BTreeMap<usize, (f64, f64)>>>;
+type PerRun =
+    BTreeMap<(usize, String, usize, TrainingPhase, String), Vec<BTreeMap<usize, (f64, f64)>>>;
 
 /// The points of the runs of `results` that carry any, grouped by curve, and per label its
 /// method preset and the name tables and figures show.
@@ -160,9 +162,10 @@ fn per_run(results: &[RunResult]) -> (PerRun, BTreeMap<String, (String, String)>
             );
             (s.method.clone(), name)
         });
-        let mut mine: BTreeMap<(String, String), BTreeMap<usize, (f64, f64)>> = BTreeMap::new();
+        let mut mine: BTreeMap<(TrainingPhase, String), BTreeMap<usize, (f64, f64)>> =
+            BTreeMap::new();
         for p in points {
-            mine.entry((p.phase.clone(), p.preferences.clone()))
+            mine.entry((p.phase, p.preferences.clone()))
                 .or_default()
                 .insert(p.epoch, (p.win_rate, p.regret));
         }
@@ -217,7 +220,7 @@ pub fn mean_curves(results: &[RunResult]) -> Vec<MeanCurve> {
             method_rank(&c.method),
             c.label.clone(),
             c.demos,
-            c.phase != "pretrain",
+            c.phase != TrainingPhase::Pretrain,
             c.preferences.clone(),
         )
     });
@@ -301,7 +304,7 @@ pub fn convergence(results: &[RunResult]) -> Vec<Convergence> {
     let (groups, labels) = per_run(results);
     let mut out = Vec::new();
     for ((_, label, demos, phase, preferences), runs) in &groups {
-        if phase != "pretrain" {
+        if *phase != TrainingPhase::Pretrain {
             continue;
         }
         // The end: the last epoch every run of the curve reached.

@@ -18,6 +18,7 @@ use crate::records::labels::{
 };
 use crate::records::results::RunResult;
 use mirl_learn::method::{MaskOrigin, Preset};
+use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt;
 
@@ -41,7 +42,7 @@ pub struct Curve {
     /// Instructions of its demonstrations (clear, ambiguous, disambiguated).
     pub instructions: String,
     /// Phase: pretrain, zero_shot or finetuned.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Demonstration counts, ascending.
     pub demos: Vec<u64>,
     /// Seeds measured at every count.
@@ -65,7 +66,8 @@ impl Curve {
 pub fn curves(results: &[RunResult]) -> Vec<Curve> {
     // (phase, label) -> (method, instructions, demos -> seed -> win rate)
     type Points = BTreeMap<u64, BTreeMap<u64, f64>>;
-    let mut points: BTreeMap<(String, String), (String, String, String, Points)> = BTreeMap::new();
+    let mut points: BTreeMap<(EvalPhase, String), (String, String, String, Points)> =
+        BTreeMap::new();
     let names = DisplayNames::new(
         results
             .iter()
@@ -82,7 +84,7 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
         let name = names.full(&r.spec.method, lambda, None, corrected, &instructions);
         for report in &r.reports {
             let entry = points
-                .entry((report.phase.clone(), label.clone()))
+                .entry((report.phase, label.clone()))
                 .or_insert_with(|| {
                     (
                         name.clone(),
@@ -307,7 +309,7 @@ pub fn factor_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (DataFac
 #[derive(Clone, Debug, PartialEq)]
 pub struct FactorRow {
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// The target (implicit-mask) method's name.
     pub target: String,
     /// The baseline's name.
@@ -326,7 +328,7 @@ pub struct FactorRow {
 #[derive(Clone, Debug, PartialEq)]
 pub struct AreaRow {
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// The method's name.
     pub name: String,
     /// Demonstration range of the curve.
@@ -397,7 +399,7 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
             let goals: Vec<f64> = t_rows.iter().map(|r| r[k5]).collect();
             let goal = mean(&goals);
             out.factors.push(FactorRow {
-                phase: target.phase.clone(),
+                phase: target.phase,
                 target: target.name.clone(),
                 baseline: base.name.clone(),
                 seeds: seeds.len(),
@@ -442,7 +444,7 @@ pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
         let (area, interval) =
             t_interval(&areas, COVERAGE).unwrap_or((areas[0], (f64::NEG_INFINITY, f64::INFINITY)));
         out.areas.push(AreaRow {
-            phase: c.phase.clone(),
+            phase: c.phase,
             name: c.name.clone(),
             demos: (c.demos[0], c.demos[c.demos.len() - 1]),
             seeds: areas.len(),
@@ -485,7 +487,7 @@ pub fn markdown(e: &SampleEfficiency) -> String {
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | {:.3} | {} | [{}, {}] | {} |",
-                phase_description(&r.phase),
+                phase_description(r.phase),
                 r.baseline,
                 r.target,
                 r.target_win_rate,
@@ -518,7 +520,7 @@ pub fn markdown(e: &SampleEfficiency) -> String {
         let _ = writeln!(
             md,
             "| {} | {} | {}-{} | {:.3} | [{:.3}, {:.3}] | {diff} | {diff_ci} | {} |",
-            phase_description(&a.phase),
+            phase_description(a.phase),
             a.name,
             a.demos.0,
             a.demos.1,
@@ -819,13 +821,13 @@ mod tests {
         );
     }
 
-    fn curve(method: &str, phase: &str, demos: &[u64], win: Vec<Vec<f64>>) -> Curve {
+    fn curve(method: &str, phase: EvalPhase, demos: &[u64], win: Vec<Vec<f64>>) -> Curve {
         Curve {
             label: method.into(),
             name: method.into(),
             method: method.into(),
             instructions: "clear".into(),
-            phase: phase.into(),
+            phase,
             demos: demos.to_vec(),
             seeds: (0..win.len() as u64).collect(),
             win,
@@ -837,7 +839,7 @@ mod tests {
         let demos = [1, 5, 10];
         let masked = curve(
             "masked-oracle",
-            "pretrain",
+            EvalPhase::Pretrain,
             &demos,
             vec![
                 vec![0.6, 0.70, 0.72],
@@ -848,7 +850,7 @@ mod tests {
         // Reaches 0.72 only at 10 in two seeds; never in the third.
         let lcrl = curve(
             "lcrl",
-            "pretrain",
+            EvalPhase::Pretrain,
             &demos,
             vec![
                 vec![0.5, 0.6, 0.75],
@@ -881,16 +883,21 @@ mod tests {
     fn a_target_needs_only_its_count_of_5_and_a_baseline_three_counts() {
         // Masked IRL at 5 and 10 only (the protocol grid); LC-RL at 5, 10, 20; Explicit Mask at
         // 5 and 10: no factor from a two-count baseline, no area of a two-count curve.
-        let masked = curve("masked-oracle", "pretrain", &[5, 10], vec![vec![0.7, 0.75]]);
+        let masked = curve(
+            "masked-oracle",
+            EvalPhase::Pretrain,
+            &[5, 10],
+            vec![vec![0.7, 0.75]],
+        );
         let lcrl = curve(
             "lcrl",
-            "pretrain",
+            EvalPhase::Pretrain,
             &[5, 10, 20],
             vec![vec![0.6, 0.65, 0.72]],
         );
         let explicit = curve(
             "explicit-oracle",
-            "pretrain",
+            EvalPhase::Pretrain,
             &[5, 10],
             vec![vec![0.6, 0.7]],
         );

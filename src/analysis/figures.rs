@@ -10,6 +10,7 @@ use crate::records::labels::{DisplayNames, PHASES, method_rank, phase_descriptio
 use crate::records::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
+use mirl_learn::phase::{EvalPhase, TrainingPhase};
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -243,7 +244,7 @@ where
 fn draw_demos_by_density<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
-    phase: &str,
+    phase: EvalPhase,
     title: &str,
 ) -> Result<()>
 where
@@ -292,7 +293,7 @@ where
     )?;
     let names = display_names(rows);
     let all: Vec<&SummaryRow> = rows.iter().filter(|r| r.density == "all").collect();
-    let phases: Vec<&str> = PHASES
+    let phases: Vec<EvalPhase> = PHASES
         .into_iter()
         .filter(|p| all.iter().any(|r| r.phase == *p))
         .collect();
@@ -310,7 +311,7 @@ where
         .enumerate()
     {
         let these: Vec<&SummaryRow> = all.iter().copied().filter(|r| r.phase == *phase).collect();
-        let caption = phase_description(phase);
+        let caption = phase_description(*phase);
         let caption = caption[..1].to_uppercase() + &caption[1..];
         let y_desc = if k == 0 { "win rate" } else { "" };
         demo_chart(panel, &caption, &these, &lines, &axis, y_min, y_desc)?;
@@ -331,7 +332,7 @@ const FIG3_DENSITIES: [(&str, &str); 3] = [
 fn draw_fig3<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
-    phase: &str,
+    phase: EvalPhase,
     title: &str,
     demos: u64,
 ) -> Result<()>
@@ -414,12 +415,12 @@ where
 enum Figure<'a> {
     /// The paper's Fig. 3 panel: a phase per density at one demonstration count.
     Fig3 {
-        phase: &'a str,
+        phase: EvalPhase,
         title: &'a str,
         demos: u64,
     },
     /// A phase against demonstrations, a panel per density.
-    DemosByDensity { phase: &'a str, title: &'a str },
+    DemosByDensity { phase: EvalPhase, title: &'a str },
     /// All preferences against demonstrations, a panel per phase.
     DemosByPhase,
     /// The mask-noise figure at one demonstration count.
@@ -456,8 +457,8 @@ where
             phase,
             title,
             demos,
-        } => draw_fig3(root, rows, phase, title, *demos),
-        Figure::DemosByDensity { phase, title } => draw_demos_by_density(root, rows, phase, title),
+        } => draw_fig3(root, rows, *phase, title, *demos),
+        Figure::DemosByDensity { phase, title } => draw_demos_by_density(root, rows, *phase, title),
         Figure::DemosByPhase => draw_demos_by_phase(root, rows),
         Figure::MaskNoise { demos } => draw_mask_noise(root, rows, *demos),
         Figure::Fig4 { demos } => draw_fig4(root, rows, *demos),
@@ -515,9 +516,9 @@ where
 }
 
 /// Panels of Fig. 4: (phase, caption).
-const FIG4_PANELS: [(&str, &str); 2] = [
-    ("pretrain", "Train preferences (after pretraining)"),
-    ("finetuned", "Test preferences (after fine-tuning)"),
+const FIG4_PANELS: [(EvalPhase, &str); 2] = [
+    (EvalPhase::Pretrain, "Train preferences (after pretraining)"),
+    (EvalPhase::Finetuned, "Test preferences (after fine-tuning)"),
 ];
 
 /// Bars of Fig. 4 within one method's slot: (instructions, label, offset of the bar's left edge).
@@ -824,14 +825,22 @@ fn render(rows: &[SummaryRow], figure: &Figure, stem: &Path) -> Result<()> {
 }
 
 /// Panels of the learning-curve figure, left to right: (phase, preferences, caption).
-const CURVE_PANELS: [(&str, &str, &str); 3] = [
-    ("pretrain", "train", "Train preferences, pretraining"),
+const CURVE_PANELS: [(TrainingPhase, &str, &str); 3] = [
     (
-        "pretrain",
+        TrainingPhase::Pretrain,
+        "train",
+        "Train preferences, pretraining",
+    ),
+    (
+        TrainingPhase::Pretrain,
         "test",
         "Test preferences during pretraining (zero-shot)",
     ),
-    ("finetune", "test", "Test preferences, fine-tuning"),
+    (
+        TrainingPhase::Finetune,
+        "test",
+        "Test preferences, fine-tuning",
+    ),
 ];
 
 /// One line per method label (label, display name, method), in first-seen order, with its
@@ -941,7 +950,7 @@ where
             .iter()
             .map(|c| (c.label.as_str(), c.name.as_str(), c.method.as_str())),
     )?;
-    let panels: Vec<(&str, &str, &str)> = CURVE_PANELS
+    let panels: Vec<(TrainingPhase, &str, &str)> = CURVE_PANELS
         .into_iter()
         .filter(|(phase, prefs, _)| {
             these
@@ -1041,7 +1050,7 @@ where
             .iter()
             .map(|g| (g.label.as_str(), g.name.as_str(), g.method.as_str())),
     )?;
-    let phases: Vec<&str> = PHASES
+    let phases: Vec<EvalPhase> = PHASES
         .into_iter()
         .filter(|p| these.iter().any(|g| g.phase == *p))
         .collect();
@@ -1053,7 +1062,7 @@ where
     {
         let mut chart = line_panel(
             panel,
-            phase_description(phase),
+            phase_description(*phase),
             0.0..1.0,
             0.0..1.0,
             "win rate at least",
@@ -1125,11 +1134,11 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
         demos.last().copied().unwrap_or(FIG3_DEMOS)
     };
     // Zero-shot runs (no fine-tuning) would leave the fine-tuned panels empty.
-    let finetuned = rows.is_empty() || rows.iter().any(|r| r.phase == "finetuned");
+    let finetuned = rows.is_empty() || rows.iter().any(|r| r.phase == EvalPhase::Finetuned);
     let mut figures = vec![(
         "fig3a-train-pretrain",
         Figure::Fig3 {
-            phase: "pretrain",
+            phase: EvalPhase::Pretrain,
             title: "(a) Win rate on train preferences after pretraining",
             demos: at,
         },
@@ -1138,7 +1147,7 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
         figures.push((
             "fig3b-test-finetuned",
             Figure::Fig3 {
-                phase: "finetuned",
+                phase: EvalPhase::Finetuned,
                 title: "(b) Win rate on test preferences after fine-tuning",
                 demos: at,
             },
@@ -1149,7 +1158,7 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
         figures.push((
             "demos-train-pretrain",
             Figure::DemosByDensity {
-                phase: "pretrain",
+                phase: EvalPhase::Pretrain,
                 title: "Win rate on train preferences after pretraining, by density",
             },
         ));
@@ -1157,7 +1166,7 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
             figures.push((
                 "demos-test-finetuned",
                 Figure::DemosByDensity {
-                    phase: "finetuned",
+                    phase: EvalPhase::Finetuned,
                     title: "Win rate on test preferences after fine-tuning, by density",
                 },
             ));
@@ -1170,24 +1179,24 @@ pub fn fig3(all: &[SummaryRow], dir: &Path) -> Result<()> {
 }
 
 /// Panels of the mask-noise figure: (phase, which rate is varied, caption).
-const NOISE_PANELS: [(&str, Rate, &str); 4] = [
+const NOISE_PANELS: [(EvalPhase, Rate, &str); 4] = [
     (
-        "pretrain",
+        EvalPhase::Pretrain,
         Rate::FalsePositive,
         "Train, pretrained: false positives",
     ),
     (
-        "pretrain",
+        EvalPhase::Pretrain,
         Rate::FalseNegative,
         "Train, pretrained: false negatives",
     ),
     (
-        "finetuned",
+        EvalPhase::Finetuned,
         Rate::FalsePositive,
         "Test, fine-tuned: false positives",
     ),
     (
-        "finetuned",
+        EvalPhase::Finetuned,
         Rate::FalseNegative,
         "Test, fine-tuned: false negatives",
     ),

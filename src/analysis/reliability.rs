@@ -21,6 +21,7 @@ use crate::records::results::RunResult;
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::Preset;
+use mirl_learn::phase::EvalPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -46,7 +47,7 @@ pub struct MethodRuns {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase (pretrain, zero_shot, finetuned).
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Per seed, win rate per preference key.
     pub seeds: BTreeMap<u64, BTreeMap<String, f64>>,
 }
@@ -66,7 +67,7 @@ pub struct ProfilePoint {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Improvement {
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Demonstrations per preference.
     pub demos: u64,
     /// The method (X).
@@ -119,7 +120,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
             (l, pick)
         })
         .collect();
-    let phase_rank = |p: &str| PHASES.iter().position(|q| *q == p).unwrap_or(PHASES.len());
+    let phase_rank = |p: EvalPhase| PHASES.iter().position(|q| *q == p).unwrap_or(PHASES.len());
     let mut groups: BTreeMap<(usize, usize, String), MethodRuns> = BTreeMap::new();
     for r in clear {
         let s = &r.spec;
@@ -130,7 +131,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
         for report in &r.reports {
             let g = groups
                 .entry((
-                    phase_rank(&report.phase),
+                    phase_rank(report.phase),
                     method_rank(&s.method),
                     label.clone(),
                 ))
@@ -139,7 +140,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
                     method: s.method.clone(),
                     name: names.method(&s.method, s.lambda().map(lambda_value)),
                     demos: s.demos() as u64,
-                    phase: report.phase.clone(),
+                    phase: report.phase,
                     seeds: BTreeMap::new(),
                 });
             g.seeds.insert(
@@ -226,7 +227,7 @@ pub fn improvements(groups: &[MethodRuns]) -> Vec<Improvement> {
                 None => (per_seed[0], None),
             };
             out.push(Improvement {
-                phase: x.phase.clone(),
+                phase: x.phase,
                 demos: x.demos,
                 name: x.name.clone(),
                 other: y.name.clone(),
@@ -256,7 +257,7 @@ pub fn tables(
             method.push(g.method.clone());
             name.push(g.name.clone());
             demos.push(g.demos);
-            phase.push(g.phase.clone());
+            phase.push(g.phase.name());
             threshold.push(p.threshold);
             share.push(p.share);
             lo.push(p.interval.0);
@@ -276,7 +277,7 @@ pub fn tables(
         "seeds" => seeds,
     )?;
     let improvement = df!(
-        "phase" => imp.iter().map(|i| i.phase.clone()).collect::<Vec<_>>(),
+        "phase" => imp.iter().map(|i| i.phase.name()).collect::<Vec<_>>(),
         "demos" => imp.iter().map(|i| i.demos).collect::<Vec<_>>(),
         "method" => imp.iter().map(|i| i.name.clone()).collect::<Vec<_>>(),
         "other" => imp.iter().map(|i| i.other.clone()).collect::<Vec<_>>(),
@@ -317,7 +318,7 @@ pub fn markdown(imp: &[Improvement]) -> String {
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {:.3} | {iv} | {} |",
-            phase_description(&i.phase),
+            phase_description(i.phase),
             i.demos,
             i.name,
             i.other,
@@ -356,7 +357,7 @@ mod tests {
             method: "lcrl".into(),
             name: "LC-RL".into(),
             demos: 10,
-            phase: "pretrain".into(),
+            phase: EvalPhase::Pretrain,
             seeds: BTreeMap::from([
                 (1, prefs(&[("a", 0.5), ("b", 0.75)])),
                 (2, prefs(&[("a", 0.75), ("b", 1.0)])),

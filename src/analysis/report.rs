@@ -8,6 +8,7 @@ use crate::records::results::{
     PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json,
 };
 use anyhow::{Context, Result};
+use mirl_learn::phase::EvalPhase;
 use mirl_sim::preferences::Density;
 use polars::prelude::*;
 use std::collections::{BTreeMap, HashSet};
@@ -51,7 +52,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                 false_negative.push(r.spec.mask_noise.map(|n| n.false_negative));
                 seed.push(r.spec.seed());
                 demos.push(r.spec.demos() as u64);
-                phase.push(report.phase.clone());
+                phase.push(report.phase.name());
                 preference.push(p.preference.clone());
                 density.push(density_name(p.density).to_string());
                 win_rate.push(p.win_rate);
@@ -227,6 +228,14 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         f("reward_variance_mean")?,
     );
     let (regret_se, variance_se) = (f("regret_se")?, f("reward_variance_se")?);
+    let phase = phase
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            EvalPhase::parse(p)
+                .with_context(|| format!("summary row {}: unknown phase {p:?}", i + 1))
+        })
+        .collect::<Result<Vec<EvalPhase>>>()?;
     Ok((0..summary.height())
         .map(|i| SummaryRow {
             method: method[i].clone(),
@@ -235,7 +244,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
             lambda: lambda[i],
             mask_noise: fp[i].zip(fn_[i]),
             demos: demos[i].unwrap_or(0.0) as u64,
-            phase: phase[i].clone(),
+            phase: phase[i],
             density: density[i].clone(),
             win_rate: win[i].unwrap_or(f64::NAN),
             win_rate_se: se[i].unwrap_or(0.0),
@@ -492,11 +501,11 @@ pub fn regret_reductions(rows: &[SummaryRow]) -> Vec<(SummaryRow, Option<f64>)> 
     let zero_shot_only = |r: &SummaryRow| {
         !rows
             .iter()
-            .any(|o| o.phase == "finetuned" && o.method == r.method && o.demos == r.demos)
+            .any(|o| o.phase == EvalPhase::Finetuned && o.method == r.method && o.demos == r.demos)
     };
     let mut out: Vec<&SummaryRow> = rows
         .iter()
-        .filter(|r| r.phase == "zero_shot" && r.density == "all" && zero_shot_only(r))
+        .filter(|r| r.phase == EvalPhase::ZeroShot && r.density == "all" && zero_shot_only(r))
         .collect();
     out.sort_by_key(|r| (r.demos, method_rank(&r.method), r.label()));
     out.iter()

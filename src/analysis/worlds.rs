@@ -9,6 +9,7 @@ use crate::analysis::stats::mean;
 use crate::records::labels::{DENSITIES, paper_name, phase_description};
 use crate::records::results::Worlds;
 use anyhow::{Result, bail};
+use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -21,7 +22,7 @@ pub const ORACLE_ORDERINGS: [(&str, &str); 3] = [
 ];
 
 /// The phases Fig. 3 reads: train after pretraining, test after fine-tuning.
-const PHASES: [&str; 2] = ["pretrain", "finetuned"];
+const PHASES: [EvalPhase; 2] = [EvalPhase::Pretrain, EvalPhase::Finetuned];
 
 /// One ordering over the worlds.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,7 +34,7 @@ pub struct WorldOrdering {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Evaluation phase.
-    pub phase: &'static str,
+    pub phase: EvalPhase,
     /// A density class, or every preference.
     pub density: Option<&'static str>,
     /// Per world: its dataset seed and the paired ordering over its training seeds (`None`
@@ -106,7 +107,7 @@ fn judge(
     method: &'static str,
     baseline: &'static str,
     demos: u64,
-    phase: &'static str,
+    phase: EvalPhase,
     density: Option<&'static str>,
     diffs: &Differences,
 ) -> WorldOrdering {
@@ -345,7 +346,14 @@ mod tests {
                 (w, d)
             })
             .collect();
-        let o = judge("masked-oracle", "lcrl", 10, "pretrain", None, &diffs);
+        let o = judge(
+            "masked-oracle",
+            "lcrl",
+            10,
+            EvalPhase::Pretrain,
+            None,
+            &diffs,
+        );
         let verdicts: Vec<Verdict> = o
             .per_world
             .iter()

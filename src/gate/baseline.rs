@@ -6,6 +6,7 @@ use crate::analysis::stats;
 use crate::records::results::RunResult;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
+use mirl_learn::phase::EvalPhase;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -19,7 +20,7 @@ pub struct BaselineCell {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase: pretrain, zero_shot or finetuned.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Mean win rate over seeds (all the phase's preferences), for reading.
     pub win_rate: f64,
     /// Its standard error over seeds, for reading.
@@ -43,7 +44,7 @@ pub struct OrderingClaim {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
 }
 
 /// The digest of one run's numbers.
@@ -118,7 +119,7 @@ pub fn platform() -> String {
     format!("{}-{} {cpu}", std::env::consts::ARCH, std::env::consts::OS)
 }
 
-pub(super) type CellKey = (String, u64, String);
+pub(super) type CellKey = (String, u64, EvalPhase);
 
 /// Per cell, per seed: (win rate, median cost spread).
 pub(super) fn per_seed(
@@ -138,7 +139,7 @@ pub(super) fn per_seed(
                     0.5 * (v[n / 2 - 1] + v[n / 2])
                 }
             });
-            out.entry((label.clone(), r.spec.demos() as u64, rep.phase.clone()))
+            out.entry((label.clone(), r.spec.demos() as u64, rep.phase))
                 .or_default()
                 .insert(r.spec.seed(), (rep.overall.win_rate, median));
         }
@@ -161,7 +162,7 @@ pub(super) fn ordering_claims(cells: &[BaselineCell], results: &[RunResult]) -> 
         })
         .collect();
     let plain_with = |c: &BaselineCell, test: fn(&Preset) -> bool| {
-        c.phase == "pretrain"
+        c.phase == EvalPhase::Pretrain
             && kinds
                 .get(&c.method)
                 .is_some_and(|(p, plain)| *plain && test(p))
@@ -176,7 +177,7 @@ pub(super) fn ordering_claims(cells: &[BaselineCell], results: &[RunResult]) -> 
                 better: better.method.clone(),
                 worse: worse.method.clone(),
                 demos: worse.demos,
-                phase: worse.phase.clone(),
+                phase: worse.phase,
             });
         }
     }

@@ -27,7 +27,7 @@ pub fn evaluate(
     let tests = baseline.cells.len() + baseline.orderings.len();
     let per_test = rule.false_alarm_rate / tests.max(1) as f64;
     let mut critical = CriticalValues::new(per_test, rule.power);
-    let key = |c: &BaselineCell| (c.method.clone(), c.demos, c.phase.clone());
+    let key = |c: &BaselineCell| (c.method.clone(), c.demos, c.phase);
     let mut cells = Vec::new();
     let mut near_constant = Vec::new();
     let mut spreads_unrecorded = 0;
@@ -43,7 +43,7 @@ pub fn evaluate(
         cells.push(CellVerdict {
             method: c.method.clone(),
             demos: c.demos,
-            phase: c.phase.clone(),
+            phase: c.phase,
             baseline: stats::mean(&c.win_rates),
             now: if missing {
                 f64::NAN
@@ -70,7 +70,7 @@ pub fn evaluate(
                 (Some(s), Some(f)) if *s < f => near_constant.push(NearConstant {
                     method: c.method.clone(),
                     demos: c.demos,
-                    phase: c.phase.clone(),
+                    phase: c.phase,
                     seed: *seed,
                     spread: *s,
                     floor: f,
@@ -106,7 +106,7 @@ pub fn evaluate(
                 .unwrap_or_default()
         };
         let now_map = |m: &str| -> BTreeMap<u64, f64> {
-            now.get(&(m.to_string(), o.demos, o.phase.clone()))
+            now.get(&(m.to_string(), o.demos, o.phase))
                 .map(|s| s.iter().map(|(k, v)| (*k, v.0)).collect())
                 .unwrap_or_default()
         };

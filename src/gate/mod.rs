@@ -27,8 +27,6 @@ mod baseline;
 mod evaluate;
 mod report;
 mod rules;
-#[cfg(test)]
-mod tests;
 
 pub use baseline::{
     Baseline, BaselineCell, OrderingClaim, Provenance, RunDigest, build_baseline, load_baseline,
@@ -148,3 +146,6 @@ pub fn run(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests;

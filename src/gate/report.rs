@@ -4,6 +4,7 @@
 use super::baseline::OrderingClaim;
 use super::rules::GateRule;
 use crate::records::results::{PlannedRun, RunResult};
+use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -38,7 +39,7 @@ pub struct CellVerdict {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Baseline mean.
     pub baseline: f64,
     /// Mean now (NaN when missing).
@@ -92,7 +93,7 @@ pub struct NearConstant {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Seed.
     pub seed: u64,
     /// Its median cost spread.

@@ -3,22 +3,24 @@
 //! (`Masked IRL (Oracle)`).
 
 use mirl_learn::method::{Preset, REGISTRY};
+use mirl_learn::phase::EvalPhase;
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 
 /// The phases of a run, in protocol order.
-pub const PHASES: [&str; 3] = ["pretrain", "zero_shot", "finetuned"];
+pub const PHASES: [EvalPhase; 3] = EvalPhase::PROTOCOL;
 
 /// The density classes of preferences (1-2, 3, 4-5 weighted features), in table order.
 pub const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
 
 /// A phase as figures and tables describe it (`train, after pretraining`).
-pub fn phase_description(phase: &str) -> &str {
+pub fn phase_description(phase: EvalPhase) -> &'static str {
     match phase {
-        "pretrain" => "train, after pretraining",
-        "zero_shot" => "test, zero-shot",
-        "finetuned" => "test, fine-tuned",
-        other => other,
+        EvalPhase::Pretrain => "train, after pretraining",
+        EvalPhase::ZeroShot => "test, zero-shot",
+        EvalPhase::Finetuned => "test, fine-tuned",
+        EvalPhase::TrainPreferences => "train preferences",
+        EvalPhase::TestPreferences => "test preferences",
     }
 }
 

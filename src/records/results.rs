@@ -9,6 +9,7 @@ use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::{MaskOrigin, Preset};
+use mirl_learn::phase::EvalPhase;
 use mirl_learn::protocol::{CurvePoint, PhaseReport};
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
@@ -385,7 +386,7 @@ pub struct SummaryRow {
     /// Demonstrations per preference.
     pub demos: u64,
     /// Phase.
-    pub phase: String,
+    pub phase: EvalPhase,
     /// Density class or `all`.
     pub density: String,
     /// Mean win rate over seeds.

@@ -3,6 +3,7 @@
 
 use crate::analysis::report::{number_column, string_column};
 use anyhow::{Context, Result};
+use mirl_learn::phase::EvalPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -15,7 +16,7 @@ pub(super) struct LongRow {
     pub(super) instructions: String,
     pub(super) seed: u64,
     pub(super) demos: u64,
-    pub(super) phase: String,
+    pub(super) phase: EvalPhase,
     pub(super) density: String,
     pub(super) win_rate: f64,
     pub(super) regret: f64,
@@ -42,7 +43,7 @@ pub(super) struct Cell<'a> {
     pub(super) method: &'a str,
     pub(super) instructions: &'a str,
     pub(super) demos: u64,
-    pub(super) phase: &'a str,
+    pub(super) phase: EvalPhase,
     /// A density class, or every preference of the phase.
     pub(super) density: Option<&'a str>,
     /// Runs whose LLM masks carry the scenario's corrections (`llm_corrected`) instead of
@@ -51,7 +52,7 @@ pub(super) struct Cell<'a> {
 }
 
 impl<'a> Cell<'a> {
-    pub(super) fn new(method: &'a str, demos: u64, phase: &'a str) -> Self {
+    pub(super) fn new(method: &'a str, demos: u64, phase: EvalPhase) -> Self {
         Cell {
             method,
             instructions: "clear",
@@ -111,7 +112,14 @@ impl LongTable {
                 instructions: instructions[i].clone(),
                 seed: need(seed[i], "seed")? as u64,
                 demos: need(demos[i], "demos")? as u64,
-                phase: phase[i].clone(),
+                phase: EvalPhase::parse(&phase[i]).with_context(|| {
+                    format!(
+                        "{} row {}: unknown phase {:?}",
+                        path.display(),
+                        i + 1,
+                        phase[i]
+                    )
+                })?,
                 density: density[i].clone(),
                 win_rate: need(win[i], "win_rate")?,
                 regret: need(regret[i], "regret")?,
@@ -192,7 +200,7 @@ pub(crate) fn per_seed_win_rate(
     t: &LongTable,
     method: &str,
     demos: u64,
-    phase: &str,
+    phase: EvalPhase,
     density: Option<&str>,
 ) -> BTreeMap<u64, f64> {
     t.per_seed(

@@ -12,6 +12,7 @@ use crate::records::labels::FIG3_DEMOS;
 use crate::records::labels::{DENSITIES, paper_name, phase_description};
 use crate::records::results::{RunResult, load_results};
 use anyhow::{Result, bail};
+use mirl_learn::phase::EvalPhase;
 use std::path::Path;
 
 /// The seeds an imprecise data factor needs: the baseline's and Masked IRL (Oracle)'s observed
@@ -21,7 +22,7 @@ pub(super) fn factor_seeds_needed(runs: &[RunResult], baseline: &str, paper: f64
     let find = |m: &str| {
         curves
             .iter()
-            .find(|c| c.method == m && c.phase == "pretrain" && c.instructions == "clear")
+            .find(|c| c.method == m && c.phase == EvalPhase::Pretrain && c.instructions == "clear")
     };
     let (Some(base), Some(target)) = (find(baseline), find("masked-oracle")) else {
         return String::new();
@@ -144,7 +145,7 @@ pub(super) fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Res
         ),
     ] {
         let row = e.factors.iter().find(|f| {
-            f.phase == "pretrain"
+            f.phase == EvalPhase::Pretrain
                 && f.target == paper_name("masked-oracle")
                 && f.baseline == paper_name(baseline)
         });

@@ -10,12 +10,13 @@ use super::verdict::{Claim, missing};
 use crate::analysis::stats::mean;
 use crate::records::labels::FIG3_DEMOS;
 use crate::records::labels::paper_name;
+use mirl_learn::phase::EvalPhase;
 
 /// RQ2 as the paper states it: "using disambiguated language improves performance for all
 /// methods", one family of the three methods' paired DI-minus-AI cells ([`family_claims`]),
 /// then the 21.4% of Masked IRL (LLM) with DI over LC-RL with AI.
 pub(super) fn rq2(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    let test = "finetuned";
+    let test = EvalPhase::Finetuned;
     let cell = |method, instructions| Cell {
         instructions,
         ..Cell::new(method, FIG3_DEMOS, test)

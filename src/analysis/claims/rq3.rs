@@ -9,12 +9,13 @@ use super::sources::RQ3_DEMOS;
 use super::statements;
 use super::verdict::{Claim, missing};
 use crate::records::labels::paper_name;
+use mirl_learn::phase::EvalPhase;
 
 /// RQ3's "higher average win rates and lower reward variance than all baselines": per Masked
 /// IRL method and metric one row, a family of its three baselines (Holm within the row, as
 /// [`statements::family_row`] judges), then the paper's sentence as one family of all twelve.
 pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
-    let phase = "zero_shot";
+    let phase = EvalPhase::ZeroShot;
     let baselines = ["lcrl", "explicit-oracle", "explicit-llm"];
     let paper = "\"Masked IRL achieves higher average win rates and lower reward variance than all baselines\"";
     let mut sentence: Vec<FamilyCell> = Vec::new();

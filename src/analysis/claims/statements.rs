@@ -15,6 +15,7 @@ use crate::analysis::efficiency::COVERAGE;
 use crate::analysis::stats::{holm, mean, t_quantile};
 use crate::records::labels::FIG3_DEMOS;
 use crate::records::labels::paper_name;
+use mirl_learn::phase::EvalPhase;
 
 /// The non-inferiority margin of "matches or outperforms" (win rate): a cell matches LC-RL
 /// unless it falls below it by more than this. Fixed here, before the 10-seed runs: a third of
@@ -158,9 +159,9 @@ fn pair(
 }
 
 /// Short names of the two Fig. 3 phases.
-fn phase_short(phase: &str) -> &'static str {
+fn phase_short(phase: EvalPhase) -> &'static str {
     match phase {
-        "pretrain" => "train",
+        EvalPhase::Pretrain => "train",
         _ => "test fine-tuned",
     }
 }
@@ -304,7 +305,7 @@ fn area_pair(
     t: &LongTable,
     masked: &str,
     baseline: &str,
-    phase: &str,
+    phase: EvalPhase,
 ) -> Option<(Vec<f64>, Vec<f64>)> {
     let counts: Vec<u64> = t
         .demo_counts(masked)
@@ -351,8 +352,8 @@ pub(super) fn rq2(t: Option<&LongTable>, source: &str, out: &mut Vec<Claim>) {
                 format!("{} {}", paper_name(method), short(instructions)),
                 pair(
                     t,
-                    cell(method, instructions, "pretrain"),
-                    cell("lcrl", instructions, "pretrain"),
+                    cell(method, instructions, EvalPhase::Pretrain),
+                    cell("lcrl", instructions, EvalPhase::Pretrain),
                     Metric::WinRate,
                 ),
             ));
@@ -379,8 +380,8 @@ pub(super) fn rq2(t: Option<&LongTable>, source: &str, out: &mut Vec<Claim>) {
                 format!("vs {} {}", paper_name(method), short(instructions)),
                 pair(
                     t,
-                    cell("masked-llm", "disambiguated", "finetuned"),
-                    cell(method, instructions, "finetuned"),
+                    cell("masked-llm", "disambiguated", EvalPhase::Finetuned),
+                    cell(method, instructions, EvalPhase::Finetuned),
                     Metric::WinRate,
                 ),
             ));
@@ -403,7 +404,7 @@ pub(super) fn rq2(t: Option<&LongTable>, source: &str, out: &mut Vec<Claim>) {
 /// 5's regret ordering, each a family of both Masked IRL methods against the three baselines
 /// (baseline minus Masked IRL: positive is lower for Masked IRL).
 pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
-    let phase = "zero_shot";
+    let phase = EvalPhase::ZeroShot;
     for (metric, what, paper) in [
         (
             Metric::RewardVariance,

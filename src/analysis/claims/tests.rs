@@ -7,6 +7,7 @@ use super::*;
 use crate::analysis::efficiency::{COVERAGE, DataFactor, factor_bounds};
 use crate::analysis::stats::{holm, mean, p_above, std_err};
 use crate::records::labels::DENSITIES;
+use mirl_learn::phase::EvalPhase;
 
 #[test]
 fn orderings_are_confirmed_contradicted_or_inconclusive_by_the_t_interval() {
@@ -286,7 +287,7 @@ fn the_cup_count_is_read_from_table_one() {
 /// Writes `dir/tables/runs_long.csv` with one preference per density and these rows:
 /// (method, mask source, seed, demos, phase, density, win rate, reward variance).
 #[allow(clippy::type_complexity)]
-fn write_cells(dir: &Path, rows: &[(&str, &str, u64, u64, &str, &str, f64, f64)]) {
+fn write_cells(dir: &Path, rows: &[(&str, &str, u64, u64, EvalPhase, &str, f64, f64)]) {
     let tables = dir.join("tables");
     std::fs::create_dir_all(&tables).unwrap();
     let mut text = String::from(
@@ -307,7 +308,7 @@ fn write_cells(dir: &Path, rows: &[(&str, &str, u64, u64, &str, &str, f64, f64)]
 
 /// Fig. 3's 12 cells over 3 seeds: LC-RL at 0.60 + 0.01 s, Masked IRL (Oracle) and (LLM) at
 /// LC-RL times (1 + gain) exactly, the gain per (method, phase, density) from `gain`.
-fn fig3_family(gain: impl Fn(&str, &str, &str) -> f64) -> Vec<Claim> {
+fn fig3_family(gain: impl Fn(&str, EvalPhase, &str) -> f64) -> Vec<Claim> {
     let dir = tempfile::tempdir().unwrap();
     let mut rows = Vec::new();
     for seed in 1..=3u64 {
@@ -347,7 +348,7 @@ fn a_family_is_confirmed_only_when_every_cell_is() {
     );
     // One LLM cell 10% below: it is contradicted, and so is the family.
     let c = fig3_family(|m, p, d| {
-        if m == "masked-llm" && p == "finetuned" && d == "dense" {
+        if m == "masked-llm" && p == EvalPhase::Finetuned && d == "dense" {
             -0.10
         } else {
             0.10
@@ -357,7 +358,7 @@ fn a_family_is_confirmed_only_when_every_cell_is() {
     assert_eq!(c[12].verdict, Verdict::Contradicted);
     // One cell equal to LC-RL: inconclusive, and the family inconclusive.
     let c = fig3_family(|m, p, d| {
-        if m == "masked-oracle" && p == "pretrain" && d == "sparse" {
+        if m == "masked-oracle" && p == EvalPhase::Pretrain && d == "sparse" {
             0.0
         } else {
             0.10
@@ -559,7 +560,7 @@ fn rq3_needs_every_baseline() {
                 "oracle",
                 seed,
                 24,
-                "zero_shot",
+                EvalPhase::ZeroShot,
                 "sparse",
                 m,
                 1e-3,
@@ -569,7 +570,7 @@ fn rq3_needs_every_baseline() {
                 "llm",
                 seed,
                 24,
-                "zero_shot",
+                EvalPhase::ZeroShot,
                 "sparse",
                 m,
                 1e-3,
@@ -579,7 +580,7 @@ fn rq3_needs_every_baseline() {
                 "none",
                 seed,
                 24,
-                "zero_shot",
+                EvalPhase::ZeroShot,
                 "sparse",
                 m - 0.05,
                 2e-3,
@@ -589,7 +590,7 @@ fn rq3_needs_every_baseline() {
                 "oracle",
                 seed,
                 24,
-                "zero_shot",
+                EvalPhase::ZeroShot,
                 "sparse",
                 m - 0.05,
                 2e-3,
@@ -600,7 +601,7 @@ fn rq3_needs_every_baseline() {
                 "llm",
                 seed,
                 24,
-                "zero_shot",
+                EvalPhase::ZeroShot,
                 "sparse",
                 e,
                 2e-3,
@@ -739,7 +740,7 @@ fn a_missing_results_root_names_every_claim_not_measured() {
     );
 }
 
-fn write_long(dir: &Path, rows: &[(&str, &str, u64, u64, &str, f64)]) {
+fn write_long(dir: &Path, rows: &[(&str, &str, u64, u64, EvalPhase, f64)]) {
     let tables = dir.join("tables");
     std::fs::create_dir_all(&tables).unwrap();
     let mut text = String::from(
@@ -763,12 +764,33 @@ fn the_cup_findings_pair_corrected_uncorrected_and_oracle_runs_by_seed() {
         (2, (0.62, 0.67, 0.72)),
         (3, (0.61, 0.67, 0.71)),
     ] {
-        grid.push(("masked-llm", "llm", seed, 10, "pretrain", plain));
-        grid.push(("masked-oracle", "oracle", seed, 10, "pretrain", oracle));
-        cup.push(("masked-llm", "llm_corrected", seed, 10, "pretrain", fixed));
+        grid.push(("masked-llm", "llm", seed, 10, EvalPhase::Pretrain, plain));
+        grid.push((
+            "masked-oracle",
+            "oracle",
+            seed,
+            10,
+            EvalPhase::Pretrain,
+            oracle,
+        ));
+        cup.push((
+            "masked-llm",
+            "llm_corrected",
+            seed,
+            10,
+            EvalPhase::Pretrain,
+            fixed,
+        ));
     }
     // A seed without its pair is left out.
-    cup.push(("masked-llm", "llm_corrected", 4, 10, "pretrain", 0.9));
+    cup.push((
+        "masked-llm",
+        "llm_corrected",
+        4,
+        10,
+        EvalPhase::Pretrain,
+        0.9,
+    ));
     write_long(&root.path().join("rq1-demos"), &grid);
     write_long(&root.path().join("rq1-cup"), &cup);
     let f = findings(root.path()).unwrap();
