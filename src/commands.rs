@@ -447,6 +447,9 @@ pub fn generate(
 /// `mirl import`: trajectories recorded elsewhere into a new dataset directory.
 pub fn import(layout: mirl_sim::import::Layout, dir: &Path, out: &Path) -> Result<()> {
     check_output_dir(out)?;
+    // The release's own files (the repository's reference/ or MIRL_REFERENCE_DATA's) are
+    // checked against their checksums first.
+    crate::scenario::reference::verify_if_reference(dir)?;
     let dataset = mirl_sim::import::import(layout, dir)
         .with_context(|| format!("importing {} as {}", dir.display(), layout.name()))?;
     let record = serde_json::json!({ "import": { "layout": layout.name(), "dir": dir } });

@@ -1,10 +1,10 @@
 //! End-to-end tests of `mirl import` (real-robot and states19 layouts), of models evaluated on
 //! imported test sets (`mirl eval --data`), and of zero-shot sweeps on imported data (the RQ3
-//! protocol, Fig. 5). The real-robot parts need `MIRL_REFERENCE_DATA` (skipped, with a message,
-//! when it is unset).
+//! protocol, Fig. 5). The real-robot parts read the release's files from the repository's
+//! `reference/`.
 
 mod common;
-use common::{fails, mirl, ok, s, smoke_data};
+use common::{fails, mirl, mirl_with_reference, ok, s, smoke_data};
 use std::path::{Path, PathBuf};
 
 fn read(p: &Path) -> String {
@@ -218,18 +218,12 @@ fn a_zero_shot_sweep_imports_its_dataset_and_draws_fig5() {
     assert!(e.contains("not imported from"), "{e}");
 }
 
+/// The release's real-robot files, from the repository's `reference/` with no variable set.
 #[test]
-#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn the_real_robot_data_imports_and_runs_the_rq3_protocol() {
-    let reference = std::env::var_os("MIRL_REFERENCE_DATA")
-        .map(PathBuf::from)
-        .expect("MIRL_REFERENCE_DATA is set");
+    let reference = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference");
     let dir = reference.join("real-robot");
-    assert!(
-        dir.join("filtered_trajs.npy").is_file(),
-        "{} missing",
-        dir.display()
-    );
+    let mirl = |args: &[&str]| mirl_with_reference(args, None);
     let tmp = tempfile::tempdir().unwrap();
     let imported = tmp.path().join("real");
     let stdout = ok(&mirl(&[
@@ -318,4 +312,55 @@ fn the_real_robot_data_imports_and_runs_the_rq3_protocol() {
         s(&out),
     ]));
     check_zero_shot(&out);
+}
+
+/// A changed or truncated file of the release's real-robot data is an error naming it, from the
+/// repository's copy or from `MIRL_REFERENCE_DATA`'s, and nothing is written.
+#[test]
+fn a_changed_real_robot_file_is_named_and_nothing_is_imported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let copy = tmp.path().join("reference/real-robot");
+    std::fs::create_dir_all(&copy).unwrap();
+    let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("reference/real-robot");
+    for entry in std::fs::read_dir(&source).unwrap() {
+        let p = entry.unwrap().path();
+        std::fs::copy(&p, copy.join(p.file_name().unwrap())).unwrap();
+    }
+    let dict = copy.join("filtered_data_dict.json");
+    let bytes = std::fs::read(&dict).unwrap();
+    std::fs::write(&dict, &bytes[..bytes.len() - 10]).unwrap();
+    let out = tmp.path().join("out");
+    let args = [
+        "import",
+        "--layout",
+        "real-robot",
+        s(&copy),
+        "--out",
+        s(&out),
+    ];
+    let run = mirl_with_reference(&args, Some(&tmp.path().join("reference")));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "a truncated file imported");
+    assert!(
+        stderr.contains("filtered_data_dict.json") && stderr.contains("changed"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "a failed import wrote {}", out.display());
+    // A scenario's `[import] dir = "$MIRL_REFERENCE_DATA/real-robot"` reads the same copy.
+    let scenario = zero_shot_scenario(
+        tmp.path(),
+        "layout = \"real-robot\"\ndir = \"$MIRL_REFERENCE_DATA/real-robot\"",
+        "\"0_0_0_0_-1\"",
+        "\"0_0_0_1_0\"",
+    );
+    let swept = tmp.path().join("swept");
+    let run = mirl_with_reference(
+        &["sweep", "--scenario", s(&scenario), "--out", s(&swept)],
+        Some(&tmp.path().join("reference")),
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && stderr.contains("filtered_data_dict.json"),
+        "{stderr}"
+    );
 }

@@ -390,11 +390,11 @@ fn a_mask_noise_sweep_corrupts_the_oracle_masks_and_draws_its_figure() {
     assert!(svg.contains("false-positive rate") && svg.contains("LC-RL (no masks)"));
 }
 
-/// The README's main command in small: LLM methods are skipped, with the reason, when no
-/// recorded masks are there, and run when `MIRL_REFERENCE_DATA` points at them.
+/// The README's main command in small: LLM methods read the release's recorded masks from the
+/// repository's `reference/` with no variable set, or from the directory `MIRL_REFERENCE_DATA`
+/// names; a changed or missing file there is an error that names it, never a fallback.
 #[test]
-#[ignore = "needs MIRL_REFERENCE_DATA"]
-fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without() {
+fn llm_methods_read_the_repository_masks_and_a_changed_file_is_named() {
     let tmp = tempfile::tempdir().unwrap();
     let base = read(&tiny_scenario(tmp.path(), 4));
     let (head, _) = base.split_once("[sweep]").unwrap();
@@ -407,50 +407,81 @@ fn llm_methods_run_with_reference_data_and_are_skipped_with_the_reason_without()
         ),
     )
     .unwrap();
-    let run = |out: &Path, reference: Option<&str>| {
+    let command = |out: &Path, reference: Option<&Path>| {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_mirl"));
         cmd.args(["sweep", "--scenario", s(&scenario), "--out", s(out)])
             .env_remove("MIRL_REFERENCE_DATA");
         if let Some(r) = reference {
             cmd.env("MIRL_REFERENCE_DATA", r);
         }
-        ok(&cmd.output().unwrap())
+        cmd.output().unwrap()
     };
-    let without = tmp.path().join("without");
-    let stdout = run(&without, None);
-    assert!(
-        stdout.contains("1 runs run, 0 reused, 1 skipped"),
-        "{stdout}"
-    );
-    let md = read(&without.join("summary.md"));
-    assert!(
-        md.contains(
-            "- explicit-llm: 1 runs skipped: no recorded LLM masks: set MIRL_REFERENCE_DATA"
-        ),
-        "{md}"
-    );
-    assert!(
-        !md.contains("| Explicit Mask (LLM) |"),
-        "skipped runs appear as numbers:\n{md}"
-    );
-    let long = read(&without.join("tables/runs_long.csv"));
-    assert!(!long.contains("explicit-llm"), "skipped runs in the table");
-
-    let reference = std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
-    let masks = Path::new(&reference).join("llm/gpt4o_masks_clear.json");
-    assert!(masks.is_file(), "{} missing", masks.display());
-    let with = tmp.path().join("with");
-    let stdout = run(&with, Some(&reference));
+    let repository = tmp.path().join("repository");
+    let stdout = ok(&command(&repository, None));
     assert!(
         stdout.contains("2 runs run, 0 reused, 0 skipped"),
         "{stdout}"
     );
-    let md = read(&with.join("summary.md"));
+    let md = read(&repository.join("summary.md"));
     assert!(
         md.contains("| Explicit Mask (LLM) | 2 |") && !md.contains("## Skipped"),
         "{md}"
     );
-    assert!(read(&with.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
+    assert!(read(&repository.join("tables/runs_long.csv")).contains(",explicit-llm,llm,"));
+
+    // A copy elsewhere, unchanged: the same runs, the same numbers.
+    let copy = tmp.path().join("reference");
+    for dir in ["llm", "splits"] {
+        std::fs::create_dir_all(copy.join(dir)).unwrap();
+        for entry in std::fs::read_dir(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("reference")
+                .join(dir),
+        )
+        .unwrap()
+        {
+            let p = entry.unwrap().path();
+            std::fs::copy(&p, copy.join(dir).join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    let elsewhere = tmp.path().join("elsewhere");
+    ok(&command(&elsewhere, Some(&copy)));
+    assert_eq!(
+        read(&elsewhere.join("tables/runs_long.csv")),
+        read(&repository.join("tables/runs_long.csv"))
+    );
+
+    // One byte changed: an error naming the file, and nothing written.
+    let masks = copy.join("llm/gpt4o_masks_clear.json");
+    let mut bytes = std::fs::read(&masks).unwrap();
+    let k = bytes.iter().position(|b| *b == b'1').unwrap();
+    bytes[k] = b'0';
+    std::fs::write(&masks, &bytes).unwrap();
+    let changed = tmp.path().join("changed");
+    let out = command(&changed, Some(&copy));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a changed mask file ran");
+    assert!(
+        stderr.contains("gpt4o_masks_clear.json") && stderr.contains("changed"),
+        "{stderr}"
+    );
+    assert!(
+        !changed.join("runs").exists()
+            || std::fs::read_dir(changed.join("runs"))
+                .unwrap()
+                .next()
+                .is_none()
+    );
+    // Missing: named too.
+    std::fs::remove_file(&masks).unwrap();
+    let out = command(&tmp.path().join("missing"), Some(&copy));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && stderr.contains("gpt4o_masks_clear.json")
+            && stderr.contains("not found"),
+        "{stderr}"
+    );
 }
 
 /// A mask file that misses the cup's orientation (the oracle without R20, like the release's

@@ -3,9 +3,10 @@
 //! outputs and from the geometric disambiguator, scored against the oracle as in Table I.
 
 use crate::records::results::write_json;
-use crate::run::assemble::{load_dataset, reference_data};
+use crate::run::assemble::load_dataset;
 use crate::run::llm::{LlmOptions, LlmSetup};
 use crate::run::progress::Progress;
+use crate::scenario::reference::{self, reference_dir};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::{
     AMBIGUOUS_STYLES, GeometricSettings, ambiguous_template_mask, evidence, geometric, is_correct,
@@ -368,7 +369,13 @@ pub struct Table1 {
 }
 
 fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
-    let clear = dir.join(mirl_learn::method::GPT4O_CLEAR_MASKS);
+    // Each of the release's files, checked against its checksum.
+    let file = |relative: &str| -> Result<std::path::PathBuf> {
+        let path = dir.join(relative);
+        reference::verify(&path, relative)?;
+        Ok(path)
+    };
+    let clear = file(mirl_learn::method::GPT4O_CLEAR_MASKS)?;
     let all = Preference::all();
     let table = mirl_learn::masks::MaskSource::File {
         path: clear.clone(),
@@ -392,7 +399,7 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
     let clear_all = of(&all);
     t.mask_errors
         .push(errors(src, "clear, all 242 preferences", &clear_all));
-    let split = dir.join(crate::run::assemble::SIM_SPLIT);
+    let split = file(crate::run::assemble::SIM_SPLIT)?;
     let release = mirl_learn::protocol::PreferenceSplit::from_release_file(&split, 40)
         .with_context(|| format!("reading the release's split {}", split.display()))?;
     t.mask_errors.push(errors(
@@ -416,7 +423,7 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
         0,
     ));
     let ambiguous: Vec<(Preference, StateMask)> =
-        recorded::read_ambiguous_masks(&dir.join(recorded::GPT4O_AMBIGUOUS_MASKS))?
+        recorded::read_ambiguous_masks(&file(recorded::GPT4O_AMBIGUOUS_MASKS)?)?
             .iter()
             .filter(|m| rq2.contains(&m.preference))
             .map(|m| (m.preference, m.mask))
@@ -425,7 +432,7 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
     t.masks
         .extend(mask_row(src, label, &[vs_oracle(&ambiguous)], 0));
     t.mask_errors.push(errors(src, label, &ambiguous));
-    let per_demo = recorded::read_per_demo(&dir.join(recorded::GPT5_PER_DEMO))?;
+    let per_demo = recorded::read_per_demo(&file(recorded::GPT5_PER_DEMO)?)?;
     let disambiguated: Vec<(Preference, StateMask)> = per_demo
         .iter()
         .flat_map(|q| q.masks.iter().map(|m| (q.preference, *m)))
@@ -751,12 +758,13 @@ pub fn table1(data: &Path, llm: &LlmOptions, demos: usize, out: &Path) -> Result
     let dataset = load_dataset(data)?;
     let qs = queries(&dataset, demos)?;
     let mut t = Table1::default();
-    match reference_data() {
+    match reference_dir() {
         Some(dir) => recorded_rows(&dir, &mut t)
             .with_context(|| format!("reading the recorded LLM outputs in {}", dir.display()))?,
-        None => t
-            .skipped
-            .push("recorded GPT-4o/GPT-5 outputs: MIRL_REFERENCE_DATA is not set".into()),
+        None => t.skipped.push(
+            "recorded GPT-4o/GPT-5 outputs: no reference data (reference/ or MIRL_REFERENCE_DATA)"
+                .into(),
+        ),
     }
     geometric_rows(&qs, dataset.feature_params.table_height, &mut t);
     match llm {

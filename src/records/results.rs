@@ -301,11 +301,7 @@ impl RunResult {
 
 pub use mirl_sim::dataset::sha256_hex;
 
-/// SHA-256 of a file's bytes, as hex.
-pub fn file_sha256(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(sha256_hex(&bytes))
-}
+pub use crate::scenario::reference::file_sha256;
 
 /// Reads a result file; errors name the file.
 pub fn load_result(path: &Path) -> Result<RunResult> {

@@ -4,6 +4,7 @@
 //! and `mirl run-task` build their learners with.
 
 use crate::records::results::{RunSpec, file_sha256};
+use crate::scenario::reference::reference_file;
 use crate::scenario::{DisambiguatorChoice, EncoderChoice, Scenario, SplitChoice};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::GeometricSettings;
@@ -20,11 +21,6 @@ use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::Preference;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
-
-/// Reference data directory from `$MIRL_REFERENCE_DATA`, if set.
-pub fn reference_data() -> Option<PathBuf> {
-    std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from)
-}
 
 /// The release's simulation preference split, relative to the reference data.
 pub const SIM_SPLIT: &str = "splits/sim_preference_split.json";
@@ -83,14 +79,13 @@ pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSpli
             })
             .collect()
     };
-    Ok(match (t.preference_split, reference_data()) {
+    Ok(match (t.preference_split, reference_file(SIM_SPLIT)?) {
         (SplitChoice::Listed, _) => PreferenceSplit {
             train: keys(&t.train_preference_keys)?,
             test: keys(&t.test_preference_keys)?,
         },
-        (SplitChoice::Release, Some(dir)) => {
-            let mut split =
-                PreferenceSplit::from_release_file(&dir.join(SIM_SPLIT), t.train_preferences)?;
+        (SplitChoice::Release, Some(path)) => {
+            let mut split = PreferenceSplit::from_release_file(&path, t.train_preferences)?;
             split.test.truncate(t.test_preferences);
             split
         }
@@ -100,41 +95,42 @@ pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSpli
 
 /// The recorded LLM masks the `-llm` presets read: `explicit` if given, else the scenario's
 /// `training.llm_masks` (relative to the scenario file), else the release's GPT-4o masks under
-/// `$MIRL_REFERENCE_DATA`; `None` when none of these is available.
+/// the reference data (checked against its checksum); `None` when none of these is available.
 pub fn llm_mask_file(
     scenario: &Scenario,
     scenario_file: Option<&Path>,
     explicit: Option<&Path>,
-) -> Option<PathBuf> {
+) -> Result<Option<PathBuf>> {
     if let Some(p) = explicit {
-        return Some(p.to_path_buf());
+        return Ok(Some(p.to_path_buf()));
     }
     if let Some(rel) = &scenario.training.llm_masks {
         let base = scenario_file
             .and_then(|f| f.parent())
             .map(Path::to_path_buf)
             .unwrap_or_default();
-        return Some(base.join(rel));
+        return Ok(Some(base.join(rel)));
     }
-    reference_data().map(|d| d.join(GPT4O_CLEAR_MASKS))
+    reference_file(GPT4O_CLEAR_MASKS)
 }
 
 /// A file of the scenario's `[training]` table: `configured` relative to the scenario file's
-/// directory, else `default` under `$MIRL_REFERENCE_DATA`; `None` when neither is available.
+/// directory, else `default` in the reference data (checked against its checksum); `None` when
+/// neither is available.
 pub fn training_file(
     configured: Option<&str>,
     scenario_file: Option<&Path>,
     default: &str,
-) -> Option<PathBuf> {
+) -> Result<Option<PathBuf>> {
     match configured {
-        Some(rel) => Some(
+        Some(rel) => Ok(Some(
             scenario_file
                 .and_then(|f| f.parent())
                 .map(Path::to_path_buf)
                 .unwrap_or_default()
                 .join(rel),
-        ),
-        None => reference_data().map(|d| d.join(default)),
+        )),
+        None => reference_file(default),
     }
 }
 
@@ -181,7 +177,7 @@ pub(crate) fn instruction_files(
                 t.ambiguous_llm_masks.as_deref(),
                 scenario_file,
                 GPT4O_AMBIGUOUS_MASKS,
-            ),
+            )?,
         )],
         InstructionKind::Ambiguous => vec![],
         InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
@@ -191,7 +187,7 @@ pub(crate) fn instruction_files(
                     t.disambiguations.as_deref(),
                     scenario_file,
                     LLM_PER_PREFERENCE,
-                ),
+                )?,
             )],
             DisambiguatorChoice::Geometric => vec![],
             DisambiguatorChoice::Llm => {
@@ -269,7 +265,7 @@ fn labelling<'a>(
                 t.ambiguous_llm_masks.as_deref(),
                 scenario_file,
                 GPT4O_AMBIGUOUS_MASKS,
-            ),
+            )?,
         },
         InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
             DisambiguatorChoice::Recorded => {
@@ -277,7 +273,7 @@ fn labelling<'a>(
                     t.disambiguations.as_deref(),
                     scenario_file,
                     LLM_PER_PREFERENCE,
-                )
+                )?
                 .context("no recorded disambiguations")?;
                 Labelling::Disambiguated(Box::new(RecordedDisambiguations::load(&path)?))
             }
@@ -318,7 +314,7 @@ impl<'a> RunParts<'a> {
     ) -> Result<Self> {
         let mut run_scenario = scenario.clone();
         run_scenario.training = spec.training.clone();
-        let masks = llm_mask_file(scenario, scenario_file, None);
+        let masks = llm_mask_file(scenario, scenario_file, None)?;
         if spec.preset().reads_llm_masks() {
             let path = masks.as_deref().context("no recorded LLM masks")?;
             if Some(file_sha256(path)?) != spec.llm_masks_sha256 {

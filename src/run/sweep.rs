@@ -62,7 +62,7 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
     } else {
         w.instructions.clone()
     };
-    let masks = llm_mask_file(scenario, scenario_file, None);
+    let masks = llm_mask_file(scenario, scenario_file, None)?;
     let (masks_sha, masks_missing) = match &masks {
         Some(p) if p.is_file() => (Some(file_sha256(p)?), None),
         Some(p) => (
@@ -71,7 +71,11 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         ),
         None => (
             None,
-            Some("no recorded LLM masks: set MIRL_REFERENCE_DATA or training.llm_masks".into()),
+            Some(
+                "no recorded LLM masks: no reference data (reference/ or MIRL_REFERENCE_DATA) \
+                 and no training.llm_masks"
+                    .into(),
+            ),
         ),
     };
     let mut runs = Vec::new();

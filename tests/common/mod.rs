@@ -28,6 +28,20 @@ pub fn mirl(args: &[&str]) -> Output {
         .expect("mirl runs")
 }
 
+/// Runs the `mirl` binary from the repository root with `MIRL_REFERENCE_DATA` set to `reference`,
+/// or unset (the repository's `reference/`) for `None`.
+#[allow(dead_code)]
+pub fn mirl_with_reference(args: &[&str], reference: Option<&Path>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_mirl"));
+    cmd.args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("MIRL_REFERENCE_DATA");
+    if let Some(r) = reference {
+        cmd.env("MIRL_REFERENCE_DATA", r);
+    }
+    cmd.output().expect("mirl runs")
+}
+
 /// `mirl sweep --scenario SCENARIO --out OUT`.
 pub fn sweep(scenario: &Path, out: &Path) -> Output {
     mirl(&["sweep", "--scenario", s(scenario), "--out", s(out)])

@@ -1,6 +1,8 @@
 //! Scenario files: one TOML document describes a whole experiment. Unknown keys are errors, and
 //! every value is range-checked before anything runs.
 
+pub mod reference;
+
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::masks::MaskCorrection;
 use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm};
@@ -10,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The built-in default scenario (the paper's sizes), used when no `--scenario` is given.
-pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/paper.toml");
+pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/paper.toml");
 
 /// Errors reading a scenario.
 #[derive(Debug, thiserror::Error)]
@@ -81,22 +83,30 @@ pub struct ImportSection {
     pub dir: String,
 }
 
-/// The prefix of `[import] dir` that stands for the reference data.
+/// The prefix of `[import] dir` that stands for the reference data: `MIRL_REFERENCE_DATA` when
+/// set, else the repository's `reference/` ([`reference::reference_dir`]).
 pub const REFERENCE_PREFIX: &str = "$MIRL_REFERENCE_DATA/";
 
 impl ImportSection {
-    /// The directory to read, resolved against `scenario_file` or the reference data; an
-    /// error when it names the reference data and `MIRL_REFERENCE_DATA` is unset.
+    /// The directory to read, resolved against `scenario_file` or the reference data (its
+    /// listed files checked against their checksums); an error naming the file when one has
+    /// changed, or when no reference directory is there.
     pub fn resolve(&self, scenario_file: Option<&Path>) -> Result<PathBuf, String> {
         match self.dir.strip_prefix(REFERENCE_PREFIX) {
-            Some(rest) => std::env::var_os("MIRL_REFERENCE_DATA")
-                .map(|d| PathBuf::from(d).join(rest))
-                .ok_or_else(|| {
-                    format!(
-                        "import.dir {:?} needs MIRL_REFERENCE_DATA, which is not set",
-                        self.dir
-                    )
-                }),
+            Some(rest) => {
+                let dir = reference::reference_dir()
+                    .ok_or_else(|| {
+                        format!(
+                            "import.dir {:?} names the reference data: set MIRL_REFERENCE_DATA \
+                             (no reference/ beside this binary's sources)",
+                            self.dir
+                        )
+                    })?
+                    .join(rest);
+                reference::verify_folder(&dir, rest.trim_end_matches('/'))
+                    .map_err(|e| format!("{e:#}"))?;
+                Ok(dir)
+            }
             None => Ok(scenario_file
                 .and_then(|f| f.parent())
                 .map(Path::to_path_buf)
