@@ -250,7 +250,9 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let record: RunRecord =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-    let model = RewardModel::load(&run.join("model.safetensors"))?;
+    // The saved parameters, read as the run's method reads them (with or without language).
+    let model = RewardModel::load(&run.join("model.safetensors"))?
+        .with_conditioning(record.method.conditioning);
     let dataset = load_dataset(data)?;
     let split = PreferenceSplit {
         train: keys(&record.train_preferences, "train_preferences")?,

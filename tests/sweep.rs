@@ -304,12 +304,9 @@ fn every_registered_method_reaches_the_tables_and_figures() {
     ok(&sweep(&scenario, &out));
     let md = read(&out.join("summary.md"));
     let svg = read(&out.join("figures/demos.svg"));
-    let with_masks = std::env::var("MIRL_REFERENCE_DATA").is_ok();
+    // Every method runs: the LLM presets read the release's masks from reference/.
+    assert!(!md.contains("runs skipped"), "{md}");
     for p in REGISTRY {
-        if p.reads_llm_masks() && !with_masks {
-            assert!(md.contains(&format!("- {}: 4 runs skipped", p.id)), "{md}");
-            continue;
-        }
         assert!(
             md.contains(&format!("| {} | 2 |", p.paper_name)),
             "{} not in the summary:\n{md}",

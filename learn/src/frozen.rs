@@ -3,7 +3,7 @@
 //! operation's forward path (no tape, no kept activations). A test checks it against dfdx.
 
 use crate::fused::Weights;
-use crate::model::RewardModel;
+use crate::model::{Conditioning, RewardModel};
 use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
 
@@ -12,6 +12,7 @@ const D: usize = StateLayout::DIM;
 /// The reward model's parameters, ready for evaluation.
 #[derive(Clone, Debug)]
 pub struct FrozenModel {
+    conditioning: Conditioning,
     cond_w: Vec<f32>,
     cond_b: Vec<f32>,
     gamma_w: Vec<f32>,
@@ -40,6 +41,7 @@ impl FrozenModel {
     pub fn new(model: &RewardModel) -> Self {
         let n = &model.net;
         FrozenModel {
+            conditioning: model.conditioning,
             cond_w: n.0.weight.as_vec(),
             cond_b: n.0.bias.as_vec(),
             gamma_w: n.1.weight.as_vec(),
@@ -53,6 +55,14 @@ impl FrozenModel {
     /// Trajectory costs of `states` (n x 21 x 19) under one instruction embedding.
     pub fn trajectory_costs(&self, states: &[f32], embedding: &[f32]) -> Vec<f32> {
         assert_eq!(embedding.len(), EMBED_DIM, "embedding width");
+        if self.conditioning == Conditioning::None {
+            return self
+                .mlp
+                .costs(states)
+                .chunks_exact(WAYPOINTS)
+                .map(|c| c.iter().sum())
+                .collect();
+        }
         let cond = matvec(&self.cond_w, &self.cond_b, embedding);
         let gamma = matvec(&self.gamma_w, &self.gamma_b, &cond);
         let beta = matvec(&self.beta_w, &self.beta_b, &cond);

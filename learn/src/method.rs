@@ -3,6 +3,7 @@
 
 use crate::error::{LearnError, Result};
 use crate::masks::MaskSource;
+use crate::model::Conditioning;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -88,6 +89,10 @@ pub struct Method {
     pub irl_form: IrlForm,
     /// Mask usage.
     pub masks: MaskUse,
+    /// Whether the instruction conditions the reward (omitted from records when it does, so
+    /// every language-conditioned run keeps its id).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub conditioning: Conditioning,
 }
 
 /// How a method sees masks.
@@ -128,6 +133,8 @@ pub struct Preset {
     pub origin: MaskOrigin,
     /// Line and bar colour (RGB) in every figure.
     pub color: (u8, u8, u8),
+    /// Language-conditioned (FiLM) or the release's no-language ablation.
+    pub conditioning: Conditioning,
 }
 
 impl Preset {
@@ -166,13 +173,14 @@ impl Preset {
 }
 
 /// Every method the harness runs, in the paper's order.
-pub const REGISTRY: [Preset; 5] = [
+pub const REGISTRY: [Preset; 8] = [
     Preset {
         id: "lcrl",
         paper_name: "LC-RL",
         role: MaskRole::None,
         origin: MaskOrigin::None,
         color: (110, 110, 110),
+        conditioning: Conditioning::Language,
     },
     Preset {
         id: "explicit-oracle",
@@ -180,6 +188,7 @@ pub const REGISTRY: [Preset; 5] = [
         role: MaskRole::Explicit,
         origin: MaskOrigin::Oracle,
         color: (230, 140, 30),
+        conditioning: Conditioning::Language,
     },
     Preset {
         id: "explicit-llm",
@@ -187,6 +196,7 @@ pub const REGISTRY: [Preset; 5] = [
         role: MaskRole::Explicit,
         origin: MaskOrigin::Llm,
         color: (240, 200, 60),
+        conditioning: Conditioning::Language,
     },
     Preset {
         id: "masked-oracle",
@@ -194,6 +204,7 @@ pub const REGISTRY: [Preset; 5] = [
         role: MaskRole::Implicit,
         origin: MaskOrigin::Oracle,
         color: (30, 90, 200),
+        conditioning: Conditioning::Language,
     },
     Preset {
         id: "masked-llm",
@@ -201,6 +212,34 @@ pub const REGISTRY: [Preset; 5] = [
         role: MaskRole::Implicit,
         origin: MaskOrigin::Llm,
         color: (90, 180, 230),
+        conditioning: Conditioning::Language,
+    },
+    // The release's no-language ablations (`*_no_lang`): the same networks without FiLM, the
+    // reward reading the states alone; Explicit Mask still multiplies the states by the
+    // preference's mask and Masked IRL still applies the masking loss with it.
+    Preset {
+        id: "meirl_no_lang",
+        paper_name: "LC-RL without language",
+        role: MaskRole::None,
+        origin: MaskOrigin::None,
+        color: (170, 170, 170),
+        conditioning: Conditioning::None,
+    },
+    Preset {
+        id: "explicitmask_no_lang",
+        paper_name: "Explicit Mask (Oracle) without language",
+        role: MaskRole::Explicit,
+        origin: MaskOrigin::Oracle,
+        color: (200, 110, 90),
+        conditioning: Conditioning::None,
+    },
+    Preset {
+        id: "maskedrl_no_lang",
+        paper_name: "Masked IRL (Oracle) without language",
+        role: MaskRole::Implicit,
+        origin: MaskOrigin::Oracle,
+        color: (120, 80, 170),
+        conditioning: Conditioning::None,
     },
 ];
 
@@ -257,6 +296,7 @@ impl Method {
             irl: IrlEstimator::default(),
             irl_form: IrlForm::default(),
             masks,
+            conditioning: preset.conditioning,
         })
     }
 

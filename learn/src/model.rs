@@ -7,6 +7,7 @@ use crate::error::{LearnError, Result};
 use dfdx::prelude::*;
 use mirl_lang::encoder::EMBED_DIM;
 use mirl_sim::state::{StateLayout, WAYPOINTS};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 pub use crate::network::{
@@ -166,6 +167,19 @@ fn unknown_parameter(name: &str) -> LearnError {
     )
 }
 
+/// What the cost MLP sees: the states modulated by the instruction (FiLM), or the states alone
+/// (the release's `*_no_lang` ablations: the same network with the FiLM block removed; the
+/// condition and FiLM parameters are built, drawn and saved as always, and stay untouched).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Conditioning {
+    /// FiLM on the instruction's condition.
+    #[default]
+    Language,
+    /// No language: the MLP reads the (masked) states directly.
+    None,
+}
+
 /// The reward model and the device it lives on.
 #[derive(Clone, Debug)]
 pub struct RewardModel {
@@ -173,6 +187,8 @@ pub struct RewardModel {
     pub dev: Cpu,
     /// The parameters.
     pub net: Network,
+    /// Whether the instruction conditions the costs.
+    pub conditioning: Conditioning,
 }
 
 impl RewardModel {
@@ -180,7 +196,17 @@ impl RewardModel {
     pub fn new(seed: u64) -> Self {
         let dev = Cpu::seed_from_u64(seed);
         let net = dev.build_module::<RewardNetwork, f32>();
-        RewardModel { dev, net }
+        RewardModel {
+            dev,
+            net,
+            conditioning: Conditioning::Language,
+        }
+    }
+
+    /// This model with `conditioning`.
+    pub fn with_conditioning(mut self, conditioning: Conditioning) -> Self {
+        self.conditioning = conditioning;
+        self
     }
 
     /// A states tensor from (n * 21 * 19) values.
@@ -211,6 +237,16 @@ impl RewardModel {
         // `reshape_like` (same id), the fused MLP (adds). No slice (which assigns).
         let shape = *states.shape();
         let n = shape.0;
+        if self.conditioning == Conditioning::None {
+            // The states alone, with the tape the embeddings carried.
+            let (_, tape) = embeddings.split_tape();
+            let rows = states
+                .clone()
+                .put_tape(tape)
+                .reshape_like(&(n * WAYPOINTS, Const::<{ StateLayout::DIM }>));
+            return crate::fused::mlp_costs(&self.net, &self.dev, rows)
+                .reshape_like(&(n, Const::<WAYPOINTS>));
+        }
         let condition = self.net.0.forward(embeddings);
         let gamma = self.net.1.forward(condition.with_empty_tape());
         let beta = self.net.2.forward(condition);

@@ -873,7 +873,7 @@ impl<'a> Learner<'a> {
             } else {
                 s.finetune_epochs
             };
-        let mut model = RewardModel::new(s.seed);
+        let mut model = RewardModel::new(s.seed).with_conditioning(self.method.conditioning);
         self.train(
             &mut model,
             TrainingPhase::Pretrain,

@@ -687,3 +687,121 @@ fn a_longer_run_passes_through_the_shorter_runs_result() {
     assert_eq!(at4("train"), out.reports[0].overall.win_rate);
     assert_eq!(at4("test"), out.reports[1].overall.win_rate);
 }
+
+/// The release's no-language ablations: the costs read the states alone (any instruction gives
+/// the same costs, in the dfdx forward and the frozen one), the MLP's gradients match finite
+/// differences, training leaves the condition and FiLM parameters as drawn, and each preset
+/// keeps its masks (Explicit Mask multiplies by them, Masked IRL applies the masking loss).
+#[test]
+fn no_language_presets_read_the_states_alone_and_keep_their_masks() {
+    use mirl_learn::method::REGISTRY;
+    use mirl_learn::model::Conditioning;
+    let model = RewardModel::new(5).with_conditioning(Conditioning::None);
+    let (states, emb) = batch(&model, 3);
+    let costs =
+        |e: Vec<f32>| model.trajectory_costs(&model.states(states.clone()), model.embeddings(e));
+    let other: Vec<f32> = emb.iter().map(|x| -x + 0.3).collect();
+    assert_eq!(costs(emb.clone()), costs(other.clone()));
+    let language = RewardModel::new(5);
+    assert_ne!(
+        language.trajectory_costs(
+            &language.states(states.clone()),
+            language.embeddings(emb.clone())
+        ),
+        language.trajectory_costs(&language.states(states.clone()), language.embeddings(other))
+    );
+    let per_trajectory = states.len() / 3;
+    let frozen = mirl_learn::frozen::FrozenModel::new(&model);
+    for (k, c) in costs(emb.clone()).iter().enumerate() {
+        let f = frozen.trajectory_costs(
+            &states[k * per_trajectory..(k + 1) * per_trajectory],
+            &emb[k * mirl_lang::encoder::EMBED_DIM..(k + 1) * mirl_lang::encoder::EMBED_DIM],
+        )[0];
+        assert!((c - f).abs() <= 1e-4 * c.abs().max(1.0), "{c} vs {f}");
+    }
+    // Gradients: none into the condition or FiLM, the MLP's against finite differences.
+    let g = model.net.alloc_grads();
+    let grads = model
+        .state_costs(
+            &model.states(states.clone()),
+            model.embeddings(emb.clone()).traced(g),
+        )
+        .sum::<(), Axes2<0, 1>>()
+        .backward();
+    assert!(
+        grads
+            .get(&model.net.0.weight)
+            .as_vec()
+            .iter()
+            .all(|x| *x == 0.0)
+    );
+    assert!(
+        grads
+            .get(&model.net.1.weight)
+            .as_vec()
+            .iter()
+            .all(|x| *x == 0.0)
+    );
+    let analytic = grads.get(&model.net.3.0.0.weight).as_vec();
+    let k = (0..analytic.len())
+        .max_by(|a, b| analytic[*a].abs().total_cmp(&analytic[*b].abs()))
+        .unwrap();
+    let total = |m: &RewardModel| -> f64 {
+        m.trajectory_costs(&m.states(states.clone()), m.embeddings(emb.clone()))
+            .iter()
+            .map(|c| *c as f64)
+            .sum()
+    };
+    let (mut up, mut down) = (model.clone(), model.clone());
+    nudge(&mut up, 3, k, 1e-2);
+    nudge(&mut down, 3, k, -1e-2);
+    let numeric = (total(&up) - total(&down)) / 2e-2;
+    let a = analytic[k] as f64;
+    assert!(
+        (a - numeric).abs() <= 2e-2 * a.abs().max(numeric.abs()) + 2e-3,
+        "analytic {a}, finite differences {numeric}"
+    );
+    // The presets: as the release names them, masks kept, language off.
+    let ids: Vec<&str> = REGISTRY
+        .iter()
+        .filter(|p| p.conditioning == Conditioning::None)
+        .map(|p| p.id)
+        .collect();
+    assert_eq!(
+        ids,
+        ["meirl_no_lang", "explicitmask_no_lang", "maskedrl_no_lang"]
+    );
+    let m = |id| Method::preset(id, None, 1.0).unwrap();
+    assert!(matches!(m("meirl_no_lang").masks, MaskUse::None));
+    assert!(matches!(
+        m("explicitmask_no_lang").masks,
+        MaskUse::Explicit { .. }
+    ));
+    assert!(matches!(
+        m("maskedrl_no_lang").masks,
+        MaskUse::Implicit { .. }
+    ));
+    assert_eq!(m("maskedrl_no_lang").conditioning, Conditioning::None);
+    assert_eq!(m("masked-oracle").conditioning, Conditioning::Language);
+    // A language method's record does not name its conditioning (run ids unchanged).
+    assert!(
+        !serde_json::to_string(&m("masked-oracle"))
+            .unwrap()
+            .contains("conditioning")
+    );
+    // Training moves the MLP and leaves the condition and FiLM parameters as drawn.
+    let data = smoke_dataset();
+    let split = PreferenceSplit::seeded(3, 2, 1).unwrap();
+    let method = m("maskedrl_no_lang");
+    let learner = Learner::new(data, &method, &HashEncoder, &split, settings(6)).unwrap();
+    let out = learner.run(&mut Recorder(vec![])).unwrap();
+    let drawn = RewardModel::new(3);
+    let trained = &out.finetuned;
+    assert_eq!(trained.conditioning, Conditioning::None);
+    assert_eq!(trained.net.0.weight.as_vec(), drawn.net.0.weight.as_vec());
+    assert_eq!(trained.net.2.bias.as_vec(), drawn.net.2.bias.as_vec());
+    assert_ne!(
+        trained.net.3.0.0.weight.as_vec(),
+        drawn.net.3.0.0.weight.as_vec()
+    );
+}
