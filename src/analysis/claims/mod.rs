@@ -2,7 +2,7 @@
 //! table (`results/CLAIMS.md`): the claim, the paper's statement and number, this harness's value
 //! with its uncertainty, a verdict by a stated rule, and the results directory it came from.
 //!
-//! Rules (also in the file's header and the README), in four levels:
+//! Rules (also in the file's header and docs/claims.md), in four levels:
 //! - **Orderings** ("A above B"): per seed the difference of the two methods' mean win rates
 //!   (seeds matched); the 90% two-sided t interval of the mean difference. *confirmed*: it lies
 //!   above 0; *contradicted*: below 0; otherwise *inconclusive*, with the largest difference the
