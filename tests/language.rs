@@ -266,8 +266,7 @@ fn llm_masks_and_disambiguations_are_cached_and_replay_offline() {
 }
 
 #[test]
-#[ignore = "needs MIRL_REFERENCE_DATA"]
-fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
+fn table1_without_an_llm_has_the_geometric_and_recorded_rows_and_names_what_it_skipped() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     smoke_data(&data);
@@ -292,7 +291,10 @@ fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
         "{stdout}"
     );
     let md = read(&out.join("table1.md"));
-    assert!(md.contains("MIRL_REFERENCE_DATA is not set") && md.contains("live LLM: not asked"));
+    assert!(
+        md.contains("live LLM: not asked") && !md.contains("no reference data"),
+        "{md}"
+    );
     assert!(out.join("table1.csv").exists() && out.join("table1.json").exists());
     let e = fails(&mirl(&[
         "table1",
@@ -308,7 +310,7 @@ fn table1_without_an_llm_has_the_geometric_rows_and_names_what_it_skipped() {
         "{e}"
     );
 
-    std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
+    // The recorded rows come from the repository's reference/ (no variable needed).
     let stdout = ok(&mirl(&[
         "table1",
         "--data",

@@ -49,7 +49,7 @@ struct Replay {
 #[test]
 #[ignore = "needs MIRL_REFERENCE_DATA"]
 fn the_real_robot_run_replays_the_reference_trainer() {
-    let fixture = support::reference("release-trainer-real").expect("MIRL_REFERENCE_DATA is set");
+    let fixture = support::reference("release-trainer-real");
     let expected = json(&fixture.join("expected.json"));
     let scenario_file = Path::new(SCENARIO);
     let scenario = Scenario::from_file(scenario_file).unwrap();

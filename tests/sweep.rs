@@ -706,7 +706,6 @@ instructions = ["ambiguous", "disambiguated"]
 }
 
 #[test]
-#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig4() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = rq2_scenario(
@@ -720,9 +719,9 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
         .env_remove("MIRL_REFERENCE_DATA")
         .output()
         .unwrap());
-    // 2 methods x 2 kinds x 2 seeds run; explicit-llm has no masks without the reference data.
+    // 3 methods x 2 kinds x 2 seeds, explicit-llm with the repository's recorded masks.
     assert!(
-        stdout.contains("8 runs run, 0 reused, 4 skipped"),
+        stdout.contains("12 runs run, 0 reused, 0 skipped"),
         "{stdout}"
     );
     let long = read(&out.join("tables/runs_long.csv"));
@@ -731,6 +730,8 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
         ",lcrl,none,disambiguated,",
         ",masked-oracle,oracle,ambiguous,",
         ",masked-oracle,oracle,disambiguated,",
+        ",explicit-llm,llm,ambiguous,",
+        ",explicit-llm,llm,disambiguated,",
     ] {
         assert!(long.contains(row), "{row} missing:\n{long}");
     }
@@ -756,29 +757,21 @@ fn an_rq2_sweep_trains_on_ambiguous_and_disambiguated_instructions_and_draws_fig
         runs.iter()
             .filter(|r| r.contains("\"disambiguator\": \"geometric\""))
             .count(),
-        4
+        6
     );
     let again = ok(&Command::new(env!("CARGO_BIN_EXE_mirl"))
         .args(["sweep", "--scenario", s(&scenario), "--out", s(&out)])
         .env_remove("MIRL_REFERENCE_DATA")
         .output()
         .unwrap());
-    assert!(again.contains("0 runs run, 8 reused"), "{again}");
+    assert!(again.contains("0 runs run, 12 reused"), "{again}");
 
-    // The recorded GPT-4o masks and GPT-5 disambiguations of the release.
-    let reference = std::env::var("MIRL_REFERENCE_DATA").expect("MIRL_REFERENCE_DATA is set");
-    for f in [
-        "llm/gpt4o_masks_ambiguous.json",
-        "llm/llm_disambiguation_per_pref.json",
-        "llm/gpt4o_masks_clear.json",
-    ] {
-        assert!(Path::new(&reference).join(f).is_file(), "{f} missing");
-    }
+    // The recorded GPT-4o masks and GPT-5 disambiguations of the release (reference/).
     let scenario = rq2_scenario(tmp.path(), "recorded", r#""explicit-llm", "masked-llm""#);
     let out = tmp.path().join("recorded");
     let stdout = ok(&Command::new(env!("CARGO_BIN_EXE_mirl"))
         .args(["sweep", "--scenario", s(&scenario), "--out", s(&out)])
-        .env("MIRL_REFERENCE_DATA", &reference)
+        .env_remove("MIRL_REFERENCE_DATA")
         .output()
         .unwrap());
     assert!(

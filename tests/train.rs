@@ -219,13 +219,12 @@ fn the_committed_minilm_table_holds_every_scenario_instruction() {
 
 /// Issue #3's acceptance check: on `scenarios/smoke.toml` every preset learns its train
 /// preferences (pretraining win rate above 0.6). The LLM presets read the release's recorded
-/// GPT-4o masks and are skipped, with a message, when `MIRL_REFERENCE_DATA` is unset.
+/// GPT-4o masks (the repository's reference/).
 #[test]
 fn every_preset_beats_0_6_on_the_smoke_train_preferences() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     smoke_data(&data);
-    let have_llm_masks = std::env::var_os("MIRL_REFERENCE_DATA").is_some();
     for method in [
         "lcrl",
         "explicit-oracle",
@@ -233,10 +232,6 @@ fn every_preset_beats_0_6_on_the_smoke_train_preferences() {
         "masked-oracle",
         "masked-llm",
     ] {
-        if method.ends_with("-llm") && !have_llm_masks {
-            eprintln!("skipped {method}: MIRL_REFERENCE_DATA is not set");
-            continue;
-        }
         let run = tmp.path().join(method);
         let args = [
             "train",

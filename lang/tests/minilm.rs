@@ -1,8 +1,8 @@
 //! The native all-MiniLM-L6-v2 encoder (feature `minilm`) reproduces sentence-transformers'
 //! embeddings and token ids (fixture recorded with `scripts/minilm-reference.py`), and the
 //! committed table `scenarios/embeddings/minilm-l6-v2` is what it computes. Needs the model
-//! directory in `MIRL_MINILM_MODEL` (`scripts/fetch-minilm.sh DIR`); skipped when that is unset,
-//! failing when it is set and the files are missing.
+//! directory in `MIRL_MINILM_MODEL` (`scripts/fetch-minilm.sh DIR`): those tests are ignored by
+//! default and `.ci/run` runs them, failing when it is unset or the files are missing.
 
 #![cfg(feature = "minilm")]
 
@@ -24,12 +24,11 @@ struct Sentence {
     embedding: Vec<f32>,
 }
 
-fn model() -> Option<MiniLm> {
-    let Some(dir) = std::env::var_os(MODEL_ENV).map(PathBuf::from) else {
-        eprintln!("skipped: {MODEL_ENV} is not set (scripts/fetch-minilm.sh DIR, then set it)");
-        return None;
-    };
-    Some(MiniLm::load(&dir).unwrap_or_else(|e| panic!("{MODEL_ENV}={}: {e}", dir.display())))
+fn model() -> MiniLm {
+    let dir = std::env::var_os(MODEL_ENV)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("needs {MODEL_ENV} (scripts/fetch-minilm.sh DIR, then set it)"));
+    MiniLm::load(&dir).unwrap_or_else(|e| panic!("{MODEL_ENV}={}: {e}", dir.display()))
 }
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
@@ -41,8 +40,9 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
 }
 
 #[test]
+#[ignore = "needs MIRL_MINILM_MODEL"]
 fn matches_sentence_transformers() {
-    let Some(m) = model() else { return };
+    let m = model();
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/fixtures/minilm-sentence-transformers.json");
     let fixture: Fixture = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
@@ -70,8 +70,9 @@ fn matches_sentence_transformers() {
 }
 
 #[test]
+#[ignore = "needs MIRL_MINILM_MODEL"]
 fn committed_table_is_what_the_encoder_computes() {
-    let Some(m) = model() else { return };
+    let m = model();
     let stem = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/embeddings/minilm-l6-v2");
     let table = EmbeddingTable::load(&stem).unwrap();
     assert_eq!(table.index().encoder, m.name());

@@ -45,10 +45,9 @@ impl Draws for RecordedLoop {
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn golden_loop_replays_fifty_lcrl_epochs() {
-    let Some(dir) = reference("release-trainer-loop") else {
-        return;
-    };
+    let dir = reference("release-trainer-loop");
     let e = json(&dir.join("expected.json"));
     let states = f32s(&dir.join("inputs/pool_states.npy"));
     let prefs = fixture_preferences(&e);

@@ -108,8 +108,8 @@ struct StepFixture {
     noise: Vec<f32>,
 }
 
-fn step_fixture() -> Option<StepFixture> {
-    let dir = reference("release-trainer-step")?;
+fn step_fixture() -> StepFixture {
+    let dir = reference("release-trainer-step");
     let input = |n: &str| dir.join("inputs").join(n);
     let demo_states = f32s(&input("demo_states.npy"));
     let sample_states = f32s(&input("sample_states.npy"));
@@ -138,7 +138,7 @@ fn step_fixture() -> Option<StepFixture> {
         preference: pref,
         instruction: i,
     };
-    Some(StepFixture {
+    StepFixture {
         expected: json(&dir.join("expected.json")),
         states: [demo_states, sample_states].concat(),
         instructions,
@@ -146,7 +146,7 @@ fn step_fixture() -> Option<StepFixture> {
         samples: (nd..nd + ns).map(demo).collect(),
         noise: f32s(&input("noise.npy")),
         dir,
-    })
+    }
 }
 
 impl StepFixture {
@@ -174,8 +174,9 @@ fn golden_methods(lambda: f32) -> Method {
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn golden_step_matches_the_reference_costs_losses_and_gradients() {
-    let Some(fx) = step_fixture() else { return };
+    let fx = step_fixture();
     let e = &fx.expected;
     let lambda = e["lambda"].as_f64().unwrap() as f32;
     let repeats = e["repeats"].as_u64().unwrap() as usize;
@@ -301,8 +302,9 @@ fn adam_curve(fx: &StepFixture, method: &Method, steps: usize, lr: f64) -> (Vec<
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn golden_step_adam_curves_track_the_reference() {
-    let Some(fx) = step_fixture() else { return };
+    let fx = step_fixture();
     let e = &fx.expected;
     let steps = e["adam_steps"].as_u64().unwrap() as usize;
     let lr = e["lr"].as_f64().unwrap();

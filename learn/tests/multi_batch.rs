@@ -9,11 +9,9 @@
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};
 use mirl_learn::model::RewardModel;
-use mirl_learn::trainer::{
-    ContrastPlan, Demo, EpochLoss, Instruction, SeededDraws, StepTerms, Trainer,
-};
+use mirl_learn::trainer::{Demo, EpochLoss, Instruction, StepTerms, Trainer};
 use mirl_sim::preferences::Preference;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod support;
 use support::*;
@@ -27,8 +25,6 @@ struct MultiBatchReplay {
     drifts: Vec<Vec<(&'static str, f64)>>,
     /// Relative L2 error of all parameters together, after each epoch.
     whole: Vec<f64>,
-    /// The parameters after the last epoch.
-    model: RewardModel,
 }
 
 /// The inputs of a fixture in the layout of `release-trainer-real/` (or a run recorded in it):
@@ -134,7 +130,6 @@ fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
         batch_size,
         drifts,
         whole,
-        model,
     }
 }
 
@@ -147,10 +142,9 @@ fn replay_multi_batch(dir: &Path, reverse_samples: bool) -> MultiBatchReplay {
 const CANCELLING_BIASES: [&str; 2] = ["fc2.bias", "fc3.bias"];
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
-    let Some(dir) = reference("release-trainer-multibatch") else {
-        return;
-    };
+    let dir = reference("release-trainer-multibatch");
     let e = json(&dir.join("expected.json"));
     let want = e["steps"].as_array().unwrap();
     for reverse in [false, true] {
@@ -209,147 +203,4 @@ fn multi_batch_epochs_replay_the_reference_masked_irl_loop() {
             }
         }
     }
-}
-
-/// Win rate per preference of `model` on a fixture's test pairs (`inputs/test_states.npy`,
-/// `inputs/test_features.npy`): the share of consecutive pairs whose learned cost order agrees
-/// with theta . phi, each preference under its instruction (the reference's `evaluate`).
-fn fixture_win_rates(
-    dir: &Path,
-    model: &RewardModel,
-    prefs: &[Preference],
-    emb: &[f32],
-) -> Vec<f64> {
-    let states = f32s(&dir.join("inputs/test_states.npy"));
-    let features = f64s(&dir.join("inputs/test_features.npy"));
-    let n = features.shape[0];
-    prefs
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let e: Vec<f32> = (0..n)
-                .flat_map(|_| emb[k * 384..(k + 1) * 384].to_vec())
-                .collect();
-            let costs = model.trajectory_costs(&model.states(states.clone()), model.embeddings(e));
-            let gt: Vec<f64> = (0..n)
-                .map(|i| {
-                    (0..5)
-                        .map(|f| features.data[i * 5 + f] * p.theta[f] as f64)
-                        .sum()
-                })
-                .collect();
-            let agree = (0..n / 2)
-                .filter(|&j| (gt[2 * j] > gt[2 * j + 1]) == (costs[2 * j] > costs[2 * j + 1]))
-                .count();
-            agree as f64 / (n / 2) as f64
-        })
-        .collect()
-}
-
-/// A diagnostic, not a check: replays a run recorded by `scripts/release-trainer.py real
-/// --record DIR` (`MIRL_RECORDED_RUN=DIR`) through [`Trainer::train`] and prints, per step, the
-/// loss terms against the recording's and, per recorded epoch, the parameters' drift; then the
-/// replayed model's win rate on the train preferences against the recording's.
-#[test]
-#[ignore]
-fn replay_a_recorded_run() {
-    let Ok(dir) = std::env::var("MIRL_RECORDED_RUN") else {
-        return;
-    };
-    let dir = PathBuf::from(dir);
-    let e = json(&dir.join("expected.json"));
-    let run = replay_multi_batch(&dir, false);
-    let want = e["steps"].as_array().unwrap();
-    for (k, (got, w)) in run.steps.iter().zip(want).enumerate() {
-        if k % 4 == 0 || k + 1 == want.len() {
-            println!(
-                "step {k}: L_IRL {:.6} vs {:.6}, masking {:.6e} vs {:.6e}",
-                got.irl,
-                w["maxent_loss"].as_f64().unwrap(),
-                got.mask,
-                w["masked_loss"].as_f64().unwrap()
-            );
-        }
-    }
-    for (epoch, whole) in run.whole.iter().enumerate() {
-        println!(
-            "after epoch {}: all parameters off by {whole:.2e}",
-            epoch + 1
-        );
-    }
-    let prefs = fixture_preferences(&e);
-    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
-    let win = fixture_win_rates(&dir, &run.model, &prefs, &emb);
-    let mean = win.iter().sum::<f64>() / win.len() as f64;
-    let recorded: Vec<f64> = e["win_rate_after_last_epoch"]["train"]
-        .as_object()
-        .map(|m| m.values().map(|v| v.as_f64().unwrap()).collect())
-        .unwrap_or_default();
-    println!(
-        "train win rate after {} epochs: replay {mean:.4}, recording {:.4}",
-        run.steps.len() / run.batches,
-        recorded.iter().sum::<f64>() / recorded.len().max(1) as f64
-    );
-}
-
-/// A diagnostic beside [`replay_a_recorded_run`]: trains on a recording's inputs for its epochs
-/// with this learner's own parts swapped in (`MIRL_REPLAY_VARIANT`: `rust-draws` keeps the
-/// recording's initial parameters and draws with [`SeededDraws`] of seed `MIRL_REPLAY_SEED`;
-/// `rust-init` starts from `RewardModel::new(seed)` and replays the recorded draws), and prints
-/// the train win rate against the recording's.
-#[test]
-#[ignore]
-fn train_a_recording_with_this_learners_parts() {
-    let (Ok(dir), Ok(variant)) = (
-        std::env::var("MIRL_RECORDED_RUN"),
-        std::env::var("MIRL_REPLAY_VARIANT"),
-    ) else {
-        return;
-    };
-    let seed: u64 = std::env::var("MIRL_REPLAY_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(12345);
-    let dir = PathBuf::from(dir);
-    let rec = load_recording(&dir);
-    let (trainer, epochs, lr, batch_size) = (rec.trainer(), rec.epochs, rec.lr, rec.batch_size);
-    let mut ignore = |_: usize, _: &RewardModel, _: &EpochLoss| Ok(());
-    let model = match variant.as_str() {
-        "rust-draws" | "rust-both" => {
-            let mut model = if variant == "rust-both" {
-                RewardModel::new(seed)
-            } else {
-                load_model(&dir.join("init"))
-            };
-            let pool: Vec<usize> = (0..rec.states.len() / (21 * 19)).collect();
-            let carried: Vec<(Preference, usize)> =
-                rec.prefs.iter().copied().zip(0..rec.prefs.len()).collect();
-            let mut draws = SeededDraws::new(
-                SeededDraws::stream(seed, 1 << 20),
-                pool,
-                carried,
-                ContrastPlan::Permutation { size: batch_size },
-            )
-            .unwrap();
-            trainer
-                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
-                .unwrap();
-            model
-        }
-        "rust-init" => {
-            let mut model = RewardModel::new(seed);
-            let mut draws = rec.recorded_draws(&dir, false);
-            trainer
-                .train(&mut model, &rec.demos, epochs, lr, &mut draws, &mut ignore)
-                .unwrap();
-            model
-        }
-        other => panic!("MIRL_REPLAY_VARIANT {other:?}: rust-draws or rust-init"),
-    };
-    let emb = f32s(&dir.join("inputs/instruction_embeddings.npy"));
-    let win = fixture_win_rates(&dir, &model, &rec.prefs, &emb);
-    println!(
-        "{variant} (seed {seed}): train win rate after {epochs} epochs {:.4}",
-        win.iter().sum::<f64>() / win.len() as f64
-    );
 }

@@ -1,17 +1,22 @@
 //! The release's recorded GPT-4o masks load as a mask source and score, against this project's
 //! oracle masks, the precision and recall REFERENCE.md reports (0.846 / 0.905, F1 0.875).
-//! Needs `MIRL_REFERENCE_DATA`; skipped (with a message) when it is unset.
+//! The release's files are read from the repository's `reference/` (or `MIRL_REFERENCE_DATA`
+//! when set).
 
 use mirl_learn::masks::{MaskSource, mask_scores};
 use mirl_sim::preferences::Preference;
 use std::path::PathBuf;
 
+/// The release's data files: `MIRL_REFERENCE_DATA` when set, else the repository's copy.
+fn release_data() -> PathBuf {
+    std::env::var_os("MIRL_REFERENCE_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference"))
+}
+
 #[test]
 fn gpt4o_clear_masks_score_as_reported() {
-    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let dir = release_data();
     let prefs = Preference::all();
     let source = MaskSource::File {
         path: dir.join("llm/gpt4o_masks_clear.json"),
@@ -38,10 +43,7 @@ fn recorded_ambiguous_masks_and_disambiguations_load() {
     use mirl_lang::recorded::{read_ambiguous_masks, read_per_demo, read_per_preference};
     use mirl_lang::replies::Command;
     use mirl_learn::masks::MaskScores;
-    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let dir = release_data();
     let ambiguous = read_ambiguous_masks(&dir.join("llm/gpt4o_masks_ambiguous.json")).unwrap();
     assert_eq!(ambiguous.len(), 20);
     let pairs: Vec<_> = ambiguous
@@ -162,10 +164,7 @@ fn recorded_disambiguations_answer_every_rq2_query() {
     use mirl_lang::disambiguate::{AMBIGUOUS_STYLES, rq2_preferences};
     use mirl_learn::instructions::{Disambiguator, RecordedDisambiguations};
     use mirl_sim::preferences::InstructionStyle;
-    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let dir = release_data();
     let recorded =
         RecordedDisambiguations::load(&dir.join("llm/llm_disambiguation_per_pref.json")).unwrap();
     for p in rq2_preferences() {

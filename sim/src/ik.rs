@@ -250,7 +250,11 @@ mod tests {
                 .map(|t| solver.solve(t, &mut rng).map(|s| s.joints))
                 .collect::<Vec<_>>()
         };
-        assert_eq!(run(), run());
+        let first = run();
+        // Reachable targets are solved (a run whose every solve fails would compare equal).
+        let solved = first.iter().filter(|s| s.is_some()).count();
+        assert!(solved >= 18, "{solved} of {} targets solved", first.len());
+        assert_eq!(first, run());
     }
 
     #[test]

@@ -1,19 +1,23 @@
 //! The release's real-robot data read through `mirl_sim::real`: features recomputed from the raw
 //! arrays match the release's normalised test-pair features to 1e-6 and its scaling; malformed
-//! files are refused naming the file, trajectory, waypoint or key. The conformance test needs
-//! `MIRL_REFERENCE_DATA` (skipped, with a message, when it is unset).
+//! files are refused naming the file, trajectory, waypoint or key. The release's files are read
+//! from the repository's `reference/` (or `MIRL_REFERENCE_DATA` when set).
 
 use mirl_sim::features::{FeatureScaling, NUM_FEATURES};
 use mirl_sim::npy::{self, NdArray};
 use mirl_sim::real::{RAW_DIM, RealRobotData, from_raw};
 use std::path::{Path, PathBuf};
 
+/// The release's data files: `MIRL_REFERENCE_DATA` when set, else the repository's copy.
+fn release_data() -> PathBuf {
+    std::env::var_os("MIRL_REFERENCE_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference"))
+}
+
 #[test]
 fn real_robot_features_match_the_release() {
-    let Some(root) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let root = release_data();
     let dir = root.join("real-robot");
     let data = RealRobotData::load(&dir).unwrap();
     assert_eq!(data.trajectories.len(), 1186);
@@ -160,10 +164,7 @@ fn inconsistent_json_is_named() {
 fn the_imported_real_robot_dataset_keeps_the_release_features() {
     use mirl_sim::dataset::Dataset;
     use mirl_sim::import::{Layout, import};
-    let Some(root) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return;
-    };
+    let root = release_data();
     let dir = root.join("real-robot");
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("real");

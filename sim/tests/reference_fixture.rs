@@ -1,24 +1,22 @@
 //! Conformance with the authors' release: features of the PyBullet fixture, computed with the
 //! `release_fixed` human position and the release's scaling, equal the release's features.
-//! Needs `MIRL_REFERENCE_DATA`; skipped (with a message) when it is unset.
+//! Needs `MIRL_REFERENCE_DATA` (the fixture is not committed): ignored by default, run by
+//! `.ci/run`.
 
 use mirl_sim::features::{FeatureParams, FeatureScaling, HumanFeature, trajectory_features};
 use mirl_sim::npy;
 use std::path::PathBuf;
 
-fn reference_dir() -> Option<PathBuf> {
-    match std::env::var_os("MIRL_REFERENCE_DATA") {
-        Some(dir) => Some(PathBuf::from(dir)),
-        None => {
-            eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-            None
-        }
-    }
+fn reference_dir() -> PathBuf {
+    std::env::var_os("MIRL_REFERENCE_DATA")
+        .map(PathBuf::from)
+        .expect("needs MIRL_REFERENCE_DATA (pybullet-fixture/)")
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn release_fixed_features_match_the_pybullet_fixture() {
-    let Some(dir) = reference_dir() else { return };
+    let dir = reference_dir();
     let fixture = dir.join("pybullet-fixture");
     let states =
         npy::read_shaped::<f64>(&fixture.join("states.npy"), &[None, Some(21), Some(19)]).unwrap();

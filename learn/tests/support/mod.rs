@@ -1,7 +1,7 @@
 //! What the conformance tests share (one file per fixture: `golden_step.rs`, `golden_loop.rs`,
 //! `multi_batch.rs`, `finite_differences.rs`): reading the reference fixtures
-//! (`MIRL_REFERENCE_DATA`: skipped with a message when unset, a failure when set and a file is
-//! missing), parameters by the reference's names, and [`RecordedDraws`], the reference's
+//! (`MIRL_REFERENCE_DATA`: the tests that read them are `#[ignore = "needs MIRL_REFERENCE_DATA"]`
+//! and `.ci/run` runs them; a failure, naming what is missing, when it is unset or lacks a file), parameters by the reference's names, and [`RecordedDraws`], the reference's
 //! recorded mini-batch draws replayed through the trainer. Also included, through a `#[path]`
 //! module, by the root package's real-robot replay (`tests/real_robot.rs`).
 
@@ -17,20 +17,19 @@ use std::path::{Path, PathBuf};
 /// Values in one trajectory's states (21 x 19).
 pub const TRAJ: usize = 21 * 19;
 
-/// The reference data directory `sub`, or None (with a message) when `MIRL_REFERENCE_DATA` is
-/// unset.
-pub fn reference(sub: &str) -> Option<PathBuf> {
-    let Some(dir) = std::env::var_os("MIRL_REFERENCE_DATA").map(PathBuf::from) else {
-        eprintln!("skipped: MIRL_REFERENCE_DATA is not set");
-        return None;
-    };
+/// The reference data's fixture directory `sub`; a failure naming it when `MIRL_REFERENCE_DATA`
+/// is unset or lacks it (the tests that call this are ignored by default).
+pub fn reference(sub: &str) -> PathBuf {
+    let dir = std::env::var_os("MIRL_REFERENCE_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| panic!("needs MIRL_REFERENCE_DATA (the fixture {sub}/)"));
     let dir = dir.join(sub);
     assert!(
         dir.is_dir(),
         "MIRL_REFERENCE_DATA is set but {} is missing",
         dir.display()
     );
-    Some(dir)
+    dir
 }
 
 pub fn f64s(path: &Path) -> npy::NdArray<f64> {
