@@ -73,3 +73,41 @@ fn a_broken_fixture_is_named() {
         "a failed comparison wrote its output"
     );
 }
+
+/// The equivalence the committed runs must keep (issue #37): this learner's Masked IRL (Oracle)
+/// and LC-RL, 20 seeds each, against the reference's own trainer class over seeds, by two
+/// one-sided tests at the margins fixed before the runs (±0.02 on the train preferences, ±0.04
+/// zero-shot): equivalent at epochs 50, 75 and 100 on both win rates. Epoch 25 is reported, not
+/// required (docs/conformance.md names its tail's cause).
+#[test]
+#[ignore = "needs MIRL_REFERENCE_DATA (release-trainer-real-seeds/)"]
+fn the_learner_is_equivalent_to_the_reference_class_from_epoch_50() {
+    use masked_irl::analysis::conformance::{Equivalence, Quantity, compare};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let comparisons = compare(&root.join("results/rq3-conformance"), &fixture()).unwrap();
+    for method in ["masked-oracle", "lcrl"] {
+        for quantity in [Quantity::TrainWin, Quantity::ZeroShotWin] {
+            for epoch in [25, 50, 75, 100] {
+                let c = comparisons
+                    .iter()
+                    .find(|c| c.method == method && c.quantity == quantity && c.epoch == epoch)
+                    .unwrap_or_else(|| panic!("{method} {quantity:?} {epoch}: not compared"));
+                assert!(
+                    c.ours.n >= 20,
+                    "{method} at epoch {epoch}: {} seeds",
+                    c.ours.n
+                );
+                if epoch >= 50 {
+                    assert_eq!(
+                        c.equivalence,
+                        Some(Equivalence::Equivalent),
+                        "{method}, {}, epoch {epoch}: {:?} at ±{:?}",
+                        quantity.name(),
+                        c.difference,
+                        quantity.margin()
+                    );
+                }
+            }
+        }
+    }
+}
