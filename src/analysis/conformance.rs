@@ -5,7 +5,7 @@
 //! and the loss terms and mean costs without a verdict, so that a difference shows where it
 //! starts. `mirl conformance` writes the comparison (`results/CONFORMANCE.md`).
 
-use crate::analysis::efficiency::COVERAGE;
+use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{mean, std_dev, t_quantile};
 use crate::records::results::{RunResult, load_results};
 use anyhow::{Context, Result, bail};

@@ -4,7 +4,7 @@
 //! `figures/curves-demos<D>` draw ([`MeanCurve`]), and how far each pretraining curve still
 //! moved after the epochs other grids stop at ([`Convergence`], a section of `summary.md`).
 
-use crate::analysis::stats;
+use crate::analysis::stats::{self, COVERAGE};
 use crate::records::labels::{DisplayNames, lambda_value, method_rank};
 use crate::records::results::RunResult;
 use anyhow::Result;
@@ -19,9 +19,6 @@ pub const EARLIER_STOPS: [usize; 1] = [300];
 
 /// The stretch before a curve's end over which its last movement is measured (epochs).
 pub const LAST_STRETCH: usize = 100;
-
-/// Confidence of the change intervals (two-sided, t over the paired seeds).
-pub const CONFIDENCE: f64 = 0.90;
 
 /// One row per run x curve point: run, method, labels, seed, demonstrations, phase, epoch, the
 /// preferences measured and their win rate, regret and cost spread. `None` when no run carries
@@ -238,7 +235,7 @@ pub struct Change {
     pub mean: f64,
     /// Standard deviation of that difference over seeds.
     pub sd: f64,
-    /// [`CONFIDENCE`] t interval of the mean difference (n - 1 degrees of freedom); `None` for
+    /// [`COVERAGE`] t interval of the mean difference (n - 1 degrees of freedom); `None` for
     /// fewer than two seeds.
     pub interval: Option<(f64, f64)>,
     /// Seeds measured at both epochs.
@@ -284,8 +281,7 @@ fn change(runs: &[BTreeMap<usize, (f64, f64)>], from: usize, end: usize) -> Opti
     let n = diffs.len();
     let (mean, sd) = (stats::mean(&diffs), stats::std_dev(&diffs));
     let interval = (n >= 2).then(|| {
-        let half =
-            stats::t_quantile(0.5 + CONFIDENCE / 2.0, (n - 1) as f64) * sd / (n as f64).sqrt();
+        let half = stats::t_quantile(0.5 + COVERAGE / 2.0, (n - 1) as f64) * sd / (n as f64).sqrt();
         (mean - half, mean + half)
     });
     Some(Change {
@@ -414,7 +410,7 @@ pub fn markdown(results: &[RunResult]) -> String {
          mean over seeds, {:.0}% t interval over the paired seeds (n - 1 degrees of freedom). \
          The change over the last {LAST_STRETCH} epochs says whether the end itself still moves.\n",
         stops.join(" and "),
-        100.0 * CONFIDENCE
+        100.0 * COVERAGE
     );
     let mut header = "| method | demos | preferences | end |".to_string();
     let mut rule = "|---|---|---|---|".to_string();

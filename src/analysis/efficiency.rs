@@ -24,8 +24,7 @@ use std::fmt;
 
 /// The demonstration count the target method is read at (the paper: 5).
 pub const TARGET_DEMOS: u64 = 5;
-/// Two-sided coverage of the intervals.
-pub const COVERAGE: f64 = 0.90;
+use crate::analysis::stats::COVERAGE;
 /// Fewest demonstration counts a curve needs for sample efficiency to be computed.
 pub const MIN_COUNTS: usize = 3;
 

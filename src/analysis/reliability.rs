@@ -26,8 +26,7 @@ use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-/// Two-sided coverage of the intervals.
-pub const COVERAGE: f64 = 0.90;
+use crate::analysis::stats::COVERAGE;
 
 /// Thresholds of the performance profiles: 0, 0.05, ..., 1.
 pub fn thresholds() -> Vec<f64> {

@@ -3,6 +3,10 @@
 //! t intervals of a mean and Fieller's interval of a ratio of paired means. Each interval's
 //! coverage at 3 and 5 seeds is simulated in this module's tests.
 
+/// The two-sided coverage of every interval the analysis reports (t, Fieller, Welch, Wilson,
+/// the data-factor and change intervals), and so the level of every verdict drawn from one.
+pub const COVERAGE: f64 = 0.90;
+
 /// ln Γ(x) for x > 0 (Lanczos approximation, g = 7, 9 terms; relative error below 1e-13).
 pub fn ln_gamma(x: f64) -> f64 {
     const G: f64 = 7.0;

@@ -316,7 +316,7 @@ pub fn write(results: &Path, worlds: &Worlds) -> Result<Vec<WorldOrdering>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::efficiency::COVERAGE;
+    use crate::analysis::stats::COVERAGE;
     use crate::analysis::stats::{std_err, t_quantile};
 
     #[test]

@@ -6,8 +6,8 @@
 //! and the precision target for a relative change). Deterministic: a fixed seed per row.
 
 use super::verdict::{FACTOR_PRECISION, FAMILY_ALPHA, Precision, judge};
-use crate::analysis::efficiency::COVERAGE;
 use crate::analysis::efficiency::factor_bounds;
+use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{fieller_ratio, mean, std_dev, t_quantile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

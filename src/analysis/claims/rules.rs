@@ -5,7 +5,7 @@
 use super::power;
 use super::sources::PROTOCOL;
 use super::verdict::{Claim, FAMILY_ALPHA, RELATIVE_PRECISION, Verdict, judge, missing};
-use crate::analysis::efficiency::COVERAGE;
+use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{fieller_ratio, holm, mean, p_above, std_err, t_interval, t_quantile};
 
 /// The paired ordering "a above b": mean difference, its 90% t interval, seeds, verdict.

@@ -11,7 +11,7 @@ use super::sources::RQ3_DEMOS;
 use super::sources::{GRID, PROTOCOL};
 use super::table1::table1_bands;
 use super::verdict::{Claim, FAMILY_ALPHA, RELATIVE_PRECISION, Verdict, judge, missing};
-use crate::analysis::efficiency::COVERAGE;
+use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{holm, mean, t_quantile};
 use crate::records::labels::FIG3_DEMOS;
 use crate::records::labels::paper_name;
@@ -553,6 +553,12 @@ pub(super) fn table1_scores(rows: Option<&serde_json::Value>, out: &mut Vec<Clai
 
 /// The disambiguation step's instruction accuracy (76.4%) and candidates per query (1.12),
 /// from the recorded GPT-5 round: the accuracy with its 90% Wilson interval over the queries,
+// Z_95 is the normal quantile of a 90% interval: checked when the crate compiles.
+const _: () = assert!(
+    COVERAGE == 0.90,
+    "Z_95 is the normal quantile of a 90% interval"
+);
+
 /// the candidates with the 90% t interval over the answered queries (judged as numbers).
 fn disambiguation(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
     let source = "recorded GPT-5 (release; the release's demonstrations)";
@@ -562,10 +568,6 @@ fn disambiguation(rows: Option<&serde_json::Value>, out: &mut Vec<Claim>) {
             .iter()
             .find(|r| r["source"].as_str() == Some(source) && r["style"].as_str() == Some("all"))
     });
-    assert_eq!(
-        COVERAGE, 0.90,
-        "Z_95 is the normal quantile of a 90% interval"
-    );
     let z = Z_95;
     let (value, verdict) = match row
         .and_then(|r| Some((r["accuracy"].as_f64()?, r["queries"].as_u64()?)))

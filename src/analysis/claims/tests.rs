@@ -4,7 +4,8 @@ use super::rules::{Family, FamilyCell, bonferroni, family_claims, ordering_text,
 use super::table1::TABLE1_ROUNDS;
 use super::verdict::{FAMILY_ALPHA, judge};
 use super::*;
-use crate::analysis::efficiency::{COVERAGE, DataFactor, factor_bounds};
+use crate::analysis::efficiency::{DataFactor, factor_bounds};
+use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{holm, mean, p_above, std_err};
 use crate::records::labels::DENSITIES;
 use mirl_learn::phase::EvalPhase;
