@@ -18,7 +18,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Generate a scenario's dataset (training set, split, test pairs, demonstrations).
+    /// Generate a scenario's dataset into OUT (training set, split, test pairs, demonstrations,
+    /// a manifest with every file's checksum).
     Generate {
         /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
         #[arg(long)]
@@ -33,7 +34,8 @@ enum Command {
         #[arg(long)]
         urdf: Option<PathBuf>,
     },
-    /// Train one method with the scenario's protocol (pretrain, evaluate, fine-tune, evaluate).
+    /// Train one method on a dataset with the scenario's protocol (pretrain, evaluate,
+    /// fine-tune, evaluate); writes OUT/model.safetensors, run.json, metrics.json and log.jsonl.
     Train(commands::TrainOptions),
     /// Import trajectories recorded elsewhere into a dataset directory (`real-robot`: the
     /// release's real-robot files; `states19`: states.npy (N,21,19), optional joints.npy,
@@ -48,7 +50,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Evaluate a trained run's model on a dataset's test set.
+    /// Evaluate a trained run's model (`mirl train`'s OUT) on a dataset's test set; prints the
+    /// metrics per preference set and writes them as JSON with --out.
     Eval {
         /// Run directory written by `mirl train`.
         #[arg(long)]
@@ -60,7 +63,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Write or extend an embedding table of instructions.
+    /// Write or extend an embedding table of instructions (STEM.npy and STEM.json).
     Embed {
         /// Encoder: hash, or minilm (needs a build with `--features minilm`).
         #[arg(long)]
@@ -117,7 +120,8 @@ enum Command {
         #[arg(long, requires = "write_baseline")]
         reason: Option<String>,
     },
-    /// Run one task of a Slurm manifest written by `mirl sweep --emit-slurm`.
+    /// Run one task of a Slurm manifest written by `mirl sweep --emit-slurm`, writing its run
+    /// file into the manifest's results directory.
     RunTask {
         /// The manifest (manifest.jsonl).
         #[arg(long)]
@@ -131,9 +135,8 @@ enum Command {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
-    /// Check every quantitative claim of the paper against the committed results
-    /// (rq1-protocol, rq1-demos, rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table
-    /// (results/CLAIMS.md).
+    /// Check every claim of the paper against the committed results (rq1-protocol, rq1-demos,
+    /// rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table (RESULTS/CLAIMS.md).
     Claims {
         /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2/, rq3/ and table1/.
         #[arg(long, default_value = "results")]
@@ -162,7 +165,9 @@ enum Command {
         command: LlmCommand,
     },
     /// Table I: mask precision, recall and F1 for clear, ambiguous and disambiguated
-    /// instructions, and instruction accuracy, from every source available.
+    /// instructions, and instruction accuracy, from every source available (the release's
+    /// recorded outputs in reference/ or MIRL_REFERENCE_DATA, the geometric disambiguator on
+    /// DATA, the LLM with --llm); writes OUT/table1.{md,csv,json}.
     Table1 {
         /// Dataset whose demonstrations are disambiguated (e.g. from `mirl generate`).
         #[arg(long)]
@@ -177,7 +182,7 @@ enum Command {
         llm: masked_irl::run::llm::LlmOptions,
     },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
-    /// object configuration.
+    /// object configuration (a PNG, DIR/topview-config-<N>.png by default).
     Inspect {
         /// Dataset directory written by `mirl generate`.
         dir: PathBuf,
