@@ -6,6 +6,7 @@ mod common;
 use common::mirl;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -135,8 +136,7 @@ fn invocation(simple: &str) -> Option<(String, Vec<String>)> {
     // help lists commands.
     let mut sub = sub.to_string();
     if let Some(second) = rest.first().filter(|w| !w.starts_with('-')) {
-        let help = String::from_utf8_lossy(&mirl(&[&sub, "--help"]).stdout).to_string();
-        if help.contains("\nCommands:") {
+        if help(&sub).1.contains("\nCommands:") {
             sub = format!("{sub} {second}");
         }
     }
@@ -146,6 +146,24 @@ fn invocation(simple: &str) -> Option<(String, Vec<String>)> {
         .map(|w| w.split('=').next().unwrap().to_string())
         .collect();
     Some((sub, flags))
+}
+
+/// `mirl SUB --help` (SUB one or two words): whether it succeeded and its output, each asked once.
+fn help(sub: &str) -> (bool, String) {
+    static ASKED: Mutex<BTreeMap<String, (bool, String)>> = Mutex::new(BTreeMap::new());
+    let mut asked = ASKED.lock().unwrap();
+    asked
+        .entry(sub.to_string())
+        .or_insert_with(|| {
+            let mut args: Vec<&str> = sub.split(' ').collect();
+            args.push("--help");
+            let out = mirl(&args);
+            (
+                out.status.success(),
+                String::from_utf8_lossy(&out.stdout).to_string(),
+            )
+        })
+        .clone()
 }
 
 #[test]
@@ -168,15 +186,12 @@ fn every_command_of_the_readme_and_the_manual_names_real_flags() {
         by_sub.keys()
     );
     for (sub, uses) in &by_sub {
-        let mut args: Vec<&str> = sub.split(' ').collect();
-        args.push("--help");
-        let out = mirl(&args);
+        let (success, help) = help(sub);
         assert!(
-            out.status.success(),
+            success,
             "`mirl {sub}` (named in {:?}) is not a subcommand",
             uses.iter().map(|(p, _)| p).collect::<BTreeSet<_>>()
         );
-        let help = String::from_utf8_lossy(&out.stdout);
         for (page, flag) in uses {
             if flag.is_empty() || flag == "--help" {
                 continue;

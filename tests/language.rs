@@ -310,16 +310,7 @@ fn table1_without_an_llm_has_the_geometric_and_recorded_rows_and_names_what_it_s
         "{e}"
     );
 
-    // The recorded rows come from the repository's reference/ (no variable needed).
-    let stdout = ok(&mirl(&[
-        "table1",
-        "--data",
-        s(&data),
-        "--demos",
-        "3",
-        "--out",
-        s(&out),
-    ]));
+    // The recorded rows of the same run, from the repository's reference/ (no variable set).
     assert!(
         stdout.contains("| recorded GPT-4o (release) | clear, all 242 preferences | 0.846 | 0.905 | 0.875 | 242 |"),
         "{stdout}"

@@ -6,8 +6,8 @@
 //! the recorded draws replayed through [`Trainer::train`], and the project's evaluation of the
 //! parameters after epoch 2 against the fixture's per-preference win rates.
 //!
-//! Needs `MIRL_REFERENCE_DATA`: skipped with a message when it is unset, a failure when it is set
-//! and a file is missing.
+//! Needs `MIRL_REFERENCE_DATA` (the fixture is not committed): `#[ignore = "needs ..."]`, run by
+//! `.ci/run`; a failure naming what is missing when it is unset or lacks a file.
 //!
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
 

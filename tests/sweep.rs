@@ -1,5 +1,5 @@
-//! End-to-end tests of `mirl sweep` and `mirl report`: tables, figures, skipped methods,
-//! resuming after a kill, corrupt result files, bad input.
+//! End-to-end tests of `mirl sweep` and `mirl report`: tables, figures, skipped methods (a mask
+//! file that is not there), resuming after a kill, corrupt result files, bad input.
 
 mod common;
 use common::{TINY_DATASET, fails, mirl, ok, s, sweep};
@@ -281,8 +281,7 @@ fn a_demonstration_grid_reports_data_factors_and_draws_the_demo_curves() {
 
 /// Every method of the registry reaches the tables and figures under its paper name and
 /// colour, so a method added to `mirl_learn::method::REGISTRY` is run, tabled and drawn with no
-/// other change (the LLM-mask methods need `MIRL_REFERENCE_DATA`; without it they are skipped,
-/// with the reason, and the others checked).
+/// other change (the LLM-mask methods read the release's recorded masks from reference/).
 #[test]
 fn every_registered_method_reaches_the_tables_and_figures() {
     use mirl_learn::method::REGISTRY;

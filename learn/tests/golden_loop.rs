@@ -1,8 +1,8 @@
 //! The golden loop (`release-trainer-loop/`): 50 LC-RL epochs replayed through
 //! [`Trainer::train`] with the reference's recorded demonstration orders and contrast samples.
 //!
-//! Needs `MIRL_REFERENCE_DATA`: skipped with a message when it is unset; a missing file when it
-//! is set is a failure.
+//! Needs `MIRL_REFERENCE_DATA` (the fixture is not committed): `#[ignore = "needs ..."]`, run by
+//! `.ci/run`; a failure naming what is missing when it is unset or lacks a file.
 //!
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
 use mirl_learn::method::{MaskLossForm, Method};

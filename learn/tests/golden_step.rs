@@ -2,8 +2,8 @@
 //! ([`Trainer::loss_and_gradients`], [`Trainer::train`]): costs, loss terms, every parameter's
 //! gradient at lambda = 10 and 0, and the 20-step Adam curves.
 //!
-//! Needs `MIRL_REFERENCE_DATA`: skipped with a message when it is unset; a missing file when it
-//! is set is a failure.
+//! Needs `MIRL_REFERENCE_DATA` (the fixture is not committed): `#[ignore = "needs ..."]`, run by
+//! `.ci/run`; a failure naming what is missing when it is unset or lacks a file.
 //!
 //! [`Trainer::loss_and_gradients`]: mirl_learn::trainer::Trainer::loss_and_gradients
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train

@@ -1,10 +1,9 @@
 //! The multi-batch replay (`release-trainer-multibatch/`): two Masked IRL epochs of two
 //! mini-batches each, every draw recorded, replayed through [`Trainer::train`]: the loss terms
-//! before each of the four steps and the parameters after each epoch; and two diagnostics (run
-//! by hand) for runs recorded by `scripts/release-trainer.py real --record`.
+//! before each of the four steps and the parameters after each epoch.
 //!
-//! Needs `MIRL_REFERENCE_DATA`: skipped with a message when it is unset; a missing file when it
-//! is set is a failure.
+//! Needs `MIRL_REFERENCE_DATA` (the fixture is not committed): `#[ignore = "needs ..."]`, run by
+//! `.ci/run`; a failure naming what is missing when it is unset or lacks a file.
 //!
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
 use mirl_learn::method::{MaskLossForm, MaskUse, Method};

@@ -1,21 +1,23 @@
 //! The release's real-robot data read through `mirl_sim::real`: features recomputed from the raw
 //! arrays match the release's normalised test-pair features to 1e-6 and its scaling; malformed
-//! files are refused naming the file, trajectory, waypoint or key. The release's files are read
-//! from the repository's `reference/` (or `MIRL_REFERENCE_DATA` when set).
+//! files are refused naming the file, trajectory, waypoint or key. The comparisons with the
+//! release's normalised features (`test_paired_features.npy`, a conformance fixture, not
+//! committed) need `MIRL_REFERENCE_DATA`: `#[ignore = "needs ..."]`, run by `.ci/run`.
 
 use mirl_sim::features::{FeatureScaling, NUM_FEATURES};
 use mirl_sim::npy::{self, NdArray};
 use mirl_sim::real::{RAW_DIM, RealRobotData, from_raw};
 use std::path::{Path, PathBuf};
 
-/// The release's data files: `MIRL_REFERENCE_DATA` when set, else the repository's copy.
+/// The reference data with its conformance fixtures; a failure naming it when unset.
 fn release_data() -> PathBuf {
     std::env::var_os("MIRL_REFERENCE_DATA")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../reference"))
+        .expect("needs MIRL_REFERENCE_DATA (real-robot/test_paired_features.npy)")
 }
 
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn real_robot_features_match_the_release() {
     let root = release_data();
     let dir = root.join("real-robot");
@@ -161,6 +163,7 @@ fn inconsistent_json_is_named() {
 /// features are still the release's (1e-6), the scaling is the release's, the demonstrations are
 /// the 802 recorded ones, and the origin names the layout.
 #[test]
+#[ignore = "needs MIRL_REFERENCE_DATA"]
 fn the_imported_real_robot_dataset_keeps_the_release_features() {
     use mirl_sim::dataset::Dataset;
     use mirl_sim::import::{Layout, import};

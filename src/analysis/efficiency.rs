@@ -13,9 +13,7 @@
 //! with t intervals.
 
 use crate::analysis::stats::{mean, std_err, t_interval, t_quantile};
-use crate::records::labels::{
-    DisplayNames, PHASES, label, lambda_value, method_rank, phase_description,
-};
+use crate::records::labels::{DisplayNames, label, lambda_value, method_rank, phase_description};
 use crate::records::results::RunResult;
 use mirl_learn::method::{MaskOrigin, Preset};
 use mirl_learn::phase::EvalPhase;
@@ -130,7 +128,7 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
     }
     out.sort_by_key(|c| {
         (
-            PHASES.iter().position(|p| *p == c.phase),
+            EvalPhase::PROTOCOL.iter().position(|p| *p == c.phase),
             method_rank(&c.method),
             c.label.clone(),
         )

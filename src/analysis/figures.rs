@@ -6,7 +6,7 @@
 use crate::analysis::curves::MeanCurve;
 use crate::analysis::inspect::register_fonts;
 use crate::analysis::reliability::{MethodRuns, profile};
-use crate::records::labels::{DisplayNames, PHASES, method_rank, phase_description};
+use crate::records::labels::{DisplayNames, method_rank, phase_description};
 use crate::records::results::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
@@ -293,7 +293,7 @@ where
     )?;
     let names = display_names(rows);
     let all: Vec<&SummaryRow> = rows.iter().filter(|r| r.density == "all").collect();
-    let phases: Vec<EvalPhase> = PHASES
+    let phases: Vec<EvalPhase> = EvalPhase::PROTOCOL
         .into_iter()
         .filter(|p| all.iter().any(|r| r.phase == *p))
         .collect();
@@ -1026,7 +1026,7 @@ pub fn curves(curves: &[MeanCurve], dir: &Path) -> Result<()> {
     })
 }
 
-/// Performance profiles at one demonstration count: per phase (PHASES present), the share
+/// Performance profiles at one demonstration count: per phase (the protocol's phases present), the share
 /// of preferences whose win rate is at least each threshold, a line per method (mean over
 /// seeds) with its 90% t band.
 fn draw_profiles<DB: DrawingBackend>(
@@ -1050,7 +1050,7 @@ where
             .iter()
             .map(|g| (g.label.as_str(), g.name.as_str(), g.method.as_str())),
     )?;
-    let phases: Vec<EvalPhase> = PHASES
+    let phases: Vec<EvalPhase> = EvalPhase::PROTOCOL
         .into_iter()
         .filter(|p| these.iter().any(|g| g.phase == *p))
         .collect();

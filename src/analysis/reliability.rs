@@ -16,7 +16,7 @@
 //! of `summary.md` and `figures/profiles-demos<D>.{png,svg}`.
 
 use crate::analysis::stats::t_interval;
-use crate::records::labels::{DisplayNames, PHASES, lambda_value, method_rank, phase_description};
+use crate::records::labels::{DisplayNames, lambda_value, method_rank, phase_description};
 use crate::records::results::RunResult;
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
@@ -119,7 +119,10 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
             (l, pick)
         })
         .collect();
-    let phase_rank = |p: EvalPhase| PHASES.iter().position(|q| *q == p).unwrap_or(PHASES.len());
+    let phase_rank = |p: EvalPhase| {
+        let all = EvalPhase::PROTOCOL;
+        all.iter().position(|q| *q == p).unwrap_or(all.len())
+    };
     let mut groups: BTreeMap<(usize, usize, String), MethodRuns> = BTreeMap::new();
     for r in clear {
         let s = &r.spec;

@@ -3,7 +3,7 @@
 
 use crate::analysis::efficiency::{self, SampleEfficiency};
 use crate::analysis::figures;
-use crate::records::labels::{PHASES, lambda_value, method_rank, phase_description};
+use crate::records::labels::{lambda_value, method_rank, phase_description};
 use crate::records::results::{
     PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json,
 };
@@ -316,7 +316,7 @@ fn markdown(
         let _ = writeln!(md, "Learner: {}.\n", learner_versions(results));
     }
     let names = display_names(rows);
-    for phase in PHASES {
+    for phase in EvalPhase::PROTOCOL {
         let phase_rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.phase == phase).collect();
         if phase_rows.is_empty() {
             continue;

@@ -6,7 +6,7 @@
 
 use crate::analysis::claims::{LongTable, Ordering, Verdict, ordering, per_seed_win_rate};
 use crate::analysis::stats::mean;
-use crate::records::labels::{DENSITIES, paper_name, phase_description};
+use crate::records::labels::{DENSITIES, FIG3_PHASES, paper_name, phase_description};
 use crate::records::results::Worlds;
 use anyhow::{Result, bail};
 use mirl_learn::phase::EvalPhase;
@@ -20,9 +20,6 @@ pub const ORACLE_ORDERINGS: [(&str, &str); 3] = [
     ("explicit-oracle", "lcrl"),
     ("masked-oracle", "explicit-oracle"),
 ];
-
-/// The phases Fig. 3 reads: train after pretraining, test after fine-tuning.
-const PHASES: [EvalPhase; 2] = [EvalPhase::Pretrain, EvalPhase::Finetuned];
 
 /// One ordering over the worlds.
 #[derive(Clone, Debug, PartialEq)]
@@ -80,7 +77,7 @@ pub fn orderings(results: &Path, worlds: &Worlds) -> Result<Vec<WorldOrdering>> 
     let mut out = Vec::new();
     for &d in &demos {
         for (method, baseline) in ORACLE_ORDERINGS {
-            for phase in PHASES {
+            for phase in FIG3_PHASES {
                 for density in std::iter::once(None).chain(DENSITIES.iter().map(|d| Some(*d))) {
                     let diffs: Differences = tables
                         .iter()

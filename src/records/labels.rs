@@ -7,9 +7,6 @@ use mirl_learn::phase::EvalPhase;
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
 
-/// The phases of a run, in protocol order.
-pub const PHASES: [EvalPhase; 3] = EvalPhase::PROTOCOL;
-
 /// The density classes of preferences (1-2, 3, 4-5 weighted features), in table order.
 pub const DENSITIES: [&str; 3] = ["sparse", "medium", "dense"];
 
@@ -137,3 +134,7 @@ impl DisplayNames {
 /// The demonstration count the paper's Fig. 3 is drawn at (and the reporting that reads one
 /// count per method).
 pub const FIG3_DEMOS: u64 = 10;
+
+/// The phases the paper's Fig. 3 shows: after pretraining (train preferences) and fine-tuned
+/// (test preferences).
+pub const FIG3_PHASES: [EvalPhase; 2] = [EvalPhase::Pretrain, EvalPhase::Finetuned];

@@ -79,7 +79,12 @@ pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSpli
             })
             .collect()
     };
-    Ok(match (t.preference_split, reference_file(SIM_SPLIT)?) {
+    // The release's file is read (and checked) only when the scenario asks for its split.
+    let release = match t.preference_split {
+        SplitChoice::Release => reference_file(SIM_SPLIT)?,
+        _ => None,
+    };
+    Ok(match (t.preference_split, release) {
         (SplitChoice::Listed, _) => PreferenceSplit {
             train: keys(&t.train_preference_keys)?,
             test: keys(&t.test_preference_keys)?,
@@ -314,8 +319,14 @@ impl<'a> RunParts<'a> {
     ) -> Result<Self> {
         let mut run_scenario = scenario.clone();
         run_scenario.training = spec.training.clone();
-        let masks = llm_mask_file(scenario, scenario_file, None)?;
-        if spec.preset().reads_llm_masks() {
+        // Only a method that reads the recorded masks looks them up (and checks them).
+        let reads_llm = spec.preset().reads_llm_masks();
+        let masks = if reads_llm {
+            llm_mask_file(scenario, scenario_file, None)?
+        } else {
+            None
+        };
+        if reads_llm {
             let path = masks.as_deref().context("no recorded LLM masks")?;
             if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
                 bail!(

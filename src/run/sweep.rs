@@ -62,7 +62,16 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
     } else {
         w.instructions.clone()
     };
-    let masks = llm_mask_file(scenario, scenario_file, None)?;
+    // The recorded masks are looked up (and checked) only when a planned method reads them.
+    let reads_llm = w
+        .methods
+        .iter()
+        .any(|m| Preset::named(m).is_some_and(Preset::reads_llm_masks));
+    let masks = if reads_llm {
+        llm_mask_file(scenario, scenario_file, None)?
+    } else {
+        None
+    };
     let (masks_sha, masks_missing) = match &masks {
         Some(p) if p.is_file() => (Some(file_sha256(p)?), None),
         Some(p) => (

@@ -135,7 +135,7 @@ mod tests {
             verify(&dir.join(name), name).unwrap();
             n += 1;
         }
-        assert_eq!(n, 14);
+        assert_eq!(n, 13);
         assert!(expected_sha256("llm/gpt4o_masks_clear.json").is_some());
         assert_eq!(expected_sha256("release-trainer-step/README.md"), None);
     }

@@ -3,9 +3,9 @@
 
 use super::long_table::{Cell, LongTable, Metric};
 use super::rules::{ordering, ordering_text};
-use super::sources::FIG3_PHASES;
 use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{fieller_ratio, mean};
+use crate::records::labels::FIG3_PHASES;
 use crate::records::labels::{paper_name, phase_description};
 use anyhow::{Context, Result, bail};
 use std::collections::BTreeMap;

@@ -44,11 +44,12 @@ pub use statements::{NON_INFERIORITY_MARGIN, wilson};
 pub use table1::{table1_bands, table1_verdict};
 pub use verdict::{Claim, FACTOR_PRECISION, Precision, RELATIVE_PRECISION, Verdict};
 
+use crate::records::labels::FIG3_PHASES;
 use anyhow::{Context, Result, bail};
 use rq1::{committed_runs, rq1_factors, rq1_llm_gap, rq1_orderings};
 use rq2::rq2;
 use rq3::rq3;
-use sources::{FIG3_PHASES, GRID, PROTOCOL, RQ2};
+use sources::{GRID, PROTOCOL, RQ2};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -4,11 +4,12 @@
 use super::long_table::{Cell, LongTable, Metric, paired};
 use super::power;
 use super::rules::{Family, FamilyCell, family_claims, ordering_value, row_seed, up_to};
-use super::sources::{FIG3_PHASES, GRID, PROTOCOL};
+use super::sources::{GRID, PROTOCOL};
 use super::verdict::{Claim, FACTOR_PRECISION, Verdict, judge, missing};
 use crate::analysis::efficiency::{self, factor_bounds};
 use crate::analysis::stats::mean;
 use crate::records::labels::FIG3_DEMOS;
+use crate::records::labels::FIG3_PHASES;
 use crate::records::labels::{DENSITIES, paper_name, phase_description};
 use crate::records::results::{RunResult, load_results};
 use anyhow::{Result, bail};

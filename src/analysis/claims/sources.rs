@@ -1,7 +1,5 @@
 //! The results directories the claims read and the protocol values they select runs by
-//! (Fig. 3's demonstration count is `records::labels::FIG3_DEMOS`).
-
-use mirl_learn::phase::EvalPhase;
+//! (Fig. 3's demonstration count and phases are `records::labels::FIG3_DEMOS` and `FIG3_PHASES`).
 
 /// The results directory of RQ1 at the paper's protocol: Fig. 3 and the data-factor points at
 /// 1000 pretraining epochs and 5 seeds.
@@ -9,9 +7,6 @@ pub(super) const PROTOCOL: &str = "rq1-protocol";
 
 /// The demonstration grid at 300 pretraining epochs and 3 seeds (1 to 50 demonstrations).
 pub(super) const GRID: &str = "rq1-demos";
-
-/// The phases Fig. 3 shows: after pretraining (train preferences) and fine-tuned (test).
-pub(super) const FIG3_PHASES: [EvalPhase; 2] = [EvalPhase::Pretrain, EvalPhase::Finetuned];
 
 /// The results directory RQ2's rows read.
 pub(super) const RQ2: &str = "rq2";
