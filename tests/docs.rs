@@ -135,10 +135,10 @@ fn invocation(simple: &str) -> Option<(String, Vec<String>)> {
     // A subcommand with subcommands of its own (`llm masks`): the second word, when the first's
     // help lists commands.
     let mut sub = sub.to_string();
-    if let Some(second) = rest.first().filter(|w| !w.starts_with('-')) {
-        if help(&sub).1.contains("\nCommands:") {
-            sub = format!("{sub} {second}");
-        }
+    if let Some(second) = rest.first().filter(|w| !w.starts_with('-'))
+        && help(&sub).1.contains("\nCommands:")
+    {
+        sub = format!("{sub} {second}");
     }
     let flags = rest
         .iter()
