@@ -29,7 +29,7 @@ fn short_smoke(dir: &std::path::Path) -> PathBuf {
 
 fn sweep_bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = short_smoke(dir.path());
+    let scenario = masked_irl::scenario::Scenario::from_file(&short_smoke(dir.path())).unwrap();
     let mut group = c.benchmark_group("sweep");
     group.sample_size(10);
     let mut k = 0;
@@ -40,7 +40,7 @@ fn sweep_bench(c: &mut Criterion) {
                 dir.path().join(format!("results-{k}"))
             },
             |out| {
-                let o = masked_irl::run::sweep::sweep(Some(&scenario), &out).unwrap();
+                let o = masked_irl::run::sweep(&scenario, &out).unwrap();
                 masked_irl::analysis::report::report(&out).unwrap();
                 o
             },

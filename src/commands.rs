@@ -1,12 +1,12 @@
-//! The commands of `mirl` that are not a sweep, a report or the gate (`check.rs`): `generate`,
-//! `import`, `inspect`, `train`, `eval` and `embed`, each a thin layer over the library modules.
-//! `main.rs` holds the argument definitions only.
+//! Every command of `mirl`, each a thin layer over the library modules that do its work
+//! (`run::sweep`, `gate`, `analysis`, `language`, ...): what it prints, and its defaults.
+//! `main.rs` holds the argument definitions and one call per command.
 
 use crate::analysis::inspect;
-use crate::records::results::RunSpec;
-use crate::run::assemble::{load_dataset, load_scenario, make_encoder, table_path};
-use crate::run::progress::{Progress, TrainingProgress};
-use crate::scenario::{EncoderChoice, MaskNoise};
+use crate::records::RunSpec;
+use crate::run::{Progress, TrainingProgress};
+use crate::run::{load_dataset, load_scenario, make_encoder};
+use crate::scenario::{EncoderChoice, MaskNoise, RecordedFile};
 use anyhow::{Context, Result, bail};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
 use mirl_learn::instructions::{InstructionKind, Labelling};
@@ -119,8 +119,8 @@ fn print_reports(reports: &[PhaseReport]) {
     }
 }
 
-/// The run `mirl train`'s options pick (see [`crate::run::sweep::RunChoice`]).
-fn run_choice(opts: &TrainOptions) -> Result<crate::run::sweep::RunChoice> {
+/// The run `mirl train`'s options pick (see [`crate::run::RunChoice`]).
+fn run_choice(opts: &TrainOptions) -> Result<crate::run::RunChoice> {
     let instructions = match opts.instructions.as_deref() {
         None => None,
         Some("clear") => Some(InstructionKind::Clear),
@@ -150,7 +150,7 @@ fn run_choice(opts: &TrainOptions) -> Result<crate::run::sweep::RunChoice> {
             })
         }
     };
-    Ok(crate::run::sweep::RunChoice {
+    Ok(crate::run::RunChoice {
         method: opts.method.clone(),
         seed: opts.seed,
         demos: opts.demos,
@@ -164,14 +164,13 @@ fn run_choice(opts: &TrainOptions) -> Result<crate::run::sweep::RunChoice> {
 /// dataset directory into a new run directory.
 pub fn train(opts: TrainOptions) -> Result<()> {
     let mut scenario = load_scenario(&opts.scenario)?;
-    let scenario_file = opts.scenario.as_deref();
     mirl_sim::dataset::check_output_dir(&opts.out)?;
     if let Some(p) = &opts.llm_masks {
         let p = std::path::absolute(p).with_context(|| format!("resolving {}", p.display()))?;
-        scenario.training.llm_masks = Some(p.to_string_lossy().into_owned());
+        scenario.files.llm_masks = RecordedFile::Configured(p);
     }
     // The run as `mirl sweep` plans it; the epoch overrides make it another run (another id).
-    let mut spec = crate::run::sweep::single_run(&scenario, scenario_file, &run_choice(&opts)?)?;
+    let mut spec = crate::run::single_run(&scenario, &run_choice(&opts)?)?;
     if let Some(v) = opts.epochs {
         spec.training.settings.epochs = v;
     }
@@ -180,11 +179,11 @@ pub fn train(opts: TrainOptions) -> Result<()> {
     }
     let settings = spec.training.settings;
     let dataset = load_dataset(&opts.data)?;
-    let parts = crate::run::assemble::RunParts::new(&spec, &scenario, scenario_file, &dataset)?;
+    let parts = crate::run::RunParts::new(&spec, &scenario, &dataset)?;
     let learner = parts.learner(&dataset)?;
     let (method, split) = (&parts.method, &parts.split);
     let table = (scenario.training.encoder == EncoderChoice::Minilm)
-        .then(|| table_path(&scenario, scenario_file));
+        .then(|| scenario.files.embedding_table.clone());
     let run_id = spec.id();
 
     mirl_sim::dataset::write_dir_atomically(&opts.out, |tmp| -> Result<()> {
@@ -273,13 +272,8 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
     };
     let parts = match (&record.spec, &scenario) {
         (Some(spec), Some(scenario)) => Some(
-            crate::run::assemble::RunParts::new(
-                spec,
-                scenario,
-                record.scenario_file.as_deref(),
-                &dataset,
-            )
-            .with_context(|| format!("reassembling the run of {}", path.display()))?,
+            crate::run::RunParts::new(spec, scenario, &dataset)
+                .with_context(|| format!("reassembling the run of {}", path.display()))?,
         ),
         _ => None,
     };
@@ -415,7 +409,7 @@ pub fn generate(
     seed: Option<u64>,
     urdf: Option<PathBuf>,
 ) -> Result<()> {
-    let mut scenario = crate::run::assemble::load_scenario(&scenario)?;
+    let mut scenario = crate::run::load_scenario(&scenario)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }
@@ -425,7 +419,7 @@ pub fn generate(
         None => PandaModel::new()?,
     };
     let start = Instant::now();
-    let dataset = crate::run::sweep::generate_with_progress(&model, &scenario)?;
+    let dataset = crate::run::generate_with_progress(&model, &scenario)?;
     let elapsed = start.elapsed();
     let scenario_json = serde_json::to_value(&scenario).context("recording the scenario")?;
     dataset.write(&out, &scenario_json)?;
@@ -482,5 +476,113 @@ pub fn inspect_dataset(dir: PathBuf, config: usize, png: Option<PathBuf>) -> Res
     let png = png.unwrap_or_else(|| dir.join(format!("topview-config-{config}.png")));
     inspect::top_view(&dataset, config, &png)?;
     println!("top view of configuration {config}: {}", png.display());
+    Ok(())
+}
+
+/// `mirl sweep`: the scenario's runs into `out` and its report, or, with `emit_slurm`, a Slurm
+/// array of the runs still to do.
+pub fn sweep(
+    scenario: Option<PathBuf>,
+    out: &Path,
+    emit_slurm: Option<PathBuf>,
+    max_parallel: usize,
+) -> Result<()> {
+    let scenario = load_scenario(&scenario)?;
+    if let Some(dir) = emit_slurm {
+        let n = crate::run::emit_slurm(&scenario, out, &dir, max_parallel)?;
+        println!(
+            "{n} tasks in {}; submit with `sbatch {}`, then `mirl report {}`",
+            dir.join("manifest.jsonl").display(),
+            dir.join("sweep.sbatch").display(),
+            out.display()
+        );
+        return Ok(());
+    }
+    let o = crate::run::sweep(&scenario, out)?;
+    crate::analysis::report::report(out)?;
+    o.check_failures()?;
+    println!(
+        "{} runs run, {} reused, {} skipped; tables, summary.md and figures in {}",
+        o.ran,
+        o.reused,
+        o.skipped,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `mirl check`: the CI gate ([`crate::gate::run`]).
+pub fn check(
+    scenario: &Path,
+    baseline: &Path,
+    out: Option<PathBuf>,
+    results: Option<PathBuf>,
+    reason: Option<String>,
+) -> Result<()> {
+    crate::gate::run(scenario, baseline, out, results, reason)
+}
+
+/// `mirl run-task`: one task of a Slurm manifest.
+pub fn run_task(manifest: &Path, index: usize) -> Result<()> {
+    println!("{}", crate::run::run_task(manifest, index)?);
+    Ok(())
+}
+
+/// `mirl report`: a results directory's tables, summary and figures from its run files.
+pub fn report(results: &Path) -> Result<()> {
+    let o = crate::analysis::report::report(results)?;
+    print!("{}", crate::analysis::efficiency::markdown(&o.efficiency));
+    println!(
+        "{} runs in the tables, {} planned runs missing; summary in {}",
+        o.runs,
+        o.missing.len(),
+        results.join("summary.md").display()
+    );
+    Ok(())
+}
+
+/// `mirl claims`: the paper's claims judged from the committed results under `results`.
+pub fn claims(results: &Path, out: Option<PathBuf>) -> Result<()> {
+    let out = out.unwrap_or_else(|| crate::analysis::claims::default_out(results));
+    let md = crate::analysis::claims::write_claims(results, &out)
+        .with_context(|| format!("checking the claims against {}", results.display()))?;
+    print!("{md}");
+    println!("written to {}", out.display());
+    Ok(())
+}
+
+/// `mirl conformance`: a results directory's real-robot runs against the reference class's
+/// runs over seeds (`fixture`, default `$MIRL_REFERENCE_DATA/release-trainer-real-seeds`).
+pub fn conformance(results: &Path, fixture: Option<PathBuf>, out: &Path) -> Result<()> {
+    let fixture = match fixture {
+        Some(f) => f,
+        None => PathBuf::from(std::env::var_os("MIRL_REFERENCE_DATA").context(
+            "no --fixture and MIRL_REFERENCE_DATA is not set (the fixture is \
+             release-trainer-real-seeds/ of the reference data)",
+        )?)
+        .join("release-trainer-real-seeds"),
+    };
+    let md = crate::analysis::conformance::write(results, &fixture, out)
+        .with_context(|| format!("comparing {} with {}", results.display(), fixture.display()))?;
+    print!("{md}");
+    println!("written to {}", out.display());
+    Ok(())
+}
+
+/// `mirl llm masks`: the LLM's masks of every instruction of a style.
+pub fn llm_masks(llm: &crate::run::LlmOptions, style: &str, out: &Path) -> Result<()> {
+    crate::language::llm_masks(llm, style, out)
+}
+
+/// `mirl llm disambiguate`: the LLM's clarifications of the RQ2 ambiguous instructions.
+pub fn llm_disambiguate(llm: &crate::run::LlmOptions, data: &Path, out: &Path) -> Result<()> {
+    crate::language::llm_disambiguate(llm, data, out)
+}
+
+/// `mirl table1`: Table I from the recorded (or asked) LLM outputs.
+pub fn table1(data: &Path, llm: &crate::run::LlmOptions, demos: usize, out: &Path) -> Result<()> {
+    let t = crate::language::table1(data, llm, demos, out)?;
+    print!("{}", crate::language::markdown(&t));
+    println!("\nwritten to {}", out.join("table1.md").display());
     Ok(())
 }

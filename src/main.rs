@@ -1,7 +1,7 @@
 //! `mirl`: the command-line interface of the masked-irl harness. Argument definitions and dispatch only: every command's work is in the library
 //! (`masked_irl::commands` and the modules it calls).
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use masked_irl::commands;
 use std::path::PathBuf;
@@ -179,7 +179,7 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::run::llm::LlmOptions,
+        llm: masked_irl::run::LlmOptions,
     },
     /// Print a dataset's statistics, verify its checksums and draw a top view of one
     /// object configuration (a PNG, DIR/topview-config-<N>.png by default).
@@ -206,7 +206,7 @@ enum LlmCommand {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::run::llm::LlmOptions,
+        llm: masked_irl::run::LlmOptions,
     },
     /// Clarify the RQ2 ambiguous instructions given a dataset's demonstrations.
     Disambiguate {
@@ -217,14 +217,14 @@ enum LlmCommand {
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
-        llm: masked_irl::run::llm::LlmOptions,
+        llm: masked_irl::run::LlmOptions,
     },
 }
 
 /// Long: one match arm per command.
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    masked_irl::run::progress::set_quiet(cli.quiet);
+    masked_irl::run::set_quiet(cli.quiet);
     match cli.command {
         Command::Generate {
             scenario,
@@ -239,19 +239,9 @@ fn main() -> Result<()> {
         Command::Sweep {
             scenario,
             out,
-            emit_slurm: Some(dir),
+            emit_slurm,
             max_parallel,
-        } => {
-            let n =
-                masked_irl::run::sweep::emit_slurm(scenario.as_deref(), &out, &dir, max_parallel)?;
-            println!(
-                "{n} tasks in {}; submit with `sbatch {}`, then `mirl report {}`",
-                dir.join("manifest.jsonl").display(),
-                dir.join("sweep.sbatch").display(),
-                out.display()
-            );
-            Ok(())
-        }
+        } => commands::sweep(scenario, &out, emit_slurm, max_parallel),
         Command::Check {
             scenario,
             baseline,
@@ -259,89 +249,33 @@ fn main() -> Result<()> {
             results,
             write_baseline,
             reason,
-        } => masked_irl::gate::run(
+        } => commands::check(
             &scenario,
             &baseline,
             out,
             results,
             reason.filter(|_| write_baseline),
         ),
-        Command::RunTask { manifest, index } => {
-            println!("{}", masked_irl::run::sweep::run_task(&manifest, index)?);
-            Ok(())
-        }
-        Command::Sweep { scenario, out, .. } => {
-            let o = masked_irl::run::sweep::sweep(scenario.as_deref(), &out)?;
-            masked_irl::analysis::report::report(&out)?;
-            o.check_failures()?;
-            println!(
-                "{} runs run, {} reused, {} skipped; tables, summary.md and figures in {}",
-                o.ran,
-                o.reused,
-                o.skipped,
-                out.display()
-            );
-            Ok(())
-        }
-        Command::Claims { results, out } => {
-            let out = out.unwrap_or_else(|| masked_irl::analysis::claims::default_out(&results));
-            let md = masked_irl::analysis::claims::write_claims(&results, &out)
-                .with_context(|| format!("checking the claims against {}", results.display()))?;
-            print!("{md}");
-            println!("written to {}", out.display());
-            Ok(())
-        }
+        Command::RunTask { manifest, index } => commands::run_task(&manifest, index),
+        Command::Claims { results, out } => commands::claims(&results, out),
         Command::Conformance {
             results,
             fixture,
             out,
-        } => {
-            let fixture = match fixture {
-                Some(f) => f,
-                None => PathBuf::from(std::env::var_os("MIRL_REFERENCE_DATA").context(
-                    "no --fixture and MIRL_REFERENCE_DATA is not set (the fixture is                      release-trainer-real-seeds/ of the reference data)",
-                )?)
-                .join("release-trainer-real-seeds"),
-            };
-            let md = masked_irl::analysis::conformance::write(&results, &fixture, &out)
-                .with_context(|| {
-                    format!("comparing {} with {}", results.display(), fixture.display())
-                })?;
-            print!("{md}");
-            println!("written to {}", out.display());
-            Ok(())
-        }
-        Command::Report { results } => {
-            let o = masked_irl::analysis::report::report(&results)?;
-            print!(
-                "{}",
-                masked_irl::analysis::efficiency::markdown(&o.efficiency)
-            );
-            println!(
-                "{} runs in the tables, {} planned runs missing; summary in {}",
-                o.runs,
-                o.missing.len(),
-                results.join("summary.md").display()
-            );
-            Ok(())
-        }
+        } => commands::conformance(&results, fixture, &out),
+        Command::Report { results } => commands::report(&results),
         Command::Llm {
             command: LlmCommand::Masks { style, out, llm },
-        } => masked_irl::language::llm_masks(&llm, &style, &out),
+        } => commands::llm_masks(&llm, &style, &out),
         Command::Llm {
             command: LlmCommand::Disambiguate { data, out, llm },
-        } => masked_irl::language::llm_disambiguate(&llm, &data, &out),
+        } => commands::llm_disambiguate(&llm, &data, &out),
         Command::Table1 {
             data,
             demos,
             out,
             llm,
-        } => {
-            let t = masked_irl::language::table1(&data, &llm, demos, &out)?;
-            print!("{}", masked_irl::language::markdown(&t));
-            println!("\nwritten to {}", out.join("table1.md").display());
-            Ok(())
-        }
+        } => commands::table1(&data, &llm, demos, &out),
         Command::Embed {
             encoder,
             model,

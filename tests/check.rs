@@ -5,7 +5,7 @@
 //! results of the learner before the conformance fixes fail in the Masked IRL checks.
 
 use masked_irl::gate::{self, Baseline};
-use masked_irl::records::results::{PlannedRun, RunResult, load_results};
+use masked_irl::records::{PlannedRun, RunResult, load_results};
 use mirl_learn::phase::EvalPhase;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -374,7 +374,7 @@ fn write_baseline_records_why_and_from_what_and_the_new_baseline_passes() {
     assert_eq!(b.reason, "a test of the rewrite");
     assert_eq!(
         b.scenario_sha256,
-        masked_irl::records::results::file_sha256(&root().join("scenarios/ci.toml")).unwrap()
+        masked_irl::scenario::reference::file_sha256(&root().join("scenarios/ci.toml")).unwrap()
     );
     assert!(!b.commit.is_empty() && !b.platform.is_empty());
     assert_eq!(b.cells, committed.cells);

@@ -8,8 +8,8 @@
 //! change to training could stay within. (A full run, 1000 epochs, is too long for CI; the
 //! note of issue #38 measured one per commit once.)
 
-use masked_irl::records::results::{RunResult, load_results};
-use masked_irl::run::sweep::{Quiet, dataset_for, execute};
+use masked_irl::records::{RunResult, load_results};
+use masked_irl::run::{Quiet, dataset_for, execute};
 use masked_irl::scenario::Scenario;
 use mirl_learn::phase::TrainingPhase;
 use std::collections::BTreeMap;
@@ -56,12 +56,12 @@ fn every_learner_commit_of_the_protocol_runs_is_reproduced_to_its_first_curve_po
     let file = root.join("scenarios/paper-rq1-protocol.toml");
     let scenario = Scenario::from_file(&file).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let dataset = dataset_for(&scenario, Some(&file), &tmp.path().join("data")).unwrap();
+    let dataset = dataset_for(&scenario, &tmp.path().join("data")).unwrap();
     for (commit, run) in chosen {
         let mut spec = run.spec.clone();
         spec.training.settings.epochs = 25;
         spec.training.settings.finetune_epochs = 0;
-        let fresh = execute(&spec, &scenario, Some(&file), &dataset, &mut Quiet).unwrap();
+        let fresh = execute(&spec, &scenario, &dataset, &mut Quiet).unwrap();
         let points = |r: &RunResult| -> Vec<(TrainingPhase, usize, String, u64, f64, f64)> {
             r.curves
                 .as_ref()

@@ -14,8 +14,8 @@
 #[path = "../learn/tests/support/mod.rs"]
 mod support;
 
-use masked_irl::run::assemble::RunParts;
-use masked_irl::run::sweep::{dataset_for, plan};
+use masked_irl::run::RunParts;
+use masked_irl::run::{dataset_for, plan};
 use masked_irl::scenario::Scenario;
 use mirl_learn::model::RewardModel;
 use mirl_learn::phase::EvalPhase;
@@ -53,7 +53,7 @@ fn the_real_robot_run_replays_the_reference_trainer() {
     let expected = json(&fixture.join("expected.json"));
     let scenario_file = Path::new(SCENARIO);
     let scenario = Scenario::from_file(scenario_file).unwrap();
-    let runs = plan(&scenario, Some(scenario_file)).unwrap();
+    let runs = plan(&scenario).unwrap();
     let spec = &runs
         .iter()
         .find(|r| r.spec.method == "masked-oracle" && r.spec.seed() == 12345)
@@ -70,8 +70,8 @@ fn the_real_robot_run_replays_the_reference_trainer() {
     );
     assert_eq!(s.lr, expected["lr"].as_f64().unwrap());
     let tmp = tempfile::tempdir().unwrap();
-    let dataset = dataset_for(&scenario, Some(scenario_file), &tmp.path().join("data")).unwrap();
-    let parts = RunParts::new(spec, &scenario, Some(scenario_file), &dataset).unwrap();
+    let dataset = dataset_for(&scenario, &tmp.path().join("data")).unwrap();
+    let parts = RunParts::new(spec, &scenario, &dataset).unwrap();
     let learner = parts.learner(&dataset).unwrap();
 
     // The inputs. Preferences: the fixture's thetas are the split's train preferences in order.

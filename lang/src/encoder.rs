@@ -164,7 +164,10 @@ impl EmbeddingTable {
         };
         let json = serde_json::to_string_pretty(&self.index).expect("table index serialises");
         crate::write_atomically(&stem.with_extension("npy"), &npy::encode(&array))?;
-        crate::write_atomically(&stem.with_extension("json"), format!("{json}\n").as_bytes())
+        Ok(crate::write_atomically(
+            &stem.with_extension("json"),
+            format!("{json}\n").as_bytes(),
+        )?)
     }
 
     /// The table's description.

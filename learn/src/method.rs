@@ -2,7 +2,7 @@
 //! one training loop runs them all. The paper's five algorithms are named presets.
 
 use crate::error::{LearnError, Result};
-use crate::masks::MaskSource;
+use crate::masks::{MaskCorrection, MaskSource};
 use crate::model::Conditioning;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -251,27 +251,73 @@ pub fn preset_ids() -> Vec<&'static str> {
 /// The release's recorded GPT-4o masks for clear instructions, relative to the reference data.
 pub const GPT4O_CLEAR_MASKS: &str = "llm/gpt4o_masks_clear.json";
 
+/// Everything a method takes besides its preset: the recorded LLM masks, the masking loss's
+/// weight, form and perturbations, the estimator and reading of L_IRL, the corrections of LLM
+/// masks and a corruption of the oracle's. [`Default`] is the paper's simulation setting (lambda
+/// 10, 10 perturbations, the executed L_IRL) without LLM masks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MethodSettings {
+    /// The recorded LLM masks the `-llm` presets read.
+    pub llm_masks: Option<PathBuf>,
+    /// Weight of the implicit masking loss.
+    pub lambda: f32,
+    /// Form of the implicit masking loss.
+    pub mask_loss: MaskLossForm,
+    /// Perturbations per demonstration in the masking loss.
+    pub mask_repeats: usize,
+    /// Estimator of L_IRL.
+    pub irl: IrlEstimator,
+    /// Reading of L_IRL.
+    pub irl_form: IrlForm,
+    /// Corrections applied to the LLM masks after reading them (only presets reading them).
+    pub llm_mask_corrections: Vec<MaskCorrection>,
+    /// A corruption of the oracle masks (only presets using them; any other is an error).
+    pub oracle_noise: Option<OracleNoise>,
+}
+
+/// A corruption of the oracle masks ([`MaskSource::NoisyOracle`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OracleNoise {
+    /// Probability that an irrelevant dimension is marked relevant.
+    pub false_positive: f64,
+    /// Probability that a relevant dimension is marked irrelevant.
+    pub false_negative: f64,
+    /// Seed of the corruption.
+    pub seed: u64,
+}
+
+impl Default for MethodSettings {
+    fn default() -> Self {
+        MethodSettings {
+            llm_masks: None,
+            lambda: 10.0,
+            mask_loss: MaskLossForm::default(),
+            mask_repeats: 10,
+            irl: IrlEstimator::default(),
+            irl_form: IrlForm::default(),
+            llm_mask_corrections: Vec::new(),
+            oracle_noise: None,
+        }
+    }
+}
+
 impl Method {
-    /// A preset by name. The LLM presets read `llm_masks` (typically
-    /// `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`); `lambda` weights the masking loss.
+    /// A preset by name with the default settings but for the LLM masks (typically
+    /// `$MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json`) and `lambda`.
     pub fn preset(name: &str, llm_masks: Option<&Path>, lambda: f32) -> Result<Method> {
-        let llm = || -> Result<MaskSource> {
-            let path = llm_masks.ok_or_else(|| {
-                LearnError::invalid(
-                    "method",
-                    format!("{name} needs recorded LLM masks: set MIRL_REFERENCE_DATA or give a mask file"),
-                )
-            })?;
-            Ok(MaskSource::File {
-                path: PathBuf::from(path),
-            })
-        };
-        let implicit = |source| MaskUse::Implicit {
-            source,
-            lambda,
-            form: MaskLossForm::default(),
-            repeats: 10,
-        };
+        Method::with_settings(
+            name,
+            &MethodSettings {
+                llm_masks: llm_masks.map(Path::to_path_buf),
+                lambda,
+                ..MethodSettings::default()
+            },
+        )
+    }
+
+    /// The preset `name` with `settings`: its masks where the preset says, the LLM masks
+    /// corrected and the oracle's corrupted as the settings say.
+    pub fn with_settings(name: &str, settings: &MethodSettings) -> Result<Method> {
         let Some(preset) = Preset::named(name) else {
             return Err(LearnError::invalid(
                 "method",
@@ -283,18 +329,52 @@ impl Method {
         };
         let source = match preset.origin {
             MaskOrigin::None => None,
-            MaskOrigin::Oracle => Some(MaskSource::Oracle),
-            MaskOrigin::Llm => Some(llm()?),
+            MaskOrigin::Oracle => Some(match settings.oracle_noise {
+                None => MaskSource::Oracle,
+                Some(n) => MaskSource::NoisyOracle {
+                    false_positive: n.false_positive,
+                    false_negative: n.false_negative,
+                    seed: n.seed,
+                },
+            }),
+            MaskOrigin::Llm => {
+                let path = settings.llm_masks.clone().ok_or_else(|| {
+                    LearnError::invalid(
+                        "method",
+                        format!("{name} needs recorded LLM masks: set MIRL_REFERENCE_DATA or give a mask file"),
+                    )
+                })?;
+                let file = MaskSource::File { path };
+                Some(if settings.llm_mask_corrections.is_empty() {
+                    file
+                } else {
+                    MaskSource::Corrected {
+                        base: Box::new(file),
+                        corrections: settings.llm_mask_corrections.clone(),
+                    }
+                })
+            }
         };
+        if settings.oracle_noise.is_some() && preset.origin != MaskOrigin::Oracle {
+            return Err(LearnError::invalid(
+                "mask_noise",
+                format!("mask noise applies to oracle-mask methods, not {name}"),
+            ));
+        }
         let masks = match (preset.role, source) {
             (MaskRole::Explicit, Some(source)) => MaskUse::Explicit { source },
-            (MaskRole::Implicit, Some(source)) => implicit(source),
+            (MaskRole::Implicit, Some(source)) => MaskUse::Implicit {
+                source,
+                lambda: settings.lambda,
+                form: settings.mask_loss,
+                repeats: settings.mask_repeats,
+            },
             _ => MaskUse::None,
         };
         Ok(Method {
             name: name.to_string(),
-            irl: IrlEstimator::default(),
-            irl_form: IrlForm::default(),
+            irl: settings.irl,
+            irl_form: settings.irl_form,
             masks,
             conditioning: preset.conditioning,
         })

@@ -369,6 +369,119 @@ const STREAM_VARIANCE: u64 = 3 << 20;
 /// The loss probes of learning-curve points (`curve_losses`): one stream per epoch.
 const STREAM_LOSS_PROBE: u64 = 4 << 20;
 
+/// The inputs a learner cannot train on: invalid settings, a split without train preferences, a
+/// dataset without a training split or test pair.
+fn check_inputs(
+    dataset: &Dataset,
+    split: &PreferenceSplit,
+    settings: &TrainSettings,
+) -> Result<()> {
+    settings.validate("training")?;
+    if split.train.is_empty() {
+        return Err(LearnError::invalid(
+            "preferences",
+            "the split has no train preference",
+        ));
+    }
+    if dataset.split.train.is_empty() {
+        return Err(LearnError::invalid(
+            "dataset",
+            "the dataset's training split is empty",
+        ));
+    }
+    if dataset.test.len() < 2 {
+        return Err(LearnError::invalid(
+            "dataset",
+            "the dataset has no test pair",
+        ));
+    }
+    Ok(())
+}
+
+/// The demonstrations of `p`: recorded ones (imported data) as they are, the first
+/// `demos_per_preference`; otherwise `demos_per_preference` Boltzmann draws from the pool (its
+/// normalised features `pool_features`) from the preference's own stream.
+fn demonstration_trajectories(
+    dataset: &Dataset,
+    p: &Preference,
+    settings: &TrainSettings,
+    pool: &[usize],
+    pool_features: &[FeatureVector],
+) -> Vec<usize> {
+    if dataset.demos.recorded {
+        let mut v = dataset.demos.of(p);
+        v.truncate(settings.demos_per_preference);
+        v
+    } else {
+        let mut rng = stream(settings.seed, p.code() as u64);
+        sample_demonstrations(
+            p,
+            pool_features,
+            dataset.demos.beta,
+            settings.demos_per_preference,
+            &mut rng,
+        )
+        .into_iter()
+        .map(|k| pool[k])
+        .collect()
+    }
+}
+
+/// The learner's instructions as they are met: one per distinct (text, mask), each text
+/// embedded once.
+#[derive(Default)]
+struct InstructionTable {
+    instructions: Vec<Instruction>,
+    embeddings: HashMap<String, Vec<f32>>,
+}
+
+impl InstructionTable {
+    /// The id of the instruction (`text`, `mask`), added (and its text embedded by `encoder`,
+    /// checked to give [`EMBED_DIM`] values) when new.
+    fn id(
+        &mut self,
+        text: String,
+        mask: StateMask,
+        encoder: &dyn LanguageEncoder,
+    ) -> Result<usize> {
+        let embedding = match self.embeddings.get(&text) {
+            Some(e) => e.clone(),
+            None => {
+                let e = encoder.encode(&text)?;
+                if e.len() != EMBED_DIM {
+                    return Err(LearnError::invalid(
+                        "encoder",
+                        format!(
+                            "{} gave {} values, expected {EMBED_DIM}",
+                            encoder.name(),
+                            e.len()
+                        ),
+                    ));
+                }
+                self.embeddings.insert(text.clone(), e.clone());
+                e
+            }
+        };
+        Ok(
+            match self
+                .instructions
+                .iter()
+                .position(|i| i.text == text && i.mask == mask)
+            {
+                Some(id) => id,
+                None => {
+                    self.instructions.push(Instruction {
+                        text,
+                        embedding,
+                        mask,
+                    });
+                    self.instructions.len() - 1
+                }
+            },
+        )
+    }
+}
+
 impl<'a> Learner<'a> {
     /// Prepares a learner with clear instructions: embeds the clear instruction of every
     /// preference of `split`, resolves the method's masks for them and draws the demonstrations.
@@ -392,25 +505,7 @@ impl<'a> Learner<'a> {
         settings: TrainSettings,
         labelling: &Labelling<'_>,
     ) -> Result<Self> {
-        settings.validate("training")?;
-        if split.train.is_empty() {
-            return Err(LearnError::invalid(
-                "preferences",
-                "the split has no train preference",
-            ));
-        }
-        if dataset.split.train.is_empty() {
-            return Err(LearnError::invalid(
-                "dataset",
-                "the dataset's training split is empty",
-            ));
-        }
-        if dataset.test.len() < 2 {
-            return Err(LearnError::invalid(
-                "dataset",
-                "the dataset has no test pair",
-            ));
-        }
+        check_inputs(dataset, split, &settings)?;
         let prefs: Vec<Preference> = split.train.iter().chain(&split.test).copied().collect();
         let kind = labelling.kind();
         // Clear instructions read the method's masks of the split's preferences at once (a
@@ -425,30 +520,12 @@ impl<'a> Learner<'a> {
             .iter()
             .map(|i| dataset.scaling.normalize(&dataset.train.features[*i]))
             .collect();
-        let mut instructions: Vec<Instruction> = Vec::new();
-        let mut embeddings: HashMap<String, Vec<f32>> = HashMap::new();
+        let mut table = InstructionTable::default();
         let mut demos = HashMap::new();
         let mut evaluation = HashMap::new();
         for p in &prefs {
-            // Recorded demonstrations (imported data) are used as they are, the first
-            // `demos_per_preference`; otherwise each preference draws its own.
-            let trajectories: Vec<usize> = if dataset.demos.recorded {
-                let mut v = dataset.demos.of(p);
-                v.truncate(settings.demos_per_preference);
-                v
-            } else {
-                let mut rng = stream(settings.seed, p.code() as u64);
-                sample_demonstrations(
-                    p,
-                    &pool_features,
-                    dataset.demos.beta,
-                    settings.demos_per_preference,
-                    &mut rng,
-                )
-                .into_iter()
-                .map(|k| pool[k])
-                .collect()
-            };
+            let trajectories =
+                demonstration_trajectories(dataset, p, &settings, &pool, &pool_features);
             let mut labelled = Vec::new();
             let mut weights: Vec<(usize, f64)> = Vec::new();
             // A preference without demonstrations (zero-shot on recorded data) is evaluated under
@@ -464,38 +541,7 @@ impl<'a> Learner<'a> {
                         (Some(table), Some(meaning)) => table.get(&meaning),
                         _ => label_masks.mask(p, &label)?,
                     };
-                    let embedding = match embeddings.get(&label.text) {
-                        Some(e) => e.clone(),
-                        None => {
-                            let e = encoder.encode(&label.text)?;
-                            if e.len() != EMBED_DIM {
-                                return Err(LearnError::invalid(
-                                    "encoder",
-                                    format!(
-                                        "{} gave {} values, expected {EMBED_DIM}",
-                                        encoder.name(),
-                                        e.len()
-                                    ),
-                                ));
-                            }
-                            embeddings.insert(label.text.clone(), e.clone());
-                            e
-                        }
-                    };
-                    let id = match instructions
-                        .iter()
-                        .position(|i| i.text == label.text && i.mask == mask)
-                    {
-                        Some(id) => id,
-                        None => {
-                            instructions.push(Instruction {
-                                text: label.text,
-                                embedding,
-                                mask,
-                            });
-                            instructions.len() - 1
-                        }
-                    };
+                    let id = table.id(label.text, mask, encoder)?;
                     match weights.iter_mut().find(|(i, _)| *i == id) {
                         Some((_, w)) => *w += 1.0,
                         None => weights.push((id, 1.0)),
@@ -515,7 +561,7 @@ impl<'a> Learner<'a> {
         Ok(Learner {
             dataset,
             method,
-            instructions,
+            instructions: table.instructions,
             demos,
             evaluation,
             settings,

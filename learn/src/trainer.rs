@@ -311,19 +311,9 @@ impl<'a> Trainer<'a> {
         self.loss_with_proposal(model, grads, batch, samples, draws, None)
     }
 
-    /// [`Trainer::loss_and_gradients`] with L_IRL's detached proposal held at `proposal` (from
-    /// an earlier step's [`BatchLoss::proposal`]): the loss whose derivative the step's
-    /// gradient is, for finite-difference checks. `None` is what training computes.
-    pub fn loss_with_proposal(
-        &self,
-        model: &RewardModel,
-        grads: Gradients<f32, Cpu>,
-        batch: &[Demo],
-        samples: &[Demo],
-        draws: &mut dyn Draws,
-        proposal: Option<&Proposal>,
-    ) -> Result<(StepLoss, Gradients<f32, Cpu>)> {
-        let (nd, ns) = (batch.len(), samples.len());
+    /// An error naming the first demonstration of `batch` or `samples` whose trajectory or
+    /// instruction is out of range.
+    fn check_batch(&self, batch: &[Demo], samples: &[Demo]) -> Result<()> {
         for d in batch.iter().chain(samples) {
             if (d.trajectory + 1) * TRAJ > self.states.len()
                 || d.instruction >= self.instructions.len()
@@ -337,16 +327,23 @@ impl<'a> Trainer<'a> {
                 ));
             }
         }
-        let implicit = match &self.method.masks {
-            MaskUse::Implicit {
-                lambda,
-                form,
-                repeats,
-                ..
-            } => Some((*lambda, *form, *repeats)),
-            _ => None,
-        };
-        let repeats = implicit.map_or(0, |(_, _, r)| r);
+        Ok(())
+    }
+
+    /// The rows one step evaluates, as the network reads them: the states and instruction
+    /// embeddings of the demonstrations, then of the samples (each masked by its instruction
+    /// under an explicit mask), then, for the implicit mask's (form, repeats), `repeats`
+    /// perturbations of each demonstration's irrelevant dimensions; and the number of
+    /// irrelevant dimensions of each demonstration (empty without the implicit mask).
+    fn batch_rows(
+        &self,
+        batch: &[Demo],
+        samples: &[Demo],
+        implicit: Option<(MaskLossForm, usize)>,
+        draws: &mut dyn Draws,
+    ) -> (Vec<f32>, Vec<f32>, Vec<usize>) {
+        let (nd, ns) = (batch.len(), samples.len());
+        let repeats = implicit.map_or(0, |(_, r)| r);
         let rows = nd + ns + nd * repeats;
         let mut states = Vec::with_capacity(rows * TRAJ);
         let mut emb = Vec::with_capacity(rows * EMBED_DIM);
@@ -361,7 +358,7 @@ impl<'a> Trainer<'a> {
             emb.extend_from_slice(&i.embedding);
         }
         let mut irrelevant_dims = Vec::with_capacity(nd);
-        if let Some((_, form, repeats)) = implicit {
+        if let Some((form, repeats)) = implicit {
             for (k, d) in batch.iter().enumerate() {
                 let i = &self.instructions[d.instruction];
                 let irrelevant: Vec<usize> =
@@ -375,6 +372,38 @@ impl<'a> Trainer<'a> {
                 irrelevant_dims.push(irrelevant.len());
             }
         }
+        (states, emb, irrelevant_dims)
+    }
+
+    /// [`Trainer::loss_and_gradients`] with L_IRL's detached proposal held at `proposal` (from
+    /// an earlier step's [`BatchLoss::proposal`]): the loss whose derivative the step's
+    /// gradient is, for finite-difference checks. `None` is what training computes.
+    pub fn loss_with_proposal(
+        &self,
+        model: &RewardModel,
+        grads: Gradients<f32, Cpu>,
+        batch: &[Demo],
+        samples: &[Demo],
+        draws: &mut dyn Draws,
+        proposal: Option<&Proposal>,
+    ) -> Result<(StepLoss, Gradients<f32, Cpu>)> {
+        let (nd, ns) = (batch.len(), samples.len());
+        self.check_batch(batch, samples)?;
+        let implicit = match &self.method.masks {
+            MaskUse::Implicit {
+                lambda,
+                form,
+                repeats,
+                ..
+            } => Some((*lambda, *form, *repeats)),
+            _ => None,
+        };
+        let (states, emb, irrelevant_dims) = self.batch_rows(
+            batch,
+            samples,
+            implicit.map(|(_, form, r)| (form, r)),
+            draws,
+        );
         let states = model.states(states);
         let emb = model.embeddings(emb);
         let state_costs = model.state_costs(&states, emb.traced(grads));

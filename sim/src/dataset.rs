@@ -630,6 +630,26 @@ fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(path, bytes).map_err(|e| SimError::io(path, e))
 }
 
+/// Writes `bytes` to `path` through a temporary sibling file and a rename, so that `path` never
+/// holds a half-written file: the workspace's one atomic file writer (a directory's is
+/// [`write_dir_atomically`]). The parent directory is created when missing.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| SimError::io(parent, e))?;
+    }
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    // A name of its own per writer, so concurrent writers of one path (two runs caching the same
+    // LLM answer) never rename each other's half-written file.
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| SimError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| SimError::io(path, e))
+}
+
 /// Checks that `out` can receive a dataset: absent, or an empty directory.
 pub fn check_output_dir(out: &Path) -> Result<()> {
     match std::fs::read_dir(out) {
@@ -769,43 +789,15 @@ impl Dataset {
             }
         }
         let n_train = manifest.train.trajectories;
-        let n_test = manifest.test.trajectories;
-        let t = Some(WAYPOINTS);
-        let states = |file, n| {
-            npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(StateLayout::DIM)])
-        };
-        let joints =
-            |file, n| npy::read_shaped::<f32>(&dir.join(file), &[Some(n), t, Some(NUM_JOINTS)]);
-        let features = |file, n| -> Result<Vec<FeatureVector>> {
-            let a = npy::read_shaped::<f64>(&dir.join(file), &[Some(n), Some(NUM_FEATURES)])?;
-            Ok(a.data
-                .chunks_exact(NUM_FEATURES)
-                .map(|c| std::array::from_fn(|k| c[k]))
-                .collect())
-        };
-        let set = |record: &SetRecord, s, j, f, n| -> Result<TrajectorySet> {
-            Ok(TrajectorySet {
-                configs: record.object_configs.clone(),
-                pairs: record.pairs.clone(),
-                states: states(s, n)?,
-                joints: joints(j, n)?,
-                features: features(f, n)?,
-                stats: record.statistics,
-            })
-        };
-        let train = set(
+        let train = read_set(
+            dir,
             &manifest.train,
-            TRAIN_STATES,
-            TRAIN_JOINTS,
-            TRAIN_FEATURES,
-            n_train,
+            [TRAIN_STATES, TRAIN_JOINTS, TRAIN_FEATURES],
         )?;
-        let test = set(
+        let test = read_set(
+            dir,
             &manifest.test,
-            TEST_STATES,
-            TEST_JOINTS,
-            TEST_FEATURES,
-            n_test,
+            [TEST_STATES, TEST_JOINTS, TEST_FEATURES],
         )?;
         let preferences = manifest
             .demo_preferences
@@ -856,6 +848,27 @@ impl Dataset {
         };
         Ok((dataset, manifest))
     }
+}
+
+/// The trajectory set of `record` from its `[states, joints, features]` files in `dir`, each
+/// array checked to have the record's trajectory count and the layout's shape.
+fn read_set(dir: &Path, record: &SetRecord, [s, j, f]: [&str; 3]) -> Result<TrajectorySet> {
+    let (n, t) = (Some(record.trajectories), Some(WAYPOINTS));
+    let states = npy::read_shaped::<f32>(&dir.join(s), &[n, t, Some(StateLayout::DIM)])?;
+    let joints = npy::read_shaped::<f32>(&dir.join(j), &[n, t, Some(NUM_JOINTS)])?;
+    let features = npy::read_shaped::<f64>(&dir.join(f), &[n, Some(NUM_FEATURES)])?;
+    Ok(TrajectorySet {
+        configs: record.object_configs.clone(),
+        pairs: record.pairs.clone(),
+        states,
+        joints,
+        features: features
+            .data
+            .chunks_exact(NUM_FEATURES)
+            .map(|c| std::array::from_fn(|k| c[k]))
+            .collect(),
+        stats: record.statistics,
+    })
 }
 
 /// Reads and checks the manifest of a dataset directory.

@@ -260,16 +260,12 @@ fn read_states(path: &Path) -> Result<NdArray<f32>> {
 /// How far the rotation part of a state may be from orthonormal.
 pub const ROTATION_TOLERANCE: f64 = 1e-3;
 
-/// A `states19` directory: `states.npy` (N, 21, 19, f4 or f8) in this project's state layout,
-/// optional `joints.npy` (N, 21, 7; zeros when absent, which only the geometric disambiguator's
-/// reference paths need) and `description.json` (`train`, `test_pairs`, `demos`,
-/// `table_height`). Errors name the file, trajectory, waypoint and field.
-pub fn from_states19(dir: &Path) -> Result<Dataset> {
-    let states_path = dir.join("states.npy");
-    let states = read_states(&states_path)?;
-    let n = states.shape[0];
+/// `states.npy` of a `states19` directory: finite, each rotation orthonormal (errors name the
+/// trajectory, waypoint and field).
+fn read_checked_states(states_path: &Path) -> Result<NdArray<f32>> {
+    let states = read_states(states_path)?;
     let bad_npy = |message: String| SimError::Npy {
-        path: states_path.clone(),
+        path: states_path.to_path_buf(),
         message,
     };
     for (k, row) in states.data.chunks_exact(StateLayout::DIM).enumerate() {
@@ -294,9 +290,13 @@ pub fn from_states19(dir: &Path) -> Result<Dataset> {
             }
         }
     }
-    let joints_path = dir.join("joints.npy");
+    Ok(states)
+}
+
+/// `joints.npy` of a `states19` directory for `n` trajectories (zeros when absent), finite.
+fn read_checked_joints(joints_path: &Path, n: usize) -> Result<NdArray<f32>> {
     let joints = if joints_path.exists() {
-        npy::read_shaped::<f32>(&joints_path, &[Some(n), Some(WAYPOINTS), Some(NUM_JOINTS)])?
+        npy::read_shaped::<f32>(joints_path, &[Some(n), Some(WAYPOINTS), Some(NUM_JOINTS)])?
     } else {
         NdArray {
             shape: vec![n, WAYPOINTS, NUM_JOINTS],
@@ -305,7 +305,7 @@ pub fn from_states19(dir: &Path) -> Result<Dataset> {
     };
     if let Some(k) = joints.data.iter().position(|v| !v.is_finite()) {
         return Err(SimError::Npy {
-            path: joints_path,
+            path: joints_path.to_path_buf(),
             message: format!(
                 "trajectory {}, waypoint {}: joint {} is {}",
                 k / (WAYPOINTS * NUM_JOINTS),
@@ -315,14 +315,22 @@ pub fn from_states19(dir: &Path) -> Result<Dataset> {
             ),
         });
     }
-    let desc_path = dir.join("description.json");
-    let text = std::fs::read_to_string(&desc_path).map_err(|e| SimError::io(&desc_path, e))?;
+    Ok(joints)
+}
+
+/// `description.json` of a `states19` directory of `n` trajectories, every index checked, and
+/// its demonstrations by preference.
+fn read_description(
+    desc_path: &Path,
+    n: usize,
+) -> Result<(Description, BTreeMap<Preference, Vec<usize>>)> {
+    let text = std::fs::read_to_string(desc_path).map_err(|e| SimError::io(desc_path, e))?;
     let desc: Description = serde_json::from_str(&text).map_err(|e| SimError::Json {
-        path: desc_path.clone(),
+        path: desc_path.to_path_buf(),
         message: e.to_string(),
     })?;
     let bad = |message: String| SimError::Json {
-        path: desc_path.clone(),
+        path: desc_path.to_path_buf(),
         message,
     };
     if !desc.table_height.is_finite() {
@@ -364,6 +372,18 @@ pub fn from_states19(dir: &Path) -> Result<Dataset> {
         }
         demos.insert(p, list.clone());
     }
+    Ok((desc, demos))
+}
+
+/// A `states19` directory: `states.npy` (N, 21, 19, f4 or f8) in this project's state layout,
+/// optional `joints.npy` (N, 21, 7; zeros when absent, which only the geometric disambiguator's
+/// reference paths need) and `description.json` (`train`, `test_pairs`, `demos`,
+/// `table_height`). Errors name the file, trajectory, waypoint and field.
+pub fn from_states19(dir: &Path) -> Result<Dataset> {
+    let states = read_checked_states(&dir.join("states.npy"))?;
+    let n = states.shape[0];
+    let joints = read_checked_joints(&dir.join("joints.npy"), n)?;
+    let (desc, demos) = read_description(&dir.join("description.json"), n)?;
     let params = FeatureParams {
         table_height: desc.table_height,
         human: HumanFeature::Scene,

@@ -7,8 +7,8 @@
 
 use crate::error::{Result, SimError};
 use rapier3d::dynamics::{
-    GenericJointBuilder, JointAxesMask, JointAxis, Multibody, MultibodyJointSet, RigidBodyBuilder,
-    RigidBodyHandle, RigidBodySet,
+    GenericJointBuilder, JointAxesMask, JointAxis, Multibody, MultibodyJointHandle,
+    MultibodyJointSet, RigidBodyBuilder, RigidBodyHandle, RigidBodySet,
 };
 use rapier3d::geometry::ColliderSet;
 use rapier3d::math::{Jacobian, Pose, Vector};
@@ -169,6 +169,180 @@ fn link_shape(geometry: &urdf_rs::Geometry) -> Option<SharedShape> {
     }
 }
 
+/// The serial chain of a URDF from its root to the hand: its joints and links, root first. An
+/// error names a missing joint or link, a cycle, or a chain that does not move exactly the
+/// Panda's seven joints in order.
+fn serial_chain<'r>(
+    robot: &'r urdf_rs::Robot,
+    links: &HashMap<&str, &urdf_rs::Link>,
+    model_err: &dyn Fn(String) -> SimError,
+) -> Result<(Vec<&'r urdf_rs::Joint>, Vec<&'r str>)> {
+    // Walk from the hand up to the root: a serial chain.
+    let joint_of_child: HashMap<&str, &'r urdf_rs::Joint> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j))
+        .collect();
+    for name in JOINT_NAMES {
+        if !robot.joints.iter().any(|j| j.name == name) {
+            return Err(model_err(format!("joint `{name}` is missing")));
+        }
+    }
+    if !links.contains_key(HAND_LINK) {
+        return Err(model_err(format!("link `{HAND_LINK}` is missing")));
+    }
+    let mut chain_joints: Vec<&urdf_rs::Joint> = Vec::new();
+    let mut current: &'r str = HAND_LINK;
+    while let Some(joint) = joint_of_child.get(current) {
+        chain_joints.push(joint);
+        current = joint.parent.link.as_str();
+        if chain_joints.len() > robot.joints.len() {
+            return Err(model_err("the joints form a cycle".into()));
+        }
+    }
+    chain_joints.reverse();
+    let root_name = current;
+    let mut chain_links = vec![root_name];
+    chain_links.extend(chain_joints.iter().map(|j| j.child.link.as_str()));
+
+    let actuated: Vec<&str> = chain_joints
+        .iter()
+        .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed))
+        .map(|j| j.name.as_str())
+        .collect();
+    if actuated != JOINT_NAMES {
+        return Err(model_err(format!(
+            "the chain from `{root_name}` to `{HAND_LINK}` must move exactly the joints {JOINT_NAMES:?} in order, found {actuated:?}"
+        )));
+    }
+    Ok((chain_joints, chain_links))
+}
+
+/// A rigid body per link of the chain with its URDF inertia (the root fixed at the base
+/// position), and their handles, root first.
+fn link_bodies(
+    links: &HashMap<&str, &urdf_rs::Link>,
+    chain_links: &[&str],
+    model_err: &dyn Fn(String) -> SimError,
+) -> Result<(RigidBodySet, Vec<RigidBodyHandle>)> {
+    let mut bodies = RigidBodySet::new();
+    let colliders = ColliderSet::new();
+    let mut handles: Vec<RigidBodyHandle> = Vec::new();
+    let base = Pose::from_translation(Vector::from_array(BASE_POSITION));
+    for (i, name) in chain_links.iter().enumerate() {
+        let link = links
+            .get(name)
+            .ok_or_else(|| model_err(format!("link `{name}` is referenced but not defined")))?;
+        let inertial = &link.inertial;
+        let com = urdf_pose(&inertial.origin).translation;
+        let mass = (inertial.mass.value).max(1e-3);
+        let inertia = Vector::new(
+            (inertial.inertia.ixx).max(1e-6),
+            (inertial.inertia.iyy).max(1e-6),
+            (inertial.inertia.izz).max(1e-6),
+        );
+        let mprops = MassProperties::new(com, mass, inertia);
+        let builder = if i == 0 {
+            RigidBodyBuilder::fixed().pose(base)
+        } else {
+            RigidBodyBuilder::dynamic()
+        };
+        let handle = bodies.insert(builder.additional_mass_properties(mprops).build());
+        bodies[handle].recompute_mass_properties_from_colliders(&colliders);
+        handles.push(handle);
+    }
+    Ok((bodies, handles))
+}
+
+/// The multibody of the chain's joints between the link bodies `handles`: its joint set, the
+/// last joint's handle and the revolute joints' limits. An error names a joint with a zero
+/// axis, bad limits or an unsupported type.
+fn chain_multibody(
+    chain_joints: &[&urdf_rs::Joint],
+    handles: &[RigidBodyHandle],
+    model_err: &dyn Fn(String) -> SimError,
+) -> Result<(MultibodyJointSet, MultibodyJointHandle, JointLimits)> {
+    let mut lower = [0.0f64; NUM_JOINTS];
+    let mut upper = [0.0f64; NUM_JOINTS];
+    let mut multibody_joints = MultibodyJointSet::new();
+    let mut last_handle = None;
+    let mut actuated_index = 0;
+    for (i, joint) in chain_joints.iter().enumerate() {
+        let origin = urdf_pose(&joint.origin);
+        let data = match joint.joint_type {
+            urdf_rs::JointType::Fixed => GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+                .local_frame1(origin)
+                .build(),
+            urdf_rs::JointType::Revolute => {
+                let [ax, ay, az] = joint.axis.xyz.0;
+                let axis = Vector::new(ax, ay, az);
+                if axis.length().is_nan() || axis.length() <= 0.5 {
+                    return Err(model_err(format!("joint `{}` has a zero axis", joint.name)));
+                }
+                let lo = joint.limit.lower;
+                let hi = joint.limit.upper;
+                if lo.is_nan() || hi.is_nan() || lo >= hi {
+                    return Err(model_err(format!(
+                        "joint `{}` has limits lower={lo} >= upper={hi}",
+                        joint.name
+                    )));
+                }
+                lower[actuated_index] = lo;
+                upper[actuated_index] = hi;
+                actuated_index += 1;
+                // rapier's revolute multibody joint turns about the joint frame's x axis:
+                // align that x axis with the URDF axis on both sides.
+                let align = Rot3::from_rotation_arc(Vector::X, axis.normalize());
+                GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                    .local_frame1(origin * Pose::from_rotation(align))
+                    .local_frame2(Pose::from_rotation(align))
+                    .limits(JointAxis::AngX, [lo, hi])
+                    .build()
+            }
+            _ => {
+                return Err(model_err(format!(
+                    "joint `{}` has type {:?}; only revolute and fixed joints are supported",
+                    joint.name, joint.joint_type
+                )));
+            }
+        };
+        last_handle = multibody_joints.insert(handles[i], handles[i + 1], data, false);
+        if last_handle.is_none() {
+            return Err(model_err(format!(
+                "joint `{}` could not be added to the multibody",
+                joint.name
+            )));
+        }
+    }
+    let last_handle = last_handle.ok_or_else(|| model_err("the chain has no joint".into()))?;
+    Ok((multibody_joints, last_handle, JointLimits { lower, upper }))
+}
+
+/// The collision primitives of the chain's links, in link order (meshes are an error).
+fn collision_shapes(
+    links: &HashMap<&str, &urdf_rs::Link>,
+    chain_links: &[&str],
+    model_err: &dyn Fn(String) -> SimError,
+) -> Result<Vec<LinkShape>> {
+    let mut shapes = Vec::new();
+    for (i, name) in chain_links.iter().enumerate() {
+        for (k, col) in links[name].collision.iter().enumerate() {
+            let shape = link_shape(&col.geometry).ok_or_else(|| {
+                model_err(format!(
+                    "link `{name}` collision {k}: meshes are not supported, use primitives"
+                ))
+            })?;
+            shapes.push(LinkShape {
+                link: i,
+                name: col.name.clone().unwrap_or_else(|| name.to_string()),
+                shape,
+                local_pose: urdf_pose(&col.origin),
+            });
+        }
+    }
+    Ok(shapes)
+}
+
 impl PandaModel {
     /// Builds the model from the project's built-in Panda URDF.
     pub fn new() -> Result<Self> {
@@ -181,7 +355,9 @@ impl PandaModel {
         Self::from_urdf_str(&text, &path.display().to_string())
     }
 
-    /// Builds the model from URDF text; `source_name` names it in errors.
+    /// Builds the model from URDF text; `source_name` names it in errors: the serial chain from
+    /// the root to the hand, a rigid body per link, the multibody of its joints, the links'
+    /// collision primitives and the reachability bound.
     pub fn from_urdf_str(text: &str, source_name: &str) -> Result<Self> {
         let model_err = |message: String| SimError::UrdfModel {
             source_name: source_name.to_string(),
@@ -191,130 +367,12 @@ impl PandaModel {
             source_name: source_name.to_string(),
             message: e.to_string(),
         })?;
-
-        // Walk from the hand up to the root: a serial chain.
         let links: HashMap<&str, &urdf_rs::Link> =
             robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
-        let joint_of_child: HashMap<&str, &urdf_rs::Joint> = robot
-            .joints
-            .iter()
-            .map(|j| (j.child.link.as_str(), j))
-            .collect();
-        for name in JOINT_NAMES {
-            if !robot.joints.iter().any(|j| j.name == name) {
-                return Err(model_err(format!("joint `{name}` is missing")));
-            }
-        }
-        if !links.contains_key(HAND_LINK) {
-            return Err(model_err(format!("link `{HAND_LINK}` is missing")));
-        }
-        let mut chain_joints: Vec<&urdf_rs::Joint> = Vec::new();
-        let mut current = HAND_LINK;
-        while let Some(joint) = joint_of_child.get(current) {
-            chain_joints.push(joint);
-            current = joint.parent.link.as_str();
-            if chain_joints.len() > robot.joints.len() {
-                return Err(model_err("the joints form a cycle".into()));
-            }
-        }
-        chain_joints.reverse();
-        let root_name = current;
-        let mut chain_links = vec![root_name];
-        chain_links.extend(chain_joints.iter().map(|j| j.child.link.as_str()));
-
-        let actuated: Vec<&str> = chain_joints
-            .iter()
-            .filter(|j| !matches!(j.joint_type, urdf_rs::JointType::Fixed))
-            .map(|j| j.name.as_str())
-            .collect();
-        if actuated != JOINT_NAMES {
-            return Err(model_err(format!(
-                "the chain from `{root_name}` to `{HAND_LINK}` must move exactly the joints {JOINT_NAMES:?} in order, found {actuated:?}"
-            )));
-        }
-
-        let mut lower = [0.0f64; NUM_JOINTS];
-        let mut upper = [0.0f64; NUM_JOINTS];
-        let mut bodies = RigidBodySet::new();
-        let colliders = ColliderSet::new();
-        let mut handles: Vec<RigidBodyHandle> = Vec::new();
-        let base = Pose::from_translation(Vector::from_array(BASE_POSITION));
-        for (i, name) in chain_links.iter().enumerate() {
-            let link = links
-                .get(name)
-                .ok_or_else(|| model_err(format!("link `{name}` is referenced but not defined")))?;
-            let inertial = &link.inertial;
-            let com = urdf_pose(&inertial.origin).translation;
-            let mass = (inertial.mass.value).max(1e-3);
-            let inertia = Vector::new(
-                (inertial.inertia.ixx).max(1e-6),
-                (inertial.inertia.iyy).max(1e-6),
-                (inertial.inertia.izz).max(1e-6),
-            );
-            let mprops = MassProperties::new(com, mass, inertia);
-            let builder = if i == 0 {
-                RigidBodyBuilder::fixed().pose(base)
-            } else {
-                RigidBodyBuilder::dynamic()
-            };
-            let handle = bodies.insert(builder.additional_mass_properties(mprops).build());
-            bodies[handle].recompute_mass_properties_from_colliders(&colliders);
-            handles.push(handle);
-        }
-
-        let mut multibody_joints = MultibodyJointSet::new();
-        let mut last_handle = None;
-        let mut actuated_index = 0;
-        for (i, joint) in chain_joints.iter().enumerate() {
-            let origin = urdf_pose(&joint.origin);
-            let data = match joint.joint_type {
-                urdf_rs::JointType::Fixed => {
-                    GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
-                        .local_frame1(origin)
-                        .build()
-                }
-                urdf_rs::JointType::Revolute => {
-                    let [ax, ay, az] = joint.axis.xyz.0;
-                    let axis = Vector::new(ax, ay, az);
-                    if axis.length().is_nan() || axis.length() <= 0.5 {
-                        return Err(model_err(format!("joint `{}` has a zero axis", joint.name)));
-                    }
-                    let lo = joint.limit.lower;
-                    let hi = joint.limit.upper;
-                    if lo.is_nan() || hi.is_nan() || lo >= hi {
-                        return Err(model_err(format!(
-                            "joint `{}` has limits lower={lo} >= upper={hi}",
-                            joint.name
-                        )));
-                    }
-                    lower[actuated_index] = lo;
-                    upper[actuated_index] = hi;
-                    actuated_index += 1;
-                    // rapier's revolute multibody joint turns about the joint frame's x axis:
-                    // align that x axis with the URDF axis on both sides.
-                    let align = Rot3::from_rotation_arc(Vector::X, axis.normalize());
-                    GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
-                        .local_frame1(origin * Pose::from_rotation(align))
-                        .local_frame2(Pose::from_rotation(align))
-                        .limits(JointAxis::AngX, [lo, hi])
-                        .build()
-                }
-                _ => {
-                    return Err(model_err(format!(
-                        "joint `{}` has type {:?}; only revolute and fixed joints are supported",
-                        joint.name, joint.joint_type
-                    )));
-                }
-            };
-            last_handle = multibody_joints.insert(handles[i], handles[i + 1], data, false);
-            if last_handle.is_none() {
-                return Err(model_err(format!(
-                    "joint `{}` could not be added to the multibody",
-                    joint.name
-                )));
-            }
-        }
-        let last_handle = last_handle.ok_or_else(|| model_err("the chain has no joint".into()))?;
+        let (chain_joints, chain_links) = serial_chain(&robot, &links, &model_err)?;
+        let (bodies, handles) = link_bodies(&links, &chain_links, &model_err)?;
+        let (multibody_joints, last_handle, limits) =
+            chain_multibody(&chain_joints, &handles, &model_err)?;
         let (multibody, hand_id) = multibody_joints
             .get(last_handle)
             .ok_or_else(|| model_err("multibody not found after construction".into()))?;
@@ -331,23 +389,7 @@ impl PandaModel {
                     .ok_or_else(|| model_err("a link is not part of the multibody".into()))
             })
             .collect::<Result<_>>()?;
-
-        let mut shapes = Vec::new();
-        for (i, name) in chain_links.iter().enumerate() {
-            for (k, col) in links[name].collision.iter().enumerate() {
-                let shape = link_shape(&col.geometry).ok_or_else(|| {
-                    model_err(format!(
-                        "link `{name}` collision {k}: meshes are not supported, use primitives"
-                    ))
-                })?;
-                shapes.push(LinkShape {
-                    link: i,
-                    name: col.name.clone().unwrap_or_else(|| name.to_string()),
-                    shape,
-                    local_pose: urdf_pose(&col.origin),
-                });
-            }
-        }
+        let shapes = collision_shapes(&links, &chain_links, &model_err)?;
 
         let eef_local = urdf_pose(&links[HAND_LINK].inertial.origin).translation;
         let mut model = PandaModel {
@@ -356,7 +398,7 @@ impl PandaModel {
             hand_branch,
             link_ids,
             link_names: chain_links.iter().map(|s| s.to_string()).collect(),
-            limits: JointLimits { lower, upper },
+            limits,
             shapes,
             eef_local,
             reach: ReachBound {
@@ -365,9 +407,15 @@ impl PandaModel {
                 link7_in_hand: Vector::ZERO,
             },
         };
+        model.reach = model.reach_bound(&model_err)?;
+        Ok(model)
+    }
+
+    /// The reachability bound of the arm at its zero configuration: the shoulder (link 2), the
+    /// sum of the upper-arm, forearm and wrist lengths, and link 7 in the hand frame.
+    fn reach_bound(&self, model_err: &dyn Fn(String) -> SimError) -> Result<ReachBound> {
         let index = |name: &str| {
-            model
-                .link_names
+            self.link_names
                 .iter()
                 .position(|n| n == name)
                 .ok_or_else(|| model_err(format!("link `{name}` is missing")))
@@ -379,15 +427,14 @@ impl PandaModel {
             index("panda_link6")?,
             index("panda_link7")?,
         );
-        let zero = model.link_poses(&[0.0; NUM_JOINTS]);
+        let zero = self.link_poses(&[0.0; NUM_JOINTS]);
         let p = |i: usize| zero[i].translation;
-        let hand = model.hand_pose(&[0.0; NUM_JOINTS]);
-        model.reach = ReachBound {
+        let hand = self.hand_pose(&[0.0; NUM_JOINTS]);
+        Ok(ReachBound {
             shoulder: p(l2),
             radius: (p(l4) - p(l2)).length() + (p(l5) - p(l4)).length() + (p(l7) - p(l6)).length(),
             link7_in_hand: hand.quaternion.inverse() * (p(l7) - hand.frame_origin),
-        };
-        Ok(model)
+        })
     }
 
     /// The reachability bound of this arm.

@@ -7,7 +7,7 @@
 
 use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{mean, std_dev, t_quantile};
-use crate::records::results::{RunResult, load_results};
+use crate::records::{RunResult, load_results};
 use anyhow::{Context, Result, bail};
 use mirl_learn::phase::TrainingPhase;
 use serde::Deserialize;
@@ -330,7 +330,7 @@ pub fn markdown(comparisons: &[Comparison], source: &str) -> String {
         let _ = write!(
             md,
             "## {}\n\n| epoch | quantity | this learner | reference | learner minus reference | TOST | spread (MAD difference) |\n|---|---|---|---|---|---|---|\n",
-            crate::records::labels::paper_name(preset)
+            crate::records::paper_name(preset)
         );
         for c in comparisons.iter().filter(|c| c.method == preset) {
             let sample = |s: &Sample| {

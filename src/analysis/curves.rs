@@ -5,8 +5,8 @@
 //! moved after the epochs other grids stop at ([`Convergence`], a section of `summary.md`).
 
 use crate::analysis::stats::{self, COVERAGE};
-use crate::records::labels::{DisplayNames, lambda_value, method_rank};
-use crate::records::results::RunResult;
+use crate::records::RunResult;
+use crate::records::{DisplayNames, lambda_value, method_rank};
 use anyhow::Result;
 use mirl_learn::phase::TrainingPhase;
 use polars::prelude::*;

@@ -13,8 +13,8 @@
 //! with t intervals.
 
 use crate::analysis::stats::{mean, std_err, t_interval, t_quantile};
-use crate::records::labels::{DisplayNames, label, lambda_value, method_rank, phase_description};
-use crate::records::results::RunResult;
+use crate::records::RunResult;
+use crate::records::{DisplayNames, label, lambda_value, method_rank, phase_description};
 use mirl_learn::method::{MaskOrigin, Preset};
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
@@ -26,10 +26,11 @@ use crate::analysis::stats::COVERAGE;
 /// Fewest demonstration counts a curve needs for sample efficiency to be computed.
 pub const MIN_COUNTS: usize = 3;
 
-/// One method's win rate against demonstrations in one phase: `win[s][k]` is seed `seeds[s]` at
-/// `demos[k]` (ascending).
+/// One method's win rate against demonstrations in one phase, a demonstration curve (the
+/// learning curves, win rate against epochs, are `analysis::curves`): `win[s][k]` is seed
+/// `seeds[s]` at `demos[k]` (ascending).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Curve {
+pub struct DemoCurve {
     /// The method's identity label (as the CI gate names it).
     pub label: String,
     /// Its name in figures and tables (the paper's).
@@ -48,7 +49,7 @@ pub struct Curve {
     pub win: Vec<Vec<f64>>,
 }
 
-impl Curve {
+impl DemoCurve {
     fn seed_row(&self, seed: u64) -> Option<&[f64]> {
         self.seeds
             .iter()
@@ -60,7 +61,7 @@ impl Curve {
 /// The curves of `results` (runs without mask noise), one per label and phase, measured on a
 /// common set of seeds at [`MIN_COUNTS`] or more demonstration counts, or at [`TARGET_DEMOS`]
 /// (a target is read there only; baselines and areas need [`MIN_COUNTS`]).
-pub fn curves(results: &[RunResult]) -> Vec<Curve> {
+pub fn demo_curves(results: &[RunResult]) -> Vec<DemoCurve> {
     // (phase, label) -> (method, instructions, demos -> seed -> win rate)
     type Points = BTreeMap<u64, BTreeMap<u64, f64>>;
     let mut points: BTreeMap<(EvalPhase, String), (String, String, String, Points)> =
@@ -115,7 +116,7 @@ pub fn curves(results: &[RunResult]) -> Vec<Curve> {
             .iter()
             .map(|s| demos.iter().map(|d| by_demos[d][s]).collect())
             .collect();
-        out.push(Curve {
+        out.push(DemoCurve {
             label,
             name,
             method,
@@ -352,17 +353,17 @@ pub struct SampleEfficiency {
 }
 
 /// The registered method of a curve.
-fn preset(c: &Curve) -> Option<&'static Preset> {
+fn preset(c: &DemoCurve) -> Option<&'static Preset> {
     Preset::named(&c.method)
 }
 
 /// Targets are the implicit-mask methods (Masked IRL) with a measurement at [`TARGET_DEMOS`].
-fn is_target(c: &Curve) -> bool {
+fn is_target(c: &DemoCurve) -> bool {
     preset(c).is_some_and(|p| p.has_lambda()) && c.demos.contains(&TARGET_DEMOS)
 }
 
 /// Seeds two curves share.
-fn common_seeds(a: &Curve, b: &Curve) -> Vec<u64> {
+fn common_seeds(a: &DemoCurve, b: &DemoCurve) -> Vec<u64> {
     a.seeds
         .iter()
         .copied()
@@ -373,7 +374,7 @@ fn common_seeds(a: &Curve, b: &Curve) -> Vec<u64> {
 /// Data factors of every other curve against each Masked IRL curve of the same phase and
 /// instructions, and areas of every curve (compared with the Masked IRL curve of the same mask
 /// source, oracle or LLM; LC-RL with the oracle one).
-pub fn sample_efficiency(curves: &[Curve]) -> SampleEfficiency {
+pub fn sample_efficiency(curves: &[DemoCurve]) -> SampleEfficiency {
     let mut out = SampleEfficiency::default();
     for target in curves.iter().filter(|c| is_target(c)) {
         let k5 = target
@@ -818,8 +819,8 @@ mod tests {
         );
     }
 
-    fn curve(method: &str, phase: EvalPhase, demos: &[u64], win: Vec<Vec<f64>>) -> Curve {
-        Curve {
+    fn curve(method: &str, phase: EvalPhase, demos: &[u64], win: Vec<Vec<f64>>) -> DemoCurve {
+        DemoCurve {
             label: method.into(),
             name: method.into(),
             method: method.into(),

@@ -6,8 +6,8 @@
 use crate::analysis::curves::MeanCurve;
 use crate::analysis::inspect::register_fonts;
 use crate::analysis::reliability::{MethodRuns, profile};
-use crate::records::labels::{DisplayNames, method_rank, phase_description};
-use crate::records::results::{SummaryRow, display_names};
+use crate::records::{DisplayNames, method_rank, phase_description};
+use crate::records::{SummaryRow, display_names};
 use anyhow::{Context, Result};
 use mirl_learn::method::Preset;
 use mirl_learn::phase::{EvalPhase, TrainingPhase};
@@ -1104,7 +1104,7 @@ pub fn profiles(groups: &[MethodRuns], dir: &Path) -> Result<()> {
     })
 }
 
-pub use crate::records::labels::FIG3_DEMOS;
+pub use crate::records::FIG3_DEMOS;
 
 /// The paper's Fig. 3 and the demonstration curves, of runs with clear instructions and
 /// uncorrupted masks (ambiguity and mask noise have their own figures):

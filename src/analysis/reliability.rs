@@ -11,13 +11,13 @@
 //!   is at least each threshold; its mean over seeds with a 90% t interval.
 //!
 //! Both are read from runs with clear instructions and uncorrupted masks at one demonstration
-//! count per method (the Fig. 3 count, [`crate::records::labels::FIG3_DEMOS`], or the largest below it),
+//! count per method (the Fig. 3 count, [`crate::records::FIG3_DEMOS`], or the largest below it),
 //! and written as `tables/profiles.{csv,parquet}`, `tables/improvement.{csv,parquet}`, a section
 //! of `summary.md` and `figures/profiles-demos<D>.{png,svg}`.
 
 use crate::analysis::stats::t_interval;
-use crate::records::labels::{DisplayNames, lambda_value, method_rank, phase_description};
-use crate::records::results::RunResult;
+use crate::records::RunResult;
+use crate::records::{DisplayNames, lambda_value, method_rank, phase_description};
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::method::Preset;
@@ -112,7 +112,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
             let pick = c
                 .iter()
                 .rev()
-                .find(|d| **d <= crate::records::labels::FIG3_DEMOS)
+                .find(|d| **d <= crate::records::FIG3_DEMOS)
                 .or(c.first())
                 .copied()
                 .expect("a count");

@@ -3,10 +3,8 @@
 
 use crate::analysis::efficiency::{self, SampleEfficiency};
 use crate::analysis::figures;
-use crate::records::labels::{lambda_value, method_rank, phase_description};
-use crate::records::results::{
-    PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json,
-};
+use crate::records::{PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json};
+use crate::records::{lambda_value, method_rank, phase_description};
 use anyhow::{Context, Result};
 use mirl_learn::phase::EvalPhase;
 use mirl_sim::preferences::Density;
@@ -474,10 +472,7 @@ pub struct ReportOutcome {
 /// A directory of several worlds: each world's report, then the orderings across them
 /// (`analysis::worlds`). The outcome sums the worlds' runs and missing runs; its rows and
 /// efficiency are empty (each world's are in its own directory).
-fn report_worlds(
-    results: &Path,
-    worlds: &crate::records::results::Worlds,
-) -> Result<ReportOutcome> {
+fn report_worlds(results: &Path, worlds: &crate::records::Worlds) -> Result<ReportOutcome> {
     let mut outcome = ReportOutcome {
         runs: 0,
         missing: Vec::new(),
@@ -529,7 +524,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
     if !results.is_dir() {
         anyhow::bail!("{} is not a results directory", results.display());
     }
-    if let Some(worlds) = crate::records::results::Worlds::read(results)? {
+    if let Some(worlds) = crate::records::Worlds::read(results)? {
         return report_worlds(results, &worlds);
     }
     let (runs, unreadable) = load_results(results)?;
@@ -562,7 +557,7 @@ pub fn report(results: &Path) -> Result<ReportOutcome> {
         write_frame(&mut improvement, &tables.join("improvement"))?;
     }
     let rows = summary_rows(&summary)?;
-    let sample_efficiency = efficiency::sample_efficiency(&efficiency::curves(&runs));
+    let sample_efficiency = efficiency::sample_efficiency(&efficiency::demo_curves(&runs));
     let md = markdown(
         &rows,
         &planned,

@@ -6,8 +6,8 @@
 
 use crate::analysis::claims::{LongTable, Ordering, Verdict, ordering, per_seed_win_rate};
 use crate::analysis::stats::mean;
-use crate::records::labels::{DENSITIES, FIG3_PHASES, paper_name, phase_description};
-use crate::records::results::Worlds;
+use crate::records::Worlds;
+use crate::records::{DENSITIES, FIG3_PHASES, paper_name, phase_description};
 use anyhow::{Result, bail};
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;

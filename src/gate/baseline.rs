@@ -3,7 +3,7 @@
 
 use super::rules::GateRule;
 use crate::analysis::stats;
-use crate::records::results::RunResult;
+use crate::records::RunResult;
 use anyhow::{Context, Result, bail};
 use mirl_learn::method::Preset;
 use mirl_learn::phase::EvalPhase;
@@ -102,7 +102,7 @@ pub struct Provenance {
 
 /// SHA-256 of a run's evaluation reports: equal digests mean bit-for-bit equal numbers.
 pub fn run_digest(r: &RunResult) -> String {
-    crate::records::results::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
+    mirl_sim::dataset::sha256_hex(&serde_json::to_vec(&r.reports).expect("reports serialise"))
 }
 
 /// This machine kind: architecture, OS and CPU model.
@@ -343,7 +343,7 @@ pub(super) fn write_baseline(
             )?;
         }
     }
-    crate::records::results::write_json(&staged.join("baseline.json"), baseline)?;
+    crate::records::write_json(&staged.join("baseline.json"), baseline)?;
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
     if baseline_dir.exists() {
         std::fs::rename(baseline_dir, &old)

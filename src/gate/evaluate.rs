@@ -7,7 +7,7 @@ use super::report::{
 };
 use super::rules::{CriticalValues, drop_test};
 use crate::analysis::stats;
-use crate::records::results::{PlannedRun, RunResult};
+use crate::records::{PlannedRun, RunResult};
 use std::collections::BTreeMap;
 
 /// Runs the gate's tests on `results` against `baseline`; `planned` is the scenario's plan, whose

@@ -56,7 +56,7 @@ pub fn run(
 ) -> Result<()> {
     let parsed = Scenario::from_file(scenario)?;
     let name = parsed.name.clone();
-    let scenario_sha256 = crate::records::results::file_sha256(scenario)?;
+    let scenario_sha256 = crate::scenario::reference::file_sha256(scenario)?;
     let dir = match results {
         Some(dir) => dir,
         None => {
@@ -74,7 +74,7 @@ pub fn run(
                 }
             };
             let started = Instant::now();
-            let swept = crate::run::sweep::sweep(Some(scenario), &out)?;
+            let swept = crate::run::sweep(&parsed, &out)?;
             crate::analysis::report::report(&out)?;
             swept.check_failures()?;
             eprintln!(
@@ -84,8 +84,8 @@ pub fn run(
             out
         }
     };
-    let planned = crate::run::sweep::plan(&parsed, Some(scenario))?;
-    let (runs, unreadable) = crate::records::results::load_results(&dir)?;
+    let planned = crate::run::plan(&parsed)?;
+    let (runs, unreadable) = crate::records::load_results(&dir)?;
     if let Some((path, why)) = unreadable.first() {
         bail!(
             "{} result files in {} are unreadable, e.g. {}: {why}",

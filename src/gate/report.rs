@@ -3,7 +3,7 @@
 
 use super::baseline::OrderingClaim;
 use super::rules::GateRule;
-use crate::records::results::{PlannedRun, RunResult};
+use crate::records::{PlannedRun, RunResult};
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

@@ -2,10 +2,10 @@
 //! instructions from an LLM (live, or offline from the cache), from the release's recorded
 //! outputs and from the geometric disambiguator, scored against the oracle as in Table I.
 
-use crate::records::results::write_json;
-use crate::run::assemble::load_dataset;
-use crate::run::llm::{LlmOptions, LlmSetup};
-use crate::run::progress::Progress;
+use crate::records::write_json;
+use crate::run::Progress;
+use crate::run::load_dataset;
+use crate::run::{LlmOptions, LlmSetup};
 use crate::scenario::reference::{self, reference_dir};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::{
@@ -368,6 +368,12 @@ pub struct Table1 {
     pub skipped: Vec<String>,
 }
 
+/// Table I's rows from the release's recorded files in `dir` (each checked against its
+/// checksum): the masks' scores against the oracle per instruction set, their errors per feature
+/// and dimension, and the recorded disambiguations' accuracy.
+///
+/// Long: each recorded file read once and its sets built once, shared by the scores, the error
+/// attribution and the disambiguation rows.
 fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
     // Each of the release's files, checked against its checksum.
     let file = |relative: &str| -> Result<std::path::PathBuf> {
@@ -399,7 +405,7 @@ fn recorded_rows(dir: &Path, t: &mut Table1) -> Result<()> {
     let clear_all = of(&all);
     t.mask_errors
         .push(errors(src, "clear, all 242 preferences", &clear_all));
-    let split = file(crate::run::assemble::SIM_SPLIT)?;
+    let split = file(crate::run::SIM_SPLIT)?;
     let release = mirl_learn::protocol::PreferenceSplit::from_release_file(&split, 40)
         .with_context(|| format!("reading the release's split {}", split.display()))?;
     t.mask_errors.push(errors(

@@ -4,7 +4,7 @@
 //! helpers every writer of results uses. Sweeps, reports, figures, the gate and the language
 //! commands depend on this module; it depends on none of them.
 
-use crate::records::labels::{DisplayNames, label, method_label};
+use crate::records::{DisplayNames, label, method_label};
 use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
@@ -214,7 +214,7 @@ impl RunSpec {
     pub fn label(&self) -> String {
         label(
             &self.method,
-            self.lambda().map(crate::records::labels::lambda_value),
+            self.lambda().map(crate::records::lambda_value),
             self.mask_noise
                 .map(|n| (n.false_positive, n.false_negative)),
             self.corrected_masks(),
@@ -226,9 +226,7 @@ impl RunSpec {
     pub fn mask_source(&self) -> &'static str {
         match self.preset().origin {
             MaskOrigin::None => "none",
-            MaskOrigin::Llm if self.corrected_masks() => {
-                crate::records::labels::CORRECTED_LLM_MASKS
-            }
+            MaskOrigin::Llm if self.corrected_masks() => crate::records::CORRECTED_LLM_MASKS,
             MaskOrigin::Llm => "llm",
             MaskOrigin::Oracle if self.mask_noise.is_some() => "noisy_oracle",
             MaskOrigin::Oracle => "oracle",
@@ -298,10 +296,6 @@ impl RunResult {
         }
     }
 }
-
-pub use mirl_sim::dataset::sha256_hex;
-
-pub use crate::scenario::reference::file_sha256;
 
 /// Reads a result file; errors name the file.
 pub fn load_result(path: &Path) -> Result<RunResult> {
@@ -415,7 +409,7 @@ impl SummaryRow {
 
     /// True when the row's LLM masks carry corrections.
     pub fn corrected_masks(&self) -> bool {
-        self.mask_source == crate::records::labels::CORRECTED_LLM_MASKS
+        self.mask_source == crate::records::CORRECTED_LLM_MASKS
     }
 
     /// The registered method of the row, if its name is one.

@@ -3,18 +3,17 @@
 //! dataset directory, and the one run assembler, [`RunParts`], that `mirl train`, `mirl sweep`
 //! and `mirl run-task` build their learners with.
 
-use crate::records::results::{RunSpec, file_sha256};
+use crate::records::RunSpec;
+use crate::scenario::reference::file_sha256;
 use crate::scenario::reference::reference_file;
-use crate::scenario::{DisambiguatorChoice, EncoderChoice, Scenario, SplitChoice};
+use crate::scenario::{DisambiguatorChoice, EncoderChoice, Scenario, SplitChoice, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::GeometricSettings;
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
-use mirl_lang::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::instructions::{
     GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
 };
-use mirl_learn::masks::MaskSource;
-use mirl_learn::method::{GPT4O_CLEAR_MASKS, MaskUse, Method, Preset};
+use mirl_learn::method::{Method, MethodSettings, OracleNoise, Preset};
 use mirl_learn::protocol::Learner;
 use mirl_learn::protocol::PreferenceSplit;
 use mirl_sim::dataset::Dataset;
@@ -59,18 +58,9 @@ pub fn make_encoder(
     })
 }
 
-/// The embedding table stem of a scenario (relative to its file, or to the built-in scenarios).
-pub fn table_path(scenario: &Scenario, file: Option<&Path>) -> PathBuf {
-    let base = file
-        .and_then(|f| f.parent())
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
-    base.join(&scenario.training.embedding_table)
-}
-
-/// The preference split a scenario asks for.
-pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSplit> {
-    let t = &scenario.training;
+/// The preference split `training` asks for, for training seed `seed`.
+pub fn preference_split(training: &TrainingSection, seed: u64) -> Result<PreferenceSplit> {
+    let t = training;
     let seeded = || PreferenceSplit::seeded(t.train_preferences, t.test_preferences, seed);
     let keys = |keys: &[String]| -> Result<Vec<Preference>> {
         keys.iter()
@@ -98,114 +88,60 @@ pub fn preference_split(scenario: &Scenario, seed: u64) -> Result<PreferenceSpli
     })
 }
 
-/// The recorded LLM masks the `-llm` presets read: `explicit` if given, else the scenario's
-/// `training.llm_masks` (relative to the scenario file), else the release's GPT-4o masks under
-/// the reference data (checked against its checksum); `None` when none of these is available.
-pub fn llm_mask_file(
-    scenario: &Scenario,
-    scenario_file: Option<&Path>,
-    explicit: Option<&Path>,
-) -> Result<Option<PathBuf>> {
-    if let Some(p) = explicit {
-        return Ok(Some(p.to_path_buf()));
-    }
-    if let Some(rel) = &scenario.training.llm_masks {
-        let base = scenario_file
-            .and_then(|f| f.parent())
-            .map(Path::to_path_buf)
-            .unwrap_or_default();
-        return Ok(Some(base.join(rel)));
-    }
-    reference_file(GPT4O_CLEAR_MASKS)
-}
-
-/// A file of the scenario's `[training]` table: `configured` relative to the scenario file's
-/// directory, else `default` in the reference data (checked against its checksum); `None` when
-/// neither is available.
-pub fn training_file(
-    configured: Option<&str>,
-    scenario_file: Option<&Path>,
-    default: &str,
-) -> Result<Option<PathBuf>> {
-    match configured {
-        Some(rel) => Ok(Some(
-            scenario_file
-                .and_then(|f| f.parent())
-                .map(Path::to_path_buf)
-                .unwrap_or_default()
-                .join(rel),
-        )),
-        None => reference_file(default),
-    }
-}
-
-/// A method by preset name, with the scenario's masking-loss settings; `llm_masks` is the file
-/// the `-llm` presets read (see [`llm_mask_file`]).
-pub fn make_method(name: &str, scenario: &Scenario, llm_masks: Option<&Path>) -> Result<Method> {
-    let masks = llm_masks.map(Path::to_path_buf);
-    let t = &scenario.training;
-    let mut method = Method::preset(name, masks.as_deref(), t.lambda)?;
-    method.irl = t.irl;
-    method.irl_form = t.irl_form;
-    if let MaskUse::Implicit { form, repeats, .. } = &mut method.masks {
-        *form = t.mask_loss;
-        *repeats = t.mask_repeats;
-    }
-    // The scenario's corrections of LLM masks (the oracle needs none).
-    let llm = Preset::named(name).is_some_and(|p| p.reads_llm_masks());
-    if let MaskUse::Explicit { source } | MaskUse::Implicit { source, .. } = &mut method.masks
-        && llm
-        && !t.llm_mask_corrections.is_empty()
-    {
-        *source = MaskSource::Corrected {
-            base: Box::new(source.clone()),
-            corrections: t.llm_mask_corrections.clone(),
-        };
-    }
-    Ok(method)
+/// The method `name` trains with under `training` (its masking loss, L_IRL, LLM-mask
+/// corrections), reading the LLM masks `llm_masks` and corrupting the oracle's by `noise`.
+pub fn make_method(
+    name: &str,
+    training: &TrainingSection,
+    llm_masks: Option<&Path>,
+    noise: Option<OracleNoise>,
+) -> Result<Method> {
+    let reads_llm = Preset::named(name).is_some_and(Preset::reads_llm_masks);
+    Ok(Method::with_settings(
+        name,
+        &MethodSettings {
+            llm_masks: llm_masks.map(Path::to_path_buf),
+            lambda: training.lambda,
+            mask_loss: training.mask_loss,
+            mask_repeats: training.mask_repeats,
+            irl: training.irl,
+            irl_form: training.irl_form,
+            // The oracle needs no corrections.
+            llm_mask_corrections: if reads_llm {
+                training.llm_mask_corrections.clone()
+            } else {
+                Vec::new()
+            },
+            oracle_noise: noise,
+        },
+    )?)
 }
 
 /// The recorded files a run with `kind` instructions reads (for a method reading LLM masks if
 /// `llm`): their combined SHA-256, or why they are missing.
 pub(crate) fn instruction_files(
     scenario: &Scenario,
-    scenario_file: Option<&Path>,
     kind: InstructionKind,
     llm: bool,
 ) -> Result<(Option<String>, Option<String>)> {
     let t = &scenario.training;
+    let f = &scenario.files;
     let files: Vec<(&str, Option<PathBuf>)> = match kind {
         InstructionKind::Clear => vec![],
         InstructionKind::Ambiguous if llm => vec![(
             "LLM masks of ambiguous instructions",
-            training_file(
-                t.ambiguous_llm_masks.as_deref(),
-                scenario_file,
-                GPT4O_AMBIGUOUS_MASKS,
-            )?,
+            f.ambiguous_llm_masks.path()?,
         )],
         InstructionKind::Ambiguous => vec![],
         InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
-            DisambiguatorChoice::Recorded => vec![(
-                "recorded disambiguations",
-                training_file(
-                    t.disambiguations.as_deref(),
-                    scenario_file,
-                    LLM_PER_PREFERENCE,
-                )?,
-            )],
-            DisambiguatorChoice::Geometric => vec![],
-            DisambiguatorChoice::Llm => {
-                let section = scenario.llm.clone().unwrap_or_default();
-                let base = scenario_file
-                    .and_then(Path::parent)
-                    .map(Path::to_path_buf)
-                    .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
-                vec![(
-                    "disambiguation prompt",
-                    Some(base.join(&section.disambiguation_prompt)),
-                )]
+            DisambiguatorChoice::Recorded => {
+                vec![("recorded disambiguations", f.disambiguations.path()?)]
             }
+            DisambiguatorChoice::Geometric => vec![],
+            DisambiguatorChoice::Llm => vec![(
+                "disambiguation prompt",
+                Some(f.disambiguation_prompt.clone()),
+            )],
         },
     };
     let mut hasher = Sha256::new();
@@ -247,16 +183,12 @@ pub(crate) fn instruction_files(
 fn labelling<'a>(
     spec: &RunSpec,
     scenario: &Scenario,
-    scenario_file: Option<&Path>,
     dataset: &'a Dataset,
 ) -> Result<Labelling<'a>> {
     let t = &spec.training;
-    let (sha, missing) = instruction_files(
-        scenario,
-        scenario_file,
-        t.instructions,
-        spec.preset().reads_llm_masks(),
-    )?;
+    let f = &scenario.files;
+    let (sha, missing) =
+        instruction_files(scenario, t.instructions, spec.preset().reads_llm_masks())?;
     if let Some(why) = missing {
         bail!("{why}");
     }
@@ -266,27 +198,21 @@ fn labelling<'a>(
     Ok(match t.instructions {
         InstructionKind::Clear => Labelling::Clear,
         InstructionKind::Ambiguous => Labelling::Ambiguous {
-            llm_masks: training_file(
-                t.ambiguous_llm_masks.as_deref(),
-                scenario_file,
-                GPT4O_AMBIGUOUS_MASKS,
-            )?,
+            llm_masks: f.ambiguous_llm_masks.path()?,
         },
         InstructionKind::Disambiguated => match t.disambiguator.unwrap_or_default() {
             DisambiguatorChoice::Recorded => {
-                let path = training_file(
-                    t.disambiguations.as_deref(),
-                    scenario_file,
-                    LLM_PER_PREFERENCE,
-                )?
-                .context("no recorded disambiguations")?;
+                let path = f
+                    .disambiguations
+                    .path()?
+                    .context("no recorded disambiguations")?;
                 Labelling::Disambiguated(Box::new(RecordedDisambiguations::load(&path)?))
             }
             DisambiguatorChoice::Geometric => Labelling::Disambiguated(Box::new(
                 GeometricDisambiguator::new(dataset, GeometricSettings::default())?,
             )),
             DisambiguatorChoice::Llm => Labelling::Disambiguated(Box::new(
-                crate::run::llm::LlmDisambiguator::new(scenario_file, dataset)?,
+                crate::run::LlmDisambiguator::new(scenario, dataset)?,
             )),
         },
     })
@@ -311,57 +237,39 @@ pub struct RunParts<'a> {
 impl<'a> RunParts<'a> {
     /// Assembles the parts of `spec` on `dataset`, checking that the recorded files and the
     /// preference split are still the ones the run was planned with.
-    pub fn new(
-        spec: &RunSpec,
-        scenario: &Scenario,
-        scenario_file: Option<&Path>,
-        dataset: &'a Dataset,
-    ) -> Result<Self> {
-        let mut run_scenario = scenario.clone();
-        run_scenario.training = spec.training.clone();
+    pub fn new(spec: &RunSpec, scenario: &Scenario, dataset: &'a Dataset) -> Result<Self> {
         // Only a method that reads the recorded masks looks them up (and checks them).
-        let reads_llm = spec.preset().reads_llm_masks();
-        let masks = if reads_llm {
-            llm_mask_file(scenario, scenario_file, None)?
-        } else {
-            None
-        };
-        if reads_llm {
-            let path = masks.as_deref().context("no recorded LLM masks")?;
-            if Some(file_sha256(path)?) != spec.llm_masks_sha256 {
+        let masks = if spec.preset().reads_llm_masks() {
+            let path = scenario
+                .files
+                .llm_masks
+                .path()?
+                .context("no recorded LLM masks")?;
+            if Some(file_sha256(&path)?) != spec.llm_masks_sha256 {
                 bail!(
                     "the LLM mask file {} changed since the run was planned",
                     path.display()
                 );
             }
-        }
-        let mut method = make_method(&spec.method, &run_scenario, masks.as_deref())?;
-        if let Some(noise) = spec.mask_noise {
-            match &mut method.masks {
-                MaskUse::Explicit { source } | MaskUse::Implicit { source, .. }
-                    if *source == MaskSource::Oracle =>
-                {
-                    *source = MaskSource::NoisyOracle {
-                        false_positive: noise.false_positive,
-                        false_negative: noise.false_negative,
-                        seed: spec.seed(),
-                    };
-                }
-                _ => bail!(
-                    "mask noise applies to oracle-mask methods, not {}",
-                    spec.method
-                ),
-            }
-        }
+            Some(path)
+        } else {
+            None
+        };
+        let noise = spec.mask_noise.map(|n| OracleNoise {
+            false_positive: n.false_positive,
+            false_negative: n.false_negative,
+            seed: spec.seed(),
+        });
+        let method = make_method(&spec.method, &spec.training, masks.as_deref(), noise)?;
         let table = (spec.training.encoder == EncoderChoice::Minilm)
-            .then(|| table_path(scenario, scenario_file));
-        let encoder = make_encoder(spec.training.encoder, table.as_deref())?;
-        let split = preference_split(&run_scenario, spec.seed())?;
+            .then_some(scenario.files.embedding_table.as_path());
+        let encoder = make_encoder(spec.training.encoder, table)?;
+        let split = preference_split(&spec.training, spec.seed())?;
         let keys: Vec<String> = split.train.iter().map(|p| p.key()).collect();
         if keys != spec.train_preferences {
             bail!("the preference split changed since the run was planned (MIRL_REFERENCE_DATA?)");
         }
-        let labelling = labelling(spec, scenario, scenario_file, dataset)?;
+        let labelling = labelling(spec, scenario, dataset)?;
         Ok(RunParts {
             method,
             encoder,

@@ -10,7 +10,7 @@ use mirl_lang::replies::{Command, parse_commands_reply, parse_mask_reply};
 use mirl_sim::dataset::Dataset;
 use mirl_sim::preferences::{InstructionStyle, Preference, StateMask};
 use mirl_sim::robot::PandaModel;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Options shared by the LLM commands.
 #[derive(clap::Args, Clone, Debug)]
@@ -58,7 +58,11 @@ impl LlmSetup {
     /// Reads the scenario's [llm] table, applies the overrides, loads the prompts and makes the
     /// clients.
     pub fn new(o: &LlmOptions) -> Result<LlmSetup> {
-        let scenario = Scenario::from_file_or_builtin(o.scenario.as_deref())?;
+        Self::for_scenario(&Scenario::from_file_or_builtin(o.scenario.as_deref())?, o)
+    }
+
+    /// As [`LlmSetup::new`], for a scenario already loaded (`o.scenario` is not read).
+    pub fn for_scenario(scenario: &Scenario, o: &LlmOptions) -> Result<LlmSetup> {
         let mut section = scenario.llm.clone().unwrap_or_default();
         if let Some(u) = &o.base_url {
             section.endpoint.base_url = u.clone();
@@ -73,15 +77,8 @@ impl LlmSetup {
             }
             section.rounds = r;
         }
-        let base = o
-            .scenario
-            .as_deref()
-            .and_then(Path::parent)
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios"));
-        let mask_prompt = PromptTemplate::load(&base.join(&section.mask_prompt))?;
-        let disambiguation_prompt =
-            PromptTemplate::load(&base.join(&section.disambiguation_prompt))?;
+        let mask_prompt = PromptTemplate::load(&scenario.files.mask_prompt)?;
+        let disambiguation_prompt = PromptTemplate::load(&scenario.files.disambiguation_prompt)?;
         let mode = mode(o.llm.as_deref().unwrap_or("live"))?;
         let masks = LlmClient::new(section.endpoint.clone(), &o.cache, mode)
             .context("setting up the LLM client")?;
@@ -144,11 +141,10 @@ pub struct LlmDisambiguator<'a> {
 
 impl<'a> LlmDisambiguator<'a> {
     /// The scenario's `[llm]` table (defaults when absent) on `dataset`'s demonstrations.
-    pub fn new(scenario_file: Option<&Path>, dataset: &'a Dataset) -> Result<Self> {
-        let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+    pub fn new(scenario: &Scenario, dataset: &'a Dataset) -> Result<Self> {
         let section = scenario.llm.clone().unwrap_or_default();
         let options = LlmOptions {
-            scenario: scenario_file.map(Path::to_path_buf),
+            scenario: scenario.files.source.clone(),
             llm: Some(section.mode.clone()),
             cache: PathBuf::from(&section.cache),
             base_url: None,
@@ -156,7 +152,7 @@ impl<'a> LlmDisambiguator<'a> {
             rounds: None,
         };
         Ok(LlmDisambiguator {
-            setup: LlmSetup::new(&options)?,
+            setup: LlmSetup::for_scenario(scenario, &options)?,
             dataset,
             model: PandaModel::new()?,
             round: section.disambiguation_round,

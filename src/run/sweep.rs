@@ -2,14 +2,13 @@
 //! stable ids, the dataset generated or reused, runs executed in parallel on the rayon pool, each
 //! finished run written atomically to `RESULTS/runs/<id>.json` so that a rerun skips it.
 
-use crate::records::results::{
-    PlannedRun, RunResult, RunSpec, Unreadable, WORLDS_FILE, Worlds, file_sha256, load_result,
-    load_results, write_json,
+use crate::records::{
+    PlannedRun, RunResult, RunSpec, Unreadable, WORLDS_FILE, Worlds, load_result, load_results,
+    write_json,
 };
-use crate::run::assemble::{
-    RunParts, instruction_files, llm_mask_file, load_dataset, preference_split,
-};
-use crate::run::progress::Progress;
+use crate::run::Progress;
+use crate::run::{RunParts, instruction_files, load_dataset, preference_split};
+use crate::scenario::reference::file_sha256;
 use crate::scenario::{MaskNoise, Scenario};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
@@ -27,7 +26,7 @@ use std::time::Instant;
 /// skipped, with the reason.
 ///
 /// Long: the sweep's axes nested in one loop, so that the order of the runs reads from it.
-pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<PlannedRun>> {
+pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
     let t = &scenario.training;
     let w = &scenario.sweep;
     // Seeds outside, counts inside: a sweep without `seeds_by_demos` plans as it always has.
@@ -50,12 +49,9 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         }
         levels
     };
-    let imported = match &scenario.import {
-        Some(i) => {
-            let dir = i.resolve(scenario_file).map_err(anyhow::Error::msg)?;
-            Some(mirl_sim::import::source_sha256(i.layout, &dir)?)
-        }
-        None => None,
+    let imported = match (&scenario.import, &scenario.files.import) {
+        (Some(i), Some(dir)) => Some(mirl_sim::import::source_sha256(i.layout, &dir.dir()?)?),
+        _ => None,
     };
     let kinds = if w.instructions.is_empty() {
         vec![t.instructions]
@@ -68,7 +64,7 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         .iter()
         .any(|m| Preset::named(m).is_some_and(Preset::reads_llm_masks));
     let masks = if reads_llm {
-        llm_mask_file(scenario, scenario_file, None)?
+        scenario.files.llm_masks.path()?
     } else {
         None
     };
@@ -105,11 +101,11 @@ pub fn plan(scenario: &Scenario, scenario_file: Option<&Path>) -> Result<Vec<Pla
         // The recorded files of each instruction kind, hashed once per method.
         let kind_files = kinds
             .iter()
-            .map(|k| instruction_files(scenario, scenario_file, *k, llm))
+            .map(|k| instruction_files(scenario, *k, llm))
             .collect::<Result<Vec<_>>>()?;
         let method_demos = w.demos_for(method, t.settings.demos_per_preference);
         for &seed in &seeds {
-            let split = preference_split(scenario, seed)?;
+            let split = preference_split(t, seed)?;
             for &d in method_demos
                 .iter()
                 .filter(|&&d| w.seeds_for(d, t.settings.seed).contains(&seed))
@@ -180,11 +176,7 @@ pub struct RunChoice {
 
 /// The one run of `scenario` that `choice` names, planned exactly as `mirl sweep` plans it (the
 /// sweep's lists replaced by the choice), so that its id and every number are the sweep's run's.
-pub fn single_run(
-    scenario: &Scenario,
-    scenario_file: Option<&Path>,
-    choice: &RunChoice,
-) -> Result<RunSpec> {
+pub fn single_run(scenario: &Scenario, choice: &RunChoice) -> Result<RunSpec> {
     if Preset::named(&choice.method).is_none() {
         bail!(
             "unknown method {:?}; presets are {}",
@@ -202,7 +194,7 @@ pub fn single_run(
     one.sweep.lambdas = vec![choice.lambda.unwrap_or(t.lambda)];
     one.sweep.instructions = vec![choice.instructions.unwrap_or(t.instructions)];
     one.sweep.mask_noise = choice.mask_noise.into_iter().collect();
-    let runs = plan(&one, scenario_file)?;
+    let runs = plan(&one)?;
     let [run] = runs.as_slice() else {
         bail!("expected one planned run, got {}", runs.len());
     };
@@ -224,12 +216,11 @@ impl Observer for Quiet {
 pub fn execute(
     spec: &RunSpec,
     scenario: &Scenario,
-    scenario_file: Option<&Path>,
     dataset: &Dataset,
     observer: &mut dyn Observer,
 ) -> Result<RunResult> {
     let start = Instant::now();
-    let parts = RunParts::new(spec, scenario, scenario_file, dataset)?;
+    let parts = RunParts::new(spec, scenario, dataset)?;
     let learner = parts.learner(dataset)?;
     let mut recorder = CurveRecorder {
         inner: observer,
@@ -244,7 +235,7 @@ pub fn execute(
         reports: outcome.reports,
         seconds: start.elapsed().as_secs_f64(),
         crate_version: env!("CARGO_PKG_VERSION").to_string(),
-        commit: crate::records::results::build_commit(),
+        commit: crate::records::build_commit(),
         curves: Some(recorder.curves),
     })
 }
@@ -270,13 +261,9 @@ impl Observer for CurveRecorder<'_> {
 
 /// Generates the scenario's dataset into `dir`, or loads it if it is already there (and was
 /// made from the same specification and seed).
-pub fn dataset_for(
-    scenario: &Scenario,
-    scenario_file: Option<&Path>,
-    dir: &Path,
-) -> Result<Dataset> {
-    if let Some(import) = &scenario.import {
-        let source = import.resolve(scenario_file).map_err(anyhow::Error::msg)?;
+pub fn dataset_for(scenario: &Scenario, dir: &Path) -> Result<Dataset> {
+    if let (Some(import), Some(import_dir)) = (&scenario.import, &scenario.files.import) {
+        let source = import_dir.dir()?;
         let sha = mirl_sim::import::source_sha256(import.layout, &source)?;
         if dir.join("manifest.json").exists() {
             let (dataset, _) = Dataset::load(dir)
@@ -344,12 +331,12 @@ struct Prepared {
 
 /// Reads the scenario, creates `results/runs`, writes `plan.json`, generates or reuses the
 /// dataset and reads the results already there (shared by `sweep` and `--emit-slurm`).
-fn prepare(scenario: Scenario, scenario_file: Option<&Path>, results: &Path) -> Result<Prepared> {
+fn prepare(scenario: Scenario, results: &Path) -> Result<Prepared> {
     std::fs::create_dir_all(results.join("runs"))
         .with_context(|| format!("creating the results directory {}", results.display()))?;
-    let planned = plan(&scenario, scenario_file)?;
+    let planned = plan(&scenario)?;
     write_json(&results.join("plan.json"), &planned)?;
-    let dataset = dataset_for(&scenario, scenario_file, &results.join("data"))?;
+    let dataset = dataset_for(&scenario, &results.join("data"))?;
     let (existing, unreadable) = load_results(results)?;
     Ok(Prepared {
         scenario,
@@ -420,11 +407,10 @@ fn world_dirs(scenario: &Scenario, results: &Path) -> Result<Vec<(Scenario, Path
 /// yet. Failed runs are listed in the outcome ([`SweepOutcome::check_failures`]); the command
 /// then rebuilds the tables and figures from the run files (`analysis::report`), which this
 /// module does not import.
-pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcome> {
-    let scenario = Scenario::from_file_or_builtin(scenario_file)?;
+pub fn sweep(scenario: &Scenario, results: &Path) -> Result<SweepOutcome> {
     let mut outcome = SweepOutcome::default();
-    for (world, dir) in world_dirs(&scenario, results)? {
-        let o = sweep_world(world, scenario_file, &dir)?;
+    for (world, dir) in world_dirs(scenario, results)? {
+        let o = sweep_world(world, &dir)?;
         outcome.ran += o.ran;
         outcome.reused += o.reused;
         outcome.skipped += o.skipped;
@@ -435,18 +421,14 @@ pub fn sweep(scenario_file: Option<&Path>, results: &Path) -> Result<SweepOutcom
 }
 
 /// One world's sweep into `results`.
-fn sweep_world(
-    scenario: Scenario,
-    scenario_file: Option<&Path>,
-    results: &Path,
-) -> Result<SweepOutcome> {
+fn sweep_world(scenario: Scenario, results: &Path) -> Result<SweepOutcome> {
     let Prepared {
         scenario,
         planned,
         dataset,
         existing,
         unreadable,
-    } = prepare(scenario, scenario_file, results)?;
+    } = prepare(scenario, results)?;
     for (_, why) in &unreadable {
         eprintln!("warning: {why}; the run is redone");
     }
@@ -473,7 +455,7 @@ fn sweep_world(
     let failures = Mutex::new(Vec::new());
     todo.par_iter().for_each(|run| {
         let started = Instant::now();
-        let result = execute(&run.spec, &scenario, scenario_file, &dataset, &mut Quiet)
+        let result = execute(&run.spec, &scenario, &dataset, &mut Quiet)
             .and_then(|r| write_json(&results.join("runs").join(format!("{}.json", r.id)), &r));
         let what = run.spec.describe();
         match result {
@@ -506,9 +488,8 @@ pub struct TaskLine {
     pub id: String,
     /// The run.
     pub spec: RunSpec,
-    /// The scenario, as planned.
-    pub scenario: Scenario,
-    /// The scenario file (relative paths in the scenario resolve against it), absolute.
+    /// The scenario file, absolute (`None`: the built-in scenario), read again when the task
+    /// runs; the run's world is the one of its spec's dataset seed.
     pub scenario_file: Option<PathBuf>,
     /// The results directory (absolute), holding `data/` and `runs/`.
     pub results: PathBuf,
@@ -522,25 +503,23 @@ fn absolute(p: &Path) -> Result<PathBuf> {
 /// writes `DIR/manifest.jsonl` (one line per run still to do) and `DIR/sweep.sbatch`, an
 /// `sbatch --array=0-N%P` script whose tasks run `mirl run-task`. Returns the number of tasks.
 pub fn emit_slurm(
-    scenario_file: Option<&Path>,
+    all: &Scenario,
     results: &Path,
     dir: &Path,
     max_parallel: usize,
 ) -> Result<usize> {
     std::fs::create_dir_all(dir.join("logs"))
         .with_context(|| format!("creating the Slurm directory {}", dir.display()))?;
-    let all = Scenario::from_file_or_builtin(scenario_file)?;
-    let scenario_abs = scenario_file.map(absolute).transpose()?;
     let mut lines = String::new();
     let mut n = 0;
     // One manifest for every world: each task names its world's scenario and directory.
-    for (world, world_results) in world_dirs(&all, results)? {
+    for (world, world_results) in world_dirs(all, results)? {
         let Prepared {
             scenario,
             planned,
             existing,
             ..
-        } = prepare(world, scenario_file, &world_results)?;
+        } = prepare(world, &world_results)?;
         let done: std::collections::HashSet<String> = existing.into_iter().map(|r| r.id).collect();
         let results_abs = absolute(&world_results)?;
         for run in planned
@@ -551,8 +530,7 @@ pub fn emit_slurm(
                 index: n,
                 id: run.id.clone(),
                 spec: run.spec.clone(),
-                scenario: scenario.clone(),
-                scenario_file: scenario_abs.clone(),
+                scenario_file: scenario.files.source.clone(),
                 results: results_abs.clone(),
             };
             lines.push_str(&serde_json::to_string(&line)?);
@@ -560,7 +538,6 @@ pub fn emit_slurm(
             n += 1;
         }
     }
-    let scenario = all;
     if max_parallel == 0 {
         bail!("--max-parallel must be at least 1");
     }
@@ -581,7 +558,7 @@ pub fn emit_slurm(
          set -euo pipefail\n\
          export RAYON_NUM_THREADS=\"${{SLURM_CPUS_PER_TASK:-2}}\"\n\
          exec \"{exe}\" run-task --manifest \"{manifest}\" --index \"$SLURM_ARRAY_TASK_ID\"\n",
-        name = scenario.name,
+        name = all.name,
         script = absolute(&dir.join("sweep.sbatch"))?.display(),
         results = absolute(results)?.display(),
         last = n.saturating_sub(1),
@@ -634,18 +611,26 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
     }
     let dataset = load_dataset(&task.results.join("data"))?;
     let settings = &task.spec.training.settings;
-    let mut observer = crate::run::progress::TrainingProgress::new(
+    let mut observer = crate::run::TrainingProgress::new(
         format!("task {index}: {}", task.spec.describe()),
         settings.epochs + settings.finetune_epochs,
         None,
     );
-    let result = execute(
-        &task.spec,
-        &task.scenario,
-        task.scenario_file.as_deref(),
-        &dataset,
-        &mut observer,
-    )?;
+    let all = Scenario::from_file_or_builtin(task.scenario_file.as_deref())?;
+    let Some((scenario, _)) = all
+        .worlds()
+        .into_iter()
+        .find(|(w, _)| w.seed == task.spec.dataset_seed)
+    else {
+        bail!(
+            "{} line {}: scenario {} has no world of dataset seed {}",
+            manifest.display(),
+            index + 1,
+            all.name,
+            task.spec.dataset_seed
+        );
+    };
+    let result = execute(&task.spec, &scenario, &dataset, &mut observer)?;
     observer.finish()?;
     write_json(&out, &result)?;
     Ok(format!(
@@ -667,7 +652,7 @@ mod tests {
                 .join("scenarios/paper-rq1-demos.toml"),
         )
         .unwrap();
-        let plan = plan(&grid, None).unwrap();
+        let plan = plan(&grid).unwrap();
         // 3 seeds x (6 + 6 + 6 oracle-grid counts + 4 + 4 GPT-4o-mask counts).
         assert_eq!(plan.len(), 3 * (6 + 6 + 4 + 6 + 4));
         let llm_demos: std::collections::BTreeSet<usize> = plan
@@ -684,13 +669,10 @@ mod tests {
     #[test]
     fn seeds_by_demos_adds_seeds_at_one_count_and_keeps_the_other_ids() {
         let methods = "methods = ['lcrl', 'masked-oracle']\nseeds = [1, 2]\ndemos = [3, 10]\n";
-        let plain = plan(&scenario(methods), None).unwrap();
-        let more = plan(
-            &scenario(&format!(
-                "{methods}[sweep.seeds_by_demos]\n10 = [1, 2, 7, 8]\n"
-            )),
-            None,
-        )
+        let plain = plan(&scenario(methods)).unwrap();
+        let more = plan(&scenario(&format!(
+            "{methods}[sweep.seeds_by_demos]\n10 = [1, 2, 7, 8]\n"
+        )))
         .unwrap();
         assert_eq!(plain.len(), 2 * 2 * 2);
         // Each method: 2 seeds at 3 demonstrations, 4 at 10.
@@ -739,15 +721,12 @@ mod tests {
     #[test]
     fn mask_noise_multiplies_only_the_oracle_mask_methods_and_keeps_plain_ids() {
         let methods = "methods = ['lcrl', 'explicit-oracle', 'masked-oracle']\nseeds = [1, 2]\n";
-        let plain = plan(&scenario(methods), None).unwrap();
-        let noisy = plan(
-            &scenario(&format!(
-                "{methods}mask_noise = [{{ false_positive = 0.0, false_negative = 0.0 }}, \
+        let plain = plan(&scenario(methods)).unwrap();
+        let noisy = plan(&scenario(&format!(
+            "{methods}mask_noise = [{{ false_positive = 0.0, false_negative = 0.0 }}, \
                  {{ false_positive = 0.3, false_negative = 0.0 }}, \
                  {{ false_positive = 0.0, false_negative = 0.5 }}]\n"
-            )),
-            None,
-        )
+        )))
         .unwrap();
         assert_eq!(plain.len(), 3 * 2);
         // lcrl 2 runs; each oracle method 3 levels x 2 seeds.
@@ -782,16 +761,8 @@ mod tests {
                      seeds = [1, 2]\n";
         let fix = "[[training.llm_mask_corrections]]\nfeature = 'coffee'\nrelevant = ['R20']\n";
         let p = Path::new("fix.toml");
-        let plain = plan(
-            &Scenario::parse(&format!("{head}{sweep}"), p).unwrap(),
-            None,
-        )
-        .unwrap();
-        let fixed = plan(
-            &Scenario::parse(&format!("{head}{fix}{sweep}"), p).unwrap(),
-            None,
-        )
-        .unwrap();
+        let plain = plan(&Scenario::parse(&format!("{head}{sweep}"), p).unwrap()).unwrap();
+        let fixed = plan(&Scenario::parse(&format!("{head}{fix}{sweep}"), p).unwrap()).unwrap();
         assert_eq!(plain.len(), fixed.len());
         for (a, b) in plain.iter().zip(&fixed) {
             assert_eq!(a.spec.method, b.spec.method);

@@ -1,7 +1,10 @@
 //! Scenario files: one TOML document describes a whole experiment. Unknown keys are errors, and
 //! every value is range-checked before anything runs.
 
+mod files;
 pub mod reference;
+
+pub use files::{ImportDir, RecordedFile, ScenarioFiles, builtin_base};
 
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::masks::MaskCorrection;
@@ -69,6 +72,9 @@ pub struct Scenario {
     /// The LLM endpoint and prompts of `mirl llm` and `mirl table1` (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub llm: Option<LlmSection>,
+    /// The files its keys name, resolved when it was loaded (not a key).
+    #[serde(skip)]
+    pub files: ScenarioFiles,
 }
 
 /// The `[import]` table: trajectories recorded elsewhere, imported into the results directory's
@@ -79,42 +85,13 @@ pub struct ImportSection {
     /// `real-robot` or `states19` (see `mirl import`).
     pub layout: mirl_sim::import::Layout,
     /// The directory: relative to the scenario file's directory, or under the reference data
-    /// when it starts with `$MIRL_REFERENCE_DATA/`.
+    /// when it starts with `$MIRL_REFERENCE_DATA/` (resolved in [`ScenarioFiles::import`]).
     pub dir: String,
 }
 
 /// The prefix of `[import] dir` that stands for the reference data: `MIRL_REFERENCE_DATA` when
 /// set, else the repository's `reference/` ([`reference::reference_dir`]).
 pub const REFERENCE_PREFIX: &str = "$MIRL_REFERENCE_DATA/";
-
-impl ImportSection {
-    /// The directory to read, resolved against `scenario_file` or the reference data (its
-    /// listed files checked against their checksums); an error naming the file when one has
-    /// changed, or when no reference directory is there.
-    pub fn resolve(&self, scenario_file: Option<&Path>) -> Result<PathBuf, String> {
-        match self.dir.strip_prefix(REFERENCE_PREFIX) {
-            Some(rest) => {
-                let dir = reference::reference_dir()
-                    .ok_or_else(|| {
-                        format!(
-                            "import.dir {:?} names the reference data: set MIRL_REFERENCE_DATA \
-                             (no reference/ beside this binary's sources)",
-                            self.dir
-                        )
-                    })?
-                    .join(rest);
-                reference::verify_folder(&dir, rest.trim_end_matches('/'))
-                    .map_err(|e| format!("{e:#}"))?;
-                Ok(dir)
-            }
-            None => Ok(scenario_file
-                .and_then(|f| f.parent())
-                .map(Path::to_path_buf)
-                .unwrap_or_default()
-                .join(&self.dir)),
-        }
-    }
-}
 
 /// The `[llm]` table: where masks and disambiguations are asked, with which prompts, how often.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -462,6 +439,16 @@ impl Scenario {
     ///
     /// Long: one validation per key, in the file's order, each naming its key.
     pub fn parse(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        Self::parse_from(text, path, Some(path))
+    }
+
+    /// Parses scenario text named `path` in errors, its file keys resolved against `source`
+    /// (`None`: the built-in scenario's folder).
+    fn parse_from(
+        text: &str,
+        path: &Path,
+        source: Option<&Path>,
+    ) -> Result<Scenario, ScenarioError> {
         let mut scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_path_buf(),
             message: e.to_string().trim_end().to_string(),
@@ -700,6 +687,7 @@ impl Scenario {
                 }
             }
         }
+        scenario.files = ScenarioFiles::resolve(&scenario, source);
         Ok(scenario)
     }
 
@@ -722,8 +710,12 @@ impl Scenario {
 
     /// The built-in default scenario.
     pub fn builtin() -> Scenario {
-        Self::parse(DEFAULT_SCENARIO, Path::new("built-in scenarios/paper.toml"))
-            .expect("the built-in scenario is valid (checked by a test)")
+        Self::parse_from(
+            DEFAULT_SCENARIO,
+            Path::new("built-in scenarios/paper.toml"),
+            None,
+        )
+        .expect("the built-in scenario is valid (checked by a test)")
     }
 }
 

@@ -136,7 +136,7 @@ impl LongTable {
         for r in self.rows.iter().filter(|r| {
             r.method == cell.method
                 && if cell.corrected {
-                    r.mask_source == crate::records::labels::CORRECTED_LLM_MASKS
+                    r.mask_source == crate::records::CORRECTED_LLM_MASKS
                 } else {
                     matches!(r.mask_source.as_str(), "none" | "oracle" | "llm")
                 }

@@ -34,7 +34,7 @@ mod statements;
 mod table1;
 mod verdict;
 
-pub use findings::{Finding, cup_misses, findings};
+pub use findings::{Finding, cup_misses, findings, language_findings};
 pub use long_table::LongTable;
 pub(crate) use long_table::per_seed_win_rate;
 pub use rules::{
@@ -44,7 +44,7 @@ pub use statements::{NON_INFERIORITY_MARGIN, wilson};
 pub use table1::{table1_bands, table1_verdict};
 pub use verdict::{Claim, FACTOR_PRECISION, Precision, RELATIVE_PRECISION, Verdict};
 
-use crate::records::labels::FIG3_PHASES;
+use crate::records::FIG3_PHASES;
 use anyhow::{Context, Result, bail};
 use rq1::{committed_runs, rq1_factors, rq1_llm_gap, rq1_orderings};
 use rq2::rq2;
@@ -69,7 +69,7 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     rq2(table(RQ2)?.as_ref(), &mut out);
     let table1_rows = read_table1(&root.join("table1/table1.json"))?;
     table1(table1_rows.as_ref(), &mut out);
-    let rq3_family = rq3(table("rq3")?.as_ref(), &mut out);
+    let rq3_family = rq3(table(sources::RQ3)?.as_ref(), &mut out);
     // The results section's statements without digits (after the numbered rows, which keep
     // their numbers).
     let factor_row = out
@@ -78,7 +78,7 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
     statements::rq1(table(PROTOCOL)?.as_ref(), table(GRID)?.as_ref(), &mut out);
     statements::rq2(table(RQ2)?.as_ref(), RQ2, &mut out);
     statements::table1_scores(table1_rows.as_ref(), &mut out);
-    statements::rq3(table("rq3")?.as_ref(), &mut out);
+    statements::rq3(table(sources::RQ3)?.as_ref(), &mut out);
     let conclusion =
         statements::conclusion(factor_row.map(|i| &out[i]), factor_row.map_or(0, |i| i + 1));
     out.push(conclusion);
@@ -91,6 +91,7 @@ pub fn claims(root: &Path) -> Result<Vec<Claim>> {
 pub fn markdown(
     claims: &[Claim],
     findings: &[Finding],
+    language: &[Finding],
     provenance: &BTreeMap<String, String>,
     cup_misses: Option<(u64, u64)>,
 ) -> String {
@@ -174,6 +175,28 @@ pub fn markdown(
              | # | finding | this harness | from |\n|---|---|---|---|\n",
         );
         for (i, f) in findings.iter().enumerate() {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | `results/{}` |",
+                i + 1,
+                f.finding,
+                f.value,
+                f.source.replace(", ", "`, `results/")
+            );
+        }
+    }
+    if !language.is_empty() {
+        let _ = write!(
+            md,
+            "\n## Beyond the paper: what the language conditioning adds\n\n\
+             The release's no-language ablations (`meirl_no_lang`, `explicitmask_no_lang`, `maskedrl_no_lang`: the same networks without FiLM, so the reward reads the states alone; \
+             Explicit Mask still masks the states and Masked IRL still applies the masking loss with the preference's mask) against the methods they ablate, \
+             at the paper's simulation protocol (`results/no-language` paired by seed with `results/rq1-protocol`) and on the real robot (`results/rq3-no-language` with `results/rq3`). \
+             Value: win rate with language minus without, mean over the matched seeds with its 90% paired t interval and the ordering's verdict by the rule above \
+             (confirmed: the conditioning helps; contradicted: the ablation does better).\n\n\
+             | # | finding | this harness | from |\n|---|---|---|---|\n",
+        );
+        for (i, f) in language.iter().enumerate() {
             let _ = writeln!(
                 md,
                 "| {} | {} | {} | `results/{}` |",
@@ -305,6 +328,7 @@ pub fn write_claims(root: &Path, out: &Path) -> Result<String> {
     let md = markdown(
         &claims,
         &findings(root)?,
+        &language_findings(root)?,
         &provenance,
         cup_misses(&root.join("table1/table1.json"))?,
     );

@@ -8,10 +8,10 @@ use super::sources::{GRID, PROTOCOL};
 use super::verdict::{Claim, FACTOR_PRECISION, Verdict, judge, missing};
 use crate::analysis::efficiency::{self, factor_bounds};
 use crate::analysis::stats::mean;
-use crate::records::labels::FIG3_DEMOS;
-use crate::records::labels::FIG3_PHASES;
-use crate::records::labels::{DENSITIES, paper_name, phase_description};
-use crate::records::results::{RunResult, load_results};
+use crate::records::FIG3_DEMOS;
+use crate::records::FIG3_PHASES;
+use crate::records::{DENSITIES, paper_name, phase_description};
+use crate::records::{RunResult, load_results};
 use anyhow::{Result, bail};
 use mirl_learn::phase::EvalPhase;
 use std::path::Path;
@@ -19,7 +19,7 @@ use std::path::Path;
 /// The seeds an imprecise data factor needs: the baseline's and Masked IRL (Oracle)'s observed
 /// per-count means and SDs in pretraining, simulated through the factor procedure.
 pub(super) fn factor_seeds_needed(runs: &[RunResult], baseline: &str, paper: f64) -> String {
-    let curves = efficiency::curves(runs);
+    let curves = efficiency::demo_curves(runs);
     let find = |m: &str| {
         curves
             .iter()
@@ -35,7 +35,7 @@ pub(super) fn factor_seeds_needed(runs: &[RunResult], baseline: &str, paper: f64
     else {
         return String::new();
     };
-    let column = |c: &efficiency::Curve, k: usize| -> (f64, f64) {
+    let column = |c: &efficiency::DemoCurve, k: usize| -> (f64, f64) {
         let v: Vec<f64> = c.win.iter().map(|r| r[k]).collect();
         (mean(&v), crate::analysis::stats::std_dev(&v))
     };
@@ -115,7 +115,7 @@ pub(super) fn rq1_factors(dir: &Path, source: &str, out: &mut Vec<Claim>) -> Res
     } else {
         Vec::new()
     };
-    let e = efficiency::sample_efficiency(&efficiency::curves(&runs));
+    let e = efficiency::sample_efficiency(&efficiency::demo_curves(&runs));
     let mut epochs: Vec<usize> = runs
         .iter()
         .map(|r| r.spec.training.settings.epochs)

@@ -8,8 +8,8 @@ use super::rules::{
 use super::sources::RQ2;
 use super::verdict::{Claim, missing};
 use crate::analysis::stats::mean;
-use crate::records::labels::FIG3_DEMOS;
-use crate::records::labels::paper_name;
+use crate::records::FIG3_DEMOS;
+use crate::records::paper_name;
 use mirl_learn::phase::EvalPhase;
 
 /// RQ2 as the paper states it: "using disambiguated language improves performance for all

@@ -5,15 +5,18 @@ use super::long_table::{Cell, LongTable, Metric, paired};
 use super::rules::{
     FamilyCell, relative_change, relative_value, scientific, signed, with_seeds_needed,
 };
-use super::sources::RQ3_DEMOS;
+use super::sources::{self, RQ3_DEMOS};
 use super::statements;
 use super::verdict::{Claim, missing};
-use crate::records::labels::paper_name;
+use crate::records::paper_name;
 use mirl_learn::phase::EvalPhase;
 
 /// RQ3's "higher average win rates and lower reward variance than all baselines": per Masked
 /// IRL method and metric one row, a family of its three baselines (Holm within the row, as
 /// [`statements::family_row`] judges), then the paper's sentence as one family of all twelve.
+///
+/// Long: the two metrics' cells of both Masked IRL methods built in one loop, so that the
+/// twelve-cell family is the union of the four rows' cells by construction.
 pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
     let phase = EvalPhase::ZeroShot;
     let baselines = ["lcrl", "explicit-oracle", "explicit-llm"];
@@ -63,7 +66,7 @@ pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
                     section: "RQ3",
                     claim,
                     paper: format!("{paper} ({what})"),
-                    source: "rq3",
+                    source: sources::RQ3,
                     margin: 0.0,
                     number: if higher { signed } else { scientific },
                 },
@@ -77,14 +80,14 @@ pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
             section: "RQ3",
             claim: "The family: both Masked IRL methods above every baseline on win rate and below on reward variance (the four rows above as one family of 12)".into(),
             paper: paper.into(),
-            source: "rq3",
+            source: sources::RQ3,
             margin: 0.0,
             number: scientific,
         },
     );
     for (masked, paper_value) in [("masked-oracle", -0.594), ("masked-llm", -0.448)] {
         let (value, verdict) = match t {
-            None => missing("rq3"),
+            None => missing(sources::RQ3),
             Some(t) => {
                 let (a, b) = t.paired(
                     Cell::new(masked, RQ3_DEMOS, phase),
@@ -114,7 +117,7 @@ pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) -> Claim {
             ),
             value,
             verdict,
-            source: "rq3".into(),
+            source: sources::RQ3.into(),
             p_value: None,
         });
     }

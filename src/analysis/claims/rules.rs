@@ -300,6 +300,9 @@ pub fn holm_step_intervals(diffs: &[Vec<f64>]) -> Vec<(f64, f64)> {
 /// is Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above"
 /// survives, contradicted when "below" does), then one family row, confirmed when every cell
 /// is and contradicted when one is. No cell is judged until every cell is measured.
+///
+/// Long: the Holm step-down over both directions and the rows it writes (each cell's, then the
+/// family's) read in one pass; splitting them would hand the adjusted p-values between two.
 pub(super) fn family_claims(cells: &[FamilyCell], family: Family) -> Vec<Claim> {
     let mut out = Vec::new();
     let measured = cells.iter().all(|(_, p)| p.is_some());

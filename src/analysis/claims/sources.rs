@@ -13,3 +13,13 @@ pub(super) const RQ2: &str = "rq2";
 
 /// Demonstrations per preference on the real robot (the recorded set).
 pub(super) const RQ3_DEMOS: u64 = 24;
+
+/// The results directory of RQ3 (the real robot, zero-shot).
+pub(super) const RQ3: &str = "rq3";
+
+/// The release's no-language ablations at the paper's simulation protocol, paired by seed with
+/// [`PROTOCOL`].
+pub(super) const NO_LANGUAGE: &str = "no-language";
+
+/// The release's no-language ablations on the real robot, paired by seed with [`RQ3`].
+pub(super) const RQ3_NO_LANGUAGE: &str = "rq3-no-language";

@@ -7,14 +7,14 @@
 
 use super::long_table::{Cell, LongTable, Metric};
 use super::rules::{FamilyCell, percent, scientific, signed};
-use super::sources::RQ3_DEMOS;
+use super::sources::{self, RQ3_DEMOS};
 use super::sources::{GRID, PROTOCOL};
 use super::table1::table1_bands;
 use super::verdict::{Claim, FAMILY_ALPHA, RELATIVE_PRECISION, Verdict, judge, missing};
 use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{holm, mean, t_quantile};
-use crate::records::labels::FIG3_DEMOS;
-use crate::records::labels::paper_name;
+use crate::records::FIG3_DEMOS;
+use crate::records::paper_name;
 use mirl_learn::phase::EvalPhase;
 
 /// The non-inferiority margin of "matches or outperforms" (win rate): a cell matches LC-RL
@@ -37,6 +37,9 @@ pub(super) struct FamilyRow<'a> {
 }
 
 /// The one row of a family ([`FamilyRow`]); no cell is judged until every cell is measured.
+///
+/// Long: the Holm step-down, the verdict and the row's measured-value text, which quotes the
+/// cells in the order the step-down took them.
 pub(super) fn family_row(cells: &[FamilyCell], row: FamilyRow<'_>) -> Claim {
     let m = cells.len();
     let missing_cells: Vec<&str> = cells
@@ -169,13 +172,16 @@ fn phase_short(phase: EvalPhase) -> &'static str {
 /// RQ1's statements: "matches or outperforms" on Fig. 3's cells (non-inferiority at
 /// [`NON_INFERIORITY_MARGIN`]), "both outperform LC-RL when oracle masks are provided", the area
 /// under the demonstration curve, and "stable gains over LC-RL" with the LLM masks.
+///
+/// Long: one block per statement, each building its family's cells and row in the order the
+/// rows appear in CLAIMS.md.
 pub(super) fn rq1(protocol: Option<&LongTable>, grid: Option<&LongTable>, out: &mut Vec<Claim>) {
     // 1. "consistently matches or outperforms ... across different reward densities, both for
     //    train and test preferences", Oracle and LLM masks: Fig. 3's 12 cells.
     let mut cells: Vec<FamilyCell> = Vec::new();
     for masked in ["masked-oracle", "masked-llm"] {
         for phase in super::FIG3_PHASES {
-            for density in crate::records::labels::DENSITIES {
+            for density in crate::records::DENSITIES {
                 let cell = |m| Cell {
                     density: Some(density),
                     ..Cell::new(m, FIG3_DEMOS, phase)
@@ -444,7 +450,7 @@ pub(super) fn rq3(t: Option<&LongTable>, out: &mut Vec<Claim>) {
                     "Masked IRL (Oracle and LLM) has lower {what} than LC-RL, Explicit Mask (Oracle) and Explicit Mask (LLM), real robot, zero-shot on the test preferences (baseline minus it)"
                 ),
                 paper: paper.into(),
-                source: "rq3",
+                source: sources::RQ3,
                 margin: 0.0,
                 number,
             },
@@ -681,7 +687,7 @@ pub(super) fn conclusion(factor: Option<&Claim>, factor_row: usize) -> Claim {
             "{sim}; real robot: results/rq3 trains at one demonstration count (24 per preference, the recorded set), so no data factor exists there (needs RQ3 at 2 or more counts, e.g. subsets of the recorded demonstrations)"
         ),
         verdict: Verdict::NotMeasured,
-        source: "rq3".into(),
+        source: sources::RQ3.into(),
         p_value: None,
     }
 }

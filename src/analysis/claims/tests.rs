@@ -7,7 +7,7 @@ use super::*;
 use crate::analysis::efficiency::{DataFactor, factor_bounds};
 use crate::analysis::stats::COVERAGE;
 use crate::analysis::stats::{holm, mean, p_above, std_err};
-use crate::records::labels::DENSITIES;
+use crate::records::DENSITIES;
 use mirl_learn::phase::EvalPhase;
 
 #[test]
