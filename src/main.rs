@@ -63,7 +63,9 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Write or extend an embedding table of instructions (STEM.npy and STEM.json).
+    /// Write or extend an embedding table of instructions: a new table embeds every
+    /// preference's instructions, an existing one keeps its rows; both add --add's texts, and
+    /// write STEM.npy and STEM.json.
     Embed {
         /// Encoder: hash, or minilm (needs a build with `--features minilm`).
         #[arg(long)]
@@ -79,8 +81,9 @@ enum Command {
         #[arg(long)]
         add: Vec<String>,
     },
-    /// Run every run of a scenario's [sweep] (skipping finished ones), then write the tables,
-    /// summary.md and figures into RESULTS.
+    /// Run every run of a scenario's [sweep] (skipping finished ones): reads the scenario TOML
+    /// and the files it names, writes RESULTS/plan.json, RESULTS/data (the dataset),
+    /// RESULTS/runs/<id>.json, then the tables, summary.md and figures into RESULTS.
     Sweep {
         /// Scenario TOML; the built-in scenarios/paper.toml when omitted.
         #[arg(long)]
@@ -130,15 +133,19 @@ enum Command {
         #[arg(long)]
         index: usize,
     },
-    /// Rebuild the tables, summary.md and figures of a results directory from its result files.
+    /// Rebuild the tables, summary.md and figures of a results directory from its result files:
+    /// reads RESULTS/plan.json and RESULTS/runs/, writes RESULTS/tables/, summary.md and
+    /// figures/.
     Report {
         /// Results directory written by `mirl sweep`.
         results: PathBuf,
     },
     /// Check every claim of the paper against the committed results (rq1-protocol, rq1-demos,
-    /// rq1-cup, rq2, rq3 and table1 under RESULTS) and write the table (RESULTS/CLAIMS.md).
+    /// rq1-cup, rq2, rq3, table1, no-language and rq3-no-language under RESULTS, each its
+    /// tables/runs_long.csv and runs/) and write the table (RESULTS/CLAIMS.md).
     Claims {
-        /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2/, rq3/ and table1/.
+        /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2/, rq3/, table1/,
+        /// no-language/ and rq3-no-language/.
         #[arg(long, default_value = "results")]
         results: PathBuf,
         /// Output Markdown (default RESULTS/CLAIMS.md).
@@ -159,7 +166,9 @@ enum Command {
         #[arg(long, default_value = "results/CONFORMANCE.md")]
         out: PathBuf,
     },
-    /// Ask an LLM (or its cache) for state masks or clarified instructions.
+    /// Ask an LLM (or its cache) for state masks or clarified instructions: reads the
+    /// scenario's [llm] table and prompts, writes release-format files into OUT and every
+    /// request and reply into the cache.
     Llm {
         #[command(subcommand)]
         command: LlmCommand,
@@ -197,7 +206,8 @@ enum Command {
 
 #[derive(Subcommand)]
 enum LlmCommand {
-    /// Masks of every preference's instruction in a style, one release-format file per round.
+    /// Masks of every preference's instruction in a style: OUT/masks-<style>-round<r>.json (one
+    /// release-format file per round) and OUT/failures.json.
     Masks {
         /// clear (all 242 preferences), omit-referent or omit-expression (the six RQ2 ones).
         #[arg(long, default_value = "clear")]
@@ -208,7 +218,8 @@ enum LlmCommand {
         #[command(flatten)]
         llm: masked_irl::run::LlmOptions,
     },
-    /// Clarify the RQ2 ambiguous instructions given a dataset's demonstrations.
+    /// Clarify the RQ2 ambiguous instructions given a dataset's demonstrations (read from DATA):
+    /// the clarified commands per query, OUT/disambiguation-round<r>.json per round.
     Disambiguate {
         /// Dataset directory.
         #[arg(long)]

@@ -86,6 +86,9 @@ fn every_committed_run_is_planned_with_its_id_by_its_scenario() {
         .iter()
         .map(|d| d.file_name().unwrap().to_string_lossy().into_owned())
         .collect();
-    assert!(names.contains("rq1-protocol") && names.contains("ci-baseline"), "{names:?}");
+    assert!(
+        names.contains("rq1-protocol") && names.contains("ci-baseline"),
+        "{names:?}"
+    );
     assert!(checked >= 300, "{checked} runs checked");
 }
