@@ -224,7 +224,7 @@ fn planned_runs_without_a_result_fail_the_gate_by_cell_and_seed() {
 
 /// Writes `runs` with `method`'s win rates lowered, per phase, by `fraction` of its cell's
 /// minimum detectable drop, into a new results directory.
-fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(EvalPhase, u64, f64)]) {
+fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(EvalPhase, usize, f64)]) {
     std::fs::create_dir_all(dir.join("runs")).unwrap();
     for r in runs {
         let mut r = r.clone();
@@ -232,7 +232,7 @@ fn lowered(dir: &Path, runs: &[RunResult], method: &str, drops: &[(EvalPhase, u6
             for rep in &mut r.reports {
                 let drop = drops
                     .iter()
-                    .find(|(p, d, _)| *p == rep.phase && *d == r.spec.demos() as u64)
+                    .find(|(p, d, _)| *p == rep.phase && *d == r.spec.demos())
                     .map(|x| x.2)
                     .unwrap();
                 for p in &mut rep.preferences {
@@ -261,7 +261,7 @@ fn win_rates_lowered_by_the_detectable_drop_fail_and_by_half_of_it_pass() {
     assert_eq!(methods.len(), 2, "{methods:?}");
     for method in &methods {
         for (fraction, fails) in [(1.0, true), (0.5, false)] {
-            let drops: Vec<(EvalPhase, u64, f64)> = own
+            let drops: Vec<(EvalPhase, usize, f64)> = own
                 .cells
                 .iter()
                 .filter(|c| &c.method == method)

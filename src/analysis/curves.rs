@@ -42,6 +42,7 @@ pub fn curve_table(results: &[RunResult]) -> Result<Option<DataFrame>> {
             method.push(r.spec.method.clone());
             label_col.push(l.clone());
             seed.push(r.spec.seed());
+            // polars has no usize column.
             demos.push(r.spec.demos() as u64);
             phase.push(p.phase.name());
             epoch.push(p.epoch as u64);

@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 
 /// The demonstration count the target method is read at (the paper: 5).
-pub const TARGET_DEMOS: u64 = 5;
+pub const TARGET_DEMOS: usize = 5;
 use crate::analysis::stats::COVERAGE;
 /// Fewest demonstration counts a curve needs for sample efficiency to be computed.
 pub const MIN_COUNTS: usize = 3;
@@ -42,7 +42,7 @@ pub struct DemoCurve {
     /// Phase: pretrain, zero_shot or finetuned.
     pub phase: EvalPhase,
     /// Demonstration counts, ascending.
-    pub demos: Vec<u64>,
+    pub demos: Vec<usize>,
     /// Seeds measured at every count.
     pub seeds: Vec<u64>,
     /// Win rate on all preferences per seed and count.
@@ -63,7 +63,8 @@ impl DemoCurve {
 /// (a target is read there only; baselines and areas need [`MIN_COUNTS`]).
 pub fn demo_curves(results: &[RunResult]) -> Vec<DemoCurve> {
     // (phase, label) -> (method, instructions, demos -> seed -> win rate)
-    type Points = BTreeMap<u64, BTreeMap<u64, f64>>;
+    // Per demonstration count, per seed.
+    type Points = BTreeMap<usize, BTreeMap<u64, f64>>;
     let mut points: BTreeMap<(EvalPhase, String), (String, String, String, Points)> =
         BTreeMap::new();
     let names = DisplayNames::new(
@@ -93,14 +94,14 @@ pub fn demo_curves(results: &[RunResult]) -> Vec<DemoCurve> {
                 });
             entry
                 .3
-                .entry(r.spec.demos() as u64)
+                .entry(r.spec.demos())
                 .or_default()
                 .insert(r.spec.seed(), report.overall.win_rate);
         }
     }
     let mut out = Vec::new();
     for ((phase, label), (name, method, instructions, by_demos)) in points {
-        let demos: Vec<u64> = by_demos.keys().copied().collect();
+        let demos: Vec<usize> = by_demos.keys().copied().collect();
         let seeds: Vec<u64> = by_demos
             .values()
             .next()
@@ -160,7 +161,7 @@ impl fmt::Display for DataFactor {
 
 /// The demonstration count at which the curve `win` (over `demos`, linear in log demonstrations)
 /// first reaches `target`, divided by [`TARGET_DEMOS`].
-pub fn data_factor(demos: &[u64], win: &[f64], target: f64) -> DataFactor {
+pub fn data_factor(demos: &[usize], win: &[f64], target: f64) -> DataFactor {
     let scale = TARGET_DEMOS as f64;
     if win[0] >= target {
         return DataFactor::AtMost(demos[0] as f64 / scale);
@@ -180,7 +181,7 @@ pub fn data_factor(demos: &[u64], win: &[f64], target: f64) -> DataFactor {
 
 /// The area under `win` against log10 demonstrations (trapezoids between measured counts),
 /// divided by the log10 range: the curve's mean win rate over log demonstrations.
-pub fn log_area(demos: &[u64], win: &[f64]) -> f64 {
+pub fn log_area(demos: &[usize], win: &[f64]) -> f64 {
     let x: Vec<f64> = demos.iter().map(|d| (*d as f64).log10()).collect();
     let area: f64 = (1..x.len())
         .map(|k| 0.5 * (win[k] + win[k - 1]) * (x[k] - x[k - 1]))
@@ -232,7 +233,7 @@ pub fn isotonic(win: &[f64]) -> Vec<f64> {
 /// "> " the largest. Each end errs only when a test errs at the count next to the crossing, so
 /// the interval covers the true crossing with at least [`COVERAGE`] less the chance of both
 /// tests erring at once (simulated: `the_factor_interval_covers_on_curved_learning_curves`).
-pub fn factor_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (DataFactor, DataFactor) {
+pub fn factor_interval(demos: &[usize], base: &[&[f64]], goal: &[f64]) -> (DataFactor, DataFactor) {
     let scale = TARGET_DEMOS as f64;
     let n = goal.len();
     let side = |k: usize| -> (bool, bool) {
@@ -330,7 +331,7 @@ pub struct AreaRow {
     /// The method's name.
     pub name: String,
     /// Demonstration range of the curve.
-    pub demos: (u64, u64),
+    pub demos: (usize, usize),
     /// Seeds.
     pub seeds: usize,
     /// The area of the seed-mean curve, over the log10 range (a mean win rate).
@@ -628,7 +629,7 @@ mod tests {
 
     /// The rule before issue #38 (a wrong rule here): the counts x at which a paired two-sided
     /// t test does not separate the log-interpolated baseline from the goal, on a fine grid.
-    fn interpolated_interval(demos: &[u64], base: &[&[f64]], goal: &[f64]) -> (f64, f64) {
+    fn interpolated_interval(demos: &[usize], base: &[&[f64]], goal: &[f64]) -> (f64, f64) {
         let q = t_quantile(0.5 + COVERAGE / 2.0, (goal.len() - 1) as f64);
         let (first, last) = ((demos[0] as f64).ln(), (demos[demos.len() - 1] as f64).ln());
         let at = |win: &[f64], x: f64| {
@@ -667,7 +668,7 @@ mod tests {
         // Required: at least 88% of 4,000 simulated experiments at 3 and at 5 seeds for every
         // shape, and the point estimate inside its interval; the interpolated rule before it
         // must fail on the exponential approach at SD 0.005.
-        let grids: [&[u64]; 2] = [&[5, 10, 20, 50], &[1, 3, 5, 10, 20, 50]];
+        let grids: [&[usize]; 2] = [&[5, 10, 20, 50], &[1, 3, 5, 10, 20, 50]];
         type Shape = (&'static str, fn(f64) -> f64);
         let shapes: [Shape; 3] = [
             ("log-linear", |d| 0.60 + 0.05 * (d / 5.0).ln()),
@@ -819,7 +820,7 @@ mod tests {
         );
     }
 
-    fn curve(method: &str, phase: EvalPhase, demos: &[u64], win: Vec<Vec<f64>>) -> DemoCurve {
+    fn curve(method: &str, phase: EvalPhase, demos: &[usize], win: Vec<Vec<f64>>) -> DemoCurve {
         DemoCurve {
             label: method.into(),
             name: method.into(),

@@ -126,7 +126,7 @@ where
 type DemoAxis =
     plotters::coord::combinators::WithKeyPoints<plotters::coord::combinators::LogCoord<f64>>;
 
-fn demo_axis(counts: &[u64]) -> DemoAxis {
+fn demo_axis(counts: &[usize]) -> DemoAxis {
     let lo = counts.first().copied().unwrap_or(1).max(1) as f64;
     let hi = counts.last().copied().unwrap_or(2).max(2) as f64;
     (lo / 1.25..hi * 1.25)
@@ -135,8 +135,8 @@ fn demo_axis(counts: &[u64]) -> DemoAxis {
 }
 
 /// The demonstration counts of `rows`, ascending.
-fn counts<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> Vec<u64> {
-    let mut c: Vec<u64> = rows.into_iter().map(|r| r.demos).collect();
+fn counts<'a>(rows: impl IntoIterator<Item = &'a SummaryRow>) -> Vec<usize> {
+    let mut c: Vec<usize> = rows.into_iter().map(|r| r.demos).collect();
     c.sort_unstable();
     c.dedup();
     c
@@ -159,7 +159,7 @@ fn demo_chart<DB: DrawingBackend>(
     caption: &str,
     rows: &[&SummaryRow],
     lines: &[Series],
-    axis: &[u64],
+    axis: &[usize],
     y_min: f64,
     y_desc: &str,
 ) -> Result<()>
@@ -334,7 +334,7 @@ fn draw_fig3<DB: DrawingBackend>(
     rows: &[SummaryRow],
     phase: EvalPhase,
     title: &str,
-    demos: u64,
+    demos: usize,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -417,20 +417,20 @@ enum Figure<'a> {
     Fig3 {
         phase: EvalPhase,
         title: &'a str,
-        demos: u64,
+        demos: usize,
     },
     /// A phase against demonstrations, a panel per density.
     DemosByDensity { phase: EvalPhase, title: &'a str },
     /// All preferences against demonstrations, a panel per phase.
     DemosByPhase,
     /// The mask-noise figure at one demonstration count.
-    MaskNoise { demos: u64 },
+    MaskNoise { demos: usize },
     /// Fig. 4: ambiguous against disambiguated instructions at one demonstration count.
-    Fig4 { demos: u64 },
+    Fig4 { demos: usize },
     /// Fig. 5: zero-shot win rate, reward variance and regret per method, at one count.
     Fig5 {
         rows: &'a [(SummaryRow, Option<f64>)],
-        demos: u64,
+        demos: usize,
     },
     /// Win rate against epoch at one demonstration count, a panel per phase x preferences.
     Curves {
@@ -440,7 +440,7 @@ enum Figure<'a> {
     /// Performance profiles at one demonstration count, a panel per phase.
     Profiles {
         groups: &'a [MethodRuns],
-        demos: u64,
+        demos: usize,
     },
 }
 
@@ -538,7 +538,7 @@ fn lighter(c: RGBColor) -> RGBColor {
 fn draw_fig4<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
-    demos: u64,
+    demos: usize,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -776,12 +776,12 @@ pub fn fig5(rows: &[(SummaryRow, Option<f64>)], dir: &Path) -> Result<()> {
 /// nothing (not even `dir`) when there is none.
 fn per_demo_count<'a>(
     rows: &[SummaryRow],
-    demos: impl IntoIterator<Item = u64>,
+    demos: impl IntoIterator<Item = usize>,
     dir: &Path,
     stem: &str,
-    figure: impl Fn(u64) -> Figure<'a>,
+    figure: impl Fn(usize) -> Figure<'a>,
 ) -> Result<()> {
-    let mut demos: Vec<u64> = demos.into_iter().collect();
+    let mut demos: Vec<usize> = demos.into_iter().collect();
     demos.sort_unstable();
     demos.dedup();
     if demos.is_empty() {
@@ -1019,10 +1019,10 @@ where
 /// The learning-curve figures, `dir/curves-demos<D>.{png,svg}` per demonstration count of
 /// `curves`; nothing when there is no curve.
 pub fn curves(curves: &[MeanCurve], dir: &Path) -> Result<()> {
-    let demos = curves.iter().map(|c| c.demos as u64);
+    let demos = curves.iter().map(|c| c.demos);
     per_demo_count(&[], demos, dir, "curves-demos", |demos| Figure::Curves {
         curves,
-        demos: demos as usize,
+        demos,
     })
 }
 
@@ -1032,7 +1032,7 @@ pub fn curves(curves: &[MeanCurve], dir: &Path) -> Result<()> {
 fn draw_profiles<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     groups: &[MethodRuns],
-    demos: u64,
+    demos: usize,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -1225,7 +1225,7 @@ fn rates(row: &SummaryRow, rate: Rate) -> (f64, f64) {
 fn draw_mask_noise<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[SummaryRow],
-    demos: u64,
+    demos: usize,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,

@@ -44,7 +44,7 @@ pub struct MethodRuns {
     /// Its display name.
     pub name: String,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase (pretrain, zero_shot, finetuned).
     pub phase: EvalPhase,
     /// Per seed, win rate per preference key.
@@ -68,7 +68,7 @@ pub struct Improvement {
     /// Phase.
     pub phase: EvalPhase,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// The method (X).
     pub name: String,
     /// The one it is compared with (Y).
@@ -98,14 +98,14 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
         })
         .collect();
     // Per label: the Fig. 3 count if measured, else the largest below it, else the smallest.
-    let mut counts: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    let mut counts: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for r in &clear {
         counts
             .entry(r.spec.label())
             .or_default()
-            .push(r.spec.demos() as u64);
+            .push(r.spec.demos());
     }
-    let chosen: BTreeMap<String, u64> = counts
+    let chosen: BTreeMap<String, usize> = counts
         .into_iter()
         .map(|(l, mut c)| {
             c.sort_unstable();
@@ -127,7 +127,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
     for r in clear {
         let s = &r.spec;
         let label = s.label();
-        if chosen[&label] != s.demos() as u64 {
+        if chosen[&label] != s.demos() {
             continue;
         }
         for report in &r.reports {
@@ -141,7 +141,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
                     label: label.clone(),
                     method: s.method.clone(),
                     name: names.method(&s.method, s.lambda().map(lambda_value)),
-                    demos: s.demos() as u64,
+                    demos: s.demos(),
                     phase: report.phase,
                     seeds: BTreeMap::new(),
                 });
@@ -258,7 +258,8 @@ pub fn tables(
         for p in profile(g) {
             method.push(g.method.clone());
             name.push(g.name.clone());
-            demos.push(g.demos);
+            // polars has no usize column.
+            demos.push(g.demos as u64);
             phase.push(g.phase.name());
             threshold.push(p.threshold);
             share.push(p.share);
@@ -280,7 +281,7 @@ pub fn tables(
     )?;
     let improvement = df!(
         "phase" => imp.iter().map(|i| i.phase.name()).collect::<Vec<_>>(),
-        "demos" => imp.iter().map(|i| i.demos).collect::<Vec<_>>(),
+        "demos" => imp.iter().map(|i| i.demos as u64).collect::<Vec<_>>(),
         "method" => imp.iter().map(|i| i.name.clone()).collect::<Vec<_>>(),
         "other" => imp.iter().map(|i| i.other.clone()).collect::<Vec<_>>(),
         "probability" => imp.iter().map(|i| i.probability).collect::<Vec<_>>(),

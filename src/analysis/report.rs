@@ -49,6 +49,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
                 false_positive.push(r.spec.mask_noise.map(|n| n.false_positive));
                 false_negative.push(r.spec.mask_noise.map(|n| n.false_negative));
                 seed.push(r.spec.seed());
+                // polars has no usize column.
                 demos.push(r.spec.demos() as u64);
                 phase.push(report.phase.name());
                 preference.push(p.preference.clone());
@@ -241,7 +242,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
             mask_source: mask_source[i].clone(),
             lambda: lambda[i],
             mask_noise: fp[i].zip(fn_[i]),
-            demos: demos[i].unwrap_or(0.0) as u64,
+            demos: demos[i].unwrap_or(0.0) as usize,
             phase: phase[i],
             density: density[i].clone(),
             win_rate: win[i].unwrap_or(f64::NAN),
@@ -330,7 +331,7 @@ fn markdown(
             md,
             "| method | demos | sparse | medium | dense | all | regret | n |\n|---|---|---|---|---|---|---|---|"
         );
-        let keys: Vec<(usize, String, u64, String)> = phase_rows
+        let keys: Vec<(usize, String, usize, String)> = phase_rows
             .iter()
             .map(|r| {
                 (

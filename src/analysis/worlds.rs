@@ -29,7 +29,7 @@ pub struct WorldOrdering {
     /// Its baseline (preset id).
     pub baseline: &'static str,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Evaluation phase.
     pub phase: EvalPhase,
     /// A density class, or every preference.
@@ -68,7 +68,7 @@ fn world_tables(results: &Path, worlds: &Worlds) -> Result<Vec<(u64, LongTable)>
 /// Every oracle ordering of Fig. 3 over the worlds of `results`.
 pub fn orderings(results: &Path, worlds: &Worlds) -> Result<Vec<WorldOrdering>> {
     let tables = world_tables(results, worlds)?;
-    let mut demos: Vec<u64> = tables
+    let mut demos: Vec<usize> = tables
         .iter()
         .flat_map(|(_, t)| t.demo_counts("lcrl"))
         .collect();
@@ -103,7 +103,7 @@ pub fn orderings(results: &Path, worlds: &Worlds) -> Result<Vec<WorldOrdering>> 
 fn judge(
     method: &'static str,
     baseline: &'static str,
-    demos: u64,
+    demos: usize,
     phase: EvalPhase,
     density: Option<&'static str>,
     diffs: &Differences,
@@ -200,7 +200,7 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
             .join(", "),
         worlds.worlds.len()
     );
-    let mut demos: Vec<u64> = orderings.iter().map(|o| o.demos).collect();
+    let mut demos: Vec<usize> = orderings.iter().map(|o| o.demos).collect();
     demos.dedup();
     for d in demos {
         let _ = write!(

@@ -18,7 +18,7 @@ pub struct BaselineCell {
     /// Method (with lambda, mask noise and instructions, as in the summary).
     pub method: String,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase: pretrain, zero_shot or finetuned.
     pub phase: EvalPhase,
     /// Mean win rate over seeds (all the phase's preferences), for reading.
@@ -42,7 +42,7 @@ pub struct OrderingClaim {
     /// The method it beats.
     pub worse: String,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase.
     pub phase: EvalPhase,
 }
@@ -56,7 +56,7 @@ pub struct RunDigest {
     /// Training seed.
     pub seed: u64,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// SHA-256 of the run's evaluation reports (every number it produced).
     pub sha256: String,
 }
@@ -119,7 +119,7 @@ pub fn platform() -> String {
     format!("{}-{} {cpu}", std::env::consts::ARCH, std::env::consts::OS)
 }
 
-pub(super) type CellKey = (String, u64, EvalPhase);
+pub(super) type CellKey = (String, usize, EvalPhase);
 
 /// Per cell, per seed: (win rate, median cost spread).
 pub(super) fn per_seed(
@@ -139,7 +139,7 @@ pub(super) fn per_seed(
                     0.5 * (v[n / 2 - 1] + v[n / 2])
                 }
             });
-            out.entry((label.clone(), r.spec.demos() as u64, rep.phase))
+            out.entry((label.clone(), r.spec.demos(), rep.phase))
                 .or_default()
                 .insert(r.spec.seed(), (rep.overall.win_rate, median));
         }
@@ -216,7 +216,7 @@ pub fn build_baseline(
         .map(|r| RunDigest {
             method: r.spec.label(),
             seed: r.spec.seed(),
-            demos: r.spec.demos() as u64,
+            demos: r.spec.demos(),
             sha256: run_digest(r),
         })
         .collect();

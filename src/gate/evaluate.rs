@@ -141,11 +141,11 @@ pub fn evaluate(
         });
     }
     // Bit-for-bit: the baseline's digests against this run's.
-    let digests: BTreeMap<(String, u64, u64), String> = results
+    let digests: BTreeMap<(String, usize, u64), String> = results
         .iter()
         .map(|r| {
             (
-                (r.spec.label(), r.spec.demos() as u64, r.spec.seed()),
+                (r.spec.label(), r.spec.demos(), r.spec.seed()),
                 run_digest(r),
             )
         })

@@ -37,7 +37,7 @@ pub struct CellVerdict {
     /// The baseline's cell.
     pub method: String,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase.
     pub phase: EvalPhase,
     /// Baseline mean.
@@ -91,7 +91,7 @@ pub struct NearConstant {
     /// Method label.
     pub method: String,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase.
     pub phase: EvalPhase,
     /// Seed.
@@ -130,7 +130,7 @@ pub struct MissingRuns {
     /// Runs the scenario plans (skipped ones excluded).
     pub planned: usize,
     /// Per method label and demonstration count, the seeds without a result.
-    pub cells: BTreeMap<(String, u64), Vec<u64>>,
+    pub cells: BTreeMap<(String, usize), Vec<u64>>,
 }
 
 impl MissingRuns {
@@ -143,7 +143,7 @@ impl MissingRuns {
             if !have.contains(run.id.as_str()) {
                 missing
                     .cells
-                    .entry((run.spec.label(), run.spec.demos() as u64))
+                    .entry((run.spec.label(), run.spec.demos()))
                     .or_default()
                     .push(run.spec.seed());
             }

@@ -133,7 +133,7 @@ impl DisplayNames {
 
 /// The demonstration count the paper's Fig. 3 is drawn at (and the reporting that reads one
 /// count per method).
-pub const FIG3_DEMOS: u64 = 10;
+pub const FIG3_DEMOS: usize = 10;
 
 /// The phases the paper's Fig. 3 shows: after pretraining (train preferences) and fine-tuned
 /// (test preferences).

@@ -374,7 +374,7 @@ pub struct SummaryRow {
     /// False-positive and false-negative rates of corrupted oracle masks (mask-noise sweeps).
     pub mask_noise: Option<(f64, f64)>,
     /// Demonstrations per preference.
-    pub demos: u64,
+    pub demos: usize,
     /// Phase.
     pub phase: EvalPhase,
     /// Density class or `all`.

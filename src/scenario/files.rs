@@ -10,7 +10,7 @@
 //! reads the GPT-4o masks loads without them.
 
 use super::reference::{reference_dir, reference_file, verify_folder};
-use super::{ImportSection, LlmSection, REFERENCE_PREFIX, Scenario, TrainingSection};
+use super::{ImportSection, LlmSection, REFERENCE_PREFIX, TrainingSection};
 use anyhow::Result;
 use mirl_lang::recorded::{GPT4O_AMBIGUOUS_MASKS, LLM_PER_PREFERENCE};
 use mirl_learn::method::GPT4O_CLEAR_MASKS;
@@ -105,18 +105,9 @@ fn absolute(path: &Path) -> PathBuf {
 }
 
 impl ScenarioFiles {
-    /// The files of `scenario` read from `source` (`None`: the built-in scenario).
-    pub(super) fn resolve(scenario: &Scenario, source: Option<&Path>) -> ScenarioFiles {
-        Self::from_keys(
-            &scenario.training,
-            scenario.llm.as_ref(),
-            scenario.import.as_ref(),
-            source,
-        )
-    }
-
-    /// The files the keys of these sections name, read from `source`.
-    fn from_keys(
+    /// The files the keys of these sections name, for a scenario read from `source` (`None`:
+    /// the built-in scenario).
+    pub(super) fn from_keys(
         t: &TrainingSection,
         llm: Option<&LlmSection>,
         import: Option<&ImportSection>,
@@ -151,7 +142,7 @@ impl ScenarioFiles {
 
 impl Default for ScenarioFiles {
     /// The files of a scenario without keys, as the built-in scenario resolves them (a parsed
-    /// scenario replaces them at once: see [`Scenario::parse`]).
+    /// scenario replaces them at once: see [`super::Scenario::parse`]).
     fn default() -> Self {
         ScenarioFiles::from_keys(&TrainingSection::default(), None, None, None)
     }
@@ -160,6 +151,7 @@ impl Default for ScenarioFiles {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::Scenario;
 
     #[test]
     fn relative_keys_resolve_against_the_scenario_file_and_unset_ones_name_the_release() {

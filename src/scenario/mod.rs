@@ -687,7 +687,12 @@ impl Scenario {
                 }
             }
         }
-        scenario.files = ScenarioFiles::resolve(&scenario, source);
+        scenario.files = ScenarioFiles::from_keys(
+            &scenario.training,
+            scenario.llm.as_ref(),
+            scenario.import.as_ref(),
+            source,
+        );
         Ok(scenario)
     }
 

@@ -29,7 +29,7 @@ pub struct Finding {
 }
 
 /// The demonstration counts the corrected-mask runs are compared at.
-pub(super) const CUP_DEMOS: [u64; 4] = [1, 5, 10, 50];
+pub(super) const CUP_DEMOS: [usize; 4] = [1, 5, 10, 50];
 
 /// How much restoring the cup's R20 in the GPT-4o masks (`results/rq1-cup`) moves the two LLM-mask
 /// methods against their uncorrected runs and their oracle-mask counterparts
@@ -192,7 +192,7 @@ type AblationSetting = (
     &'static str,
     &'static str,
     &'static str,
-    u64,
+    usize,
     &'static [EvalPhase],
 );
 

@@ -15,7 +15,7 @@ pub(super) struct LongRow {
     pub(super) mask_source: String,
     pub(super) instructions: String,
     pub(super) seed: u64,
-    pub(super) demos: u64,
+    pub(super) demos: usize,
     pub(super) phase: EvalPhase,
     pub(super) density: String,
     pub(super) win_rate: f64,
@@ -42,7 +42,7 @@ pub(super) enum Metric {
 pub(super) struct Cell<'a> {
     pub(super) method: &'a str,
     pub(super) instructions: &'a str,
-    pub(super) demos: u64,
+    pub(super) demos: usize,
     pub(super) phase: EvalPhase,
     /// A density class, or every preference of the phase.
     pub(super) density: Option<&'a str>,
@@ -52,7 +52,7 @@ pub(super) struct Cell<'a> {
 }
 
 impl<'a> Cell<'a> {
-    pub(super) fn new(method: &'a str, demos: u64, phase: EvalPhase) -> Self {
+    pub(super) fn new(method: &'a str, demos: usize, phase: EvalPhase) -> Self {
         Cell {
             method,
             instructions: "clear",
@@ -111,7 +111,7 @@ impl LongTable {
                 mask_source: mask_source[i].clone(),
                 instructions: instructions[i].clone(),
                 seed: need(seed[i], "seed")? as u64,
-                demos: need(demos[i], "demos")? as u64,
+                demos: need(demos[i], "demos")? as usize,
                 phase: EvalPhase::parse(&phase[i]).with_context(|| {
                     format!(
                         "{} row {}: unknown phase {:?}",
@@ -162,8 +162,8 @@ impl LongTable {
     }
 
     /// The demonstration counts `method` ran at (plain masks, clear instructions), ascending.
-    pub(crate) fn demo_counts(&self, method: &str) -> Vec<u64> {
-        let mut counts: Vec<u64> = self
+    pub(crate) fn demo_counts(&self, method: &str) -> Vec<usize> {
+        let mut counts: Vec<usize> = self
             .rows
             .iter()
             .filter(|r| r.method == method && r.instructions == "clear")
@@ -199,7 +199,7 @@ impl LongTable {
 pub(crate) fn per_seed_win_rate(
     t: &LongTable,
     method: &str,
-    demos: u64,
+    demos: usize,
     phase: EvalPhase,
     density: Option<&str>,
 ) -> BTreeMap<u64, f64> {

@@ -195,7 +195,7 @@ impl PairModel {
 /// which it is decisive with an [`POWER`] chance, each count of the baseline and the goal drawn
 /// independently with their observed means and SDs.
 pub fn factor_seeds(
-    demos: &[u64],
+    demos: &[usize],
     base: &[(f64, f64)],
     goal: (f64, f64),
     paper: f64,

@@ -12,7 +12,7 @@ pub(super) const GRID: &str = "rq1-demos";
 pub(super) const RQ2: &str = "rq2";
 
 /// Demonstrations per preference on the real robot (the recorded set).
-pub(super) const RQ3_DEMOS: u64 = 24;
+pub(super) const RQ3_DEMOS: usize = 24;
 
 /// The results directory of RQ3 (the real robot, zero-shot).
 pub(super) const RQ3: &str = "rq3";

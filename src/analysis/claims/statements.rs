@@ -313,7 +313,7 @@ fn area_pair(
     baseline: &str,
     phase: EvalPhase,
 ) -> Option<(Vec<f64>, Vec<f64>)> {
-    let counts: Vec<u64> = t
+    let counts: Vec<usize> = t
         .demo_counts(masked)
         .into_iter()
         .filter(|d| t.demo_counts(baseline).contains(d))
