@@ -79,8 +79,8 @@ pub enum MaskUse {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Method {
-    /// Name used in logs and tables.
-    pub name: String,
+    /// The preset it was built from, as logs and tables name it.
+    pub name: MethodId,
     /// Estimator of L_IRL.
     #[serde(default)]
     pub irl: IrlEstimator,
@@ -251,6 +251,68 @@ pub fn preset_ids() -> Vec<&'static str> {
 /// The release's recorded GPT-4o masks for clear instructions, relative to the reference data.
 pub const GPT4O_CLEAR_MASKS: &str = "llm/gpt4o_masks_clear.json";
 
+/// A method's id: a preset of [`REGISTRY`] (`masked-oracle`), as run specs, tables and the gate
+/// name it; serialised as the plain string. A method's name in figures and tables (the paper's,
+/// with its lambda or mask noise where they vary) is a display label, a `String` made from it.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct MethodId(String);
+
+impl MethodId {
+    /// The id as a string.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The preset of this id, if it is registered.
+    pub fn preset(&self) -> Option<&'static Preset> {
+        Preset::named(&self.0)
+    }
+}
+
+impl std::ops::Deref for MethodId {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for MethodId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl From<&str> for MethodId {
+    fn from(id: &str) -> Self {
+        MethodId(id.to_string())
+    }
+}
+
+impl From<String> for MethodId {
+    fn from(id: String) -> Self {
+        MethodId(id)
+    }
+}
+
+impl PartialEq<str> for MethodId {
+    fn eq(&self, other: &str) -> bool {
+        self.0 == other
+    }
+}
+
+impl PartialEq<&str> for MethodId {
+    fn eq(&self, other: &&str) -> bool {
+        self.0 == *other
+    }
+}
+
+impl std::borrow::Borrow<str> for MethodId {
+    fn borrow(&self) -> &str {
+        &self.0
+    }
+}
+
 /// Everything a method takes besides its preset: the recorded LLM masks, the masking loss's
 /// weight, form and perturbations, the estimator and reading of L_IRL, the corrections of LLM
 /// masks and a corruption of the oracle's. [`Default`] is the paper's simulation setting (lambda
@@ -372,7 +434,7 @@ impl Method {
             _ => MaskUse::None,
         };
         Ok(Method {
-            name: name.to_string(),
+            name: name.into(),
             irl: settings.irl,
             irl_form: settings.irl_form,
             masks,

@@ -8,6 +8,7 @@ use crate::analysis::stats::{self, COVERAGE};
 use crate::records::RunResult;
 use crate::records::{DisplayNames, lambda_value, method_rank};
 use anyhow::Result;
+use mirl_learn::method::MethodId;
 use mirl_learn::phase::TrainingPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -39,7 +40,7 @@ pub fn curve_table(results: &[RunResult]) -> Result<Option<DataFrame>> {
         let l = r.spec.label();
         for p in r.curves.iter().flatten() {
             run_id.push(r.id.clone());
-            method.push(r.spec.method.clone());
+            method.push(r.spec.method.to_string());
             label_col.push(l.clone());
             seed.push(r.spec.seed());
             // polars has no usize column.
@@ -76,9 +77,9 @@ pub struct Coverage {
     /// Runs with at least one curve point.
     pub with_points: usize,
     /// Runs whose file records curves but holds none (`eval_every = 0`), by method.
-    pub none_recorded: BTreeMap<String, usize>,
+    pub none_recorded: BTreeMap<MethodId, usize>,
     /// Run files written before curves were recorded, by method.
-    pub predating: BTreeMap<String, usize>,
+    pub predating: BTreeMap<MethodId, usize>,
 }
 
 /// How many runs of `results` carry curve points, and which do not, by method.
@@ -116,7 +117,7 @@ pub struct MeanCurve {
     /// The runs' label (`masked-oracle (lambda 10)`).
     pub label: String,
     /// Method preset (colour and order).
-    pub method: String,
+    pub method: MethodId,
     /// The name figures show (`Masked IRL (Oracle)`).
     pub name: String,
     /// Demonstrations per preference.
@@ -136,7 +137,7 @@ type PerRun =
 
 /// The points of the runs of `results` that carry any, grouped by curve, and per label its
 /// method preset and the name tables and figures show.
-fn per_run(results: &[RunResult]) -> (PerRun, BTreeMap<String, (String, String)>) {
+fn per_run(results: &[RunResult]) -> (PerRun, BTreeMap<String, (MethodId, String)>) {
     let names = DisplayNames::new(
         results
             .iter()
@@ -250,7 +251,7 @@ pub struct Convergence {
     /// The runs' label.
     pub label: String,
     /// Method preset (order).
-    pub method: String,
+    pub method: MethodId,
     /// The name tables show.
     pub name: String,
     /// Demonstrations per preference.
@@ -363,7 +364,7 @@ fn change_cell(c: &Change) -> String {
 pub fn markdown(results: &[RunResult]) -> String {
     let mut md = String::new();
     let c = coverage(results);
-    let by_method = |m: &BTreeMap<String, usize>| {
+    let by_method = |m: &BTreeMap<MethodId, usize>| {
         m.iter()
             .map(|(k, n)| format!("{k} {n}"))
             .collect::<Vec<_>>()

@@ -15,7 +15,7 @@
 use crate::analysis::stats::{mean, std_err, t_interval, t_quantile};
 use crate::records::RunResult;
 use crate::records::{DisplayNames, label, lambda_value, method_rank, phase_description};
-use mirl_learn::method::{MaskOrigin, Preset};
+use mirl_learn::method::{MaskOrigin, MethodId, Preset};
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -36,7 +36,7 @@ pub struct DemoCurve {
     /// Its name in figures and tables (the paper's).
     pub name: String,
     /// The method preset.
-    pub method: String,
+    pub method: MethodId,
     /// Instructions of its demonstrations (clear, ambiguous, disambiguated).
     pub instructions: String,
     /// Phase: pretrain, zero_shot or finetuned.
@@ -65,7 +65,7 @@ pub fn demo_curves(results: &[RunResult]) -> Vec<DemoCurve> {
     // (phase, label) -> (method, instructions, demos -> seed -> win rate)
     // Per demonstration count, per seed.
     type Points = BTreeMap<usize, BTreeMap<u64, f64>>;
-    let mut points: BTreeMap<(EvalPhase, String), (String, String, String, Points)> =
+    let mut points: BTreeMap<(EvalPhase, String), (String, MethodId, String, Points)> =
         BTreeMap::new();
     let names = DisplayNames::new(
         results

@@ -20,7 +20,7 @@ use crate::records::RunResult;
 use crate::records::{DisplayNames, lambda_value, method_rank, phase_description};
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::Preset;
+use mirl_learn::method::{MethodId, Preset};
 use mirl_learn::phase::EvalPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -40,7 +40,7 @@ pub struct MethodRuns {
     /// The method's identity label.
     pub label: String,
     /// The method preset.
-    pub method: String,
+    pub method: MethodId,
     /// Its display name.
     pub name: String,
     /// Demonstrations per preference.
@@ -256,7 +256,7 @@ pub fn tables(
     let (mut share, mut lo, mut hi, mut seeds) = (vec![], vec![], vec![], vec![]);
     for g in groups {
         for p in profile(g) {
-            method.push(g.method.clone());
+            method.push(g.method.to_string());
             name.push(g.name.clone());
             // polars has no usize column.
             demos.push(g.demos as u64);

@@ -6,6 +6,7 @@ use crate::analysis::figures;
 use crate::records::{PlannedRun, RunResult, SummaryRow, display_names, load_results, write_json};
 use crate::records::{lambda_value, method_rank, phase_description};
 use anyhow::{Context, Result};
+use mirl_learn::method::MethodId;
 use mirl_learn::phase::EvalPhase;
 use mirl_sim::preferences::Density;
 use polars::prelude::*;
@@ -42,7 +43,7 @@ pub fn long_table(results: &[RunResult]) -> Result<DataFrame> {
         for report in &r.reports {
             for p in &report.preferences {
                 run_id.push(r.id.clone());
-                method.push(r.spec.method.clone());
+                method.push(r.spec.method.to_string());
                 mask_source.push(r.spec.mask_source().to_string());
                 instructions.push(r.spec.instructions().name().to_string());
                 lambda.push(r.spec.lambda().map(lambda_value));
@@ -237,7 +238,7 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
         .collect::<Result<Vec<EvalPhase>>>()?;
     Ok((0..summary.height())
         .map(|i| SummaryRow {
-            method: method[i].clone(),
+            method: MethodId::from(method[i].clone()),
             instructions: instructions[i].clone(),
             mask_source: mask_source[i].clone(),
             lambda: lambda[i],
@@ -403,7 +404,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
     md.push_str(&efficiency::markdown(efficiency));
     md.push_str(&crate::analysis::curves::markdown(results));
     md.push_str(&crate::analysis::reliability::markdown(improvements));
-    let skipped: BTreeMap<(String, String), usize> = planned
+    let skipped: BTreeMap<(MethodId, String), usize> = planned
         .iter()
         .filter_map(|p| {
             p.skipped

@@ -8,7 +8,7 @@ use crate::records::{DisplayNames, label, method_label};
 use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::{MaskOrigin, Preset};
+use mirl_learn::method::{MaskOrigin, MethodId, Preset};
 use mirl_learn::phase::EvalPhase;
 use mirl_learn::protocol::{CurvePoint, PhaseReport};
 use mirl_sim::dataset::DatasetSpec;
@@ -29,7 +29,7 @@ pub struct RunSpec {
     /// Scenario name.
     pub scenario: String,
     /// Method preset (a registered id).
-    pub method: String,
+    pub method: MethodId,
     /// The dataset's specification and seed.
     pub dataset: DatasetSpec,
     /// Seed the dataset was generated with.
@@ -58,7 +58,7 @@ pub struct RunSpec {
 #[serde(deny_unknown_fields)]
 struct RunSpecFile {
     scenario: String,
-    method: String,
+    method: MethodId,
     seed: u64,
     demos: usize,
     lambda: Option<f32>,
@@ -364,7 +364,7 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
 #[derive(Clone, Debug, PartialEq)]
 pub struct SummaryRow {
     /// Method preset.
-    pub method: String,
+    pub method: MethodId,
     /// Instructions of the demonstrations: clear, ambiguous or disambiguated.
     pub instructions: String,
     /// The `mask_source` column: none, oracle, noisy_oracle, llm or llm_corrected.

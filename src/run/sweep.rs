@@ -131,7 +131,7 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
                     }
                     let spec = RunSpec {
                         scenario: scenario.name.clone(),
-                        method: method.clone(),
+                        method: method.as_str().into(),
                         dataset: scenario.dataset,
                         dataset_seed: scenario.seed,
                         training,
