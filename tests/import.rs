@@ -4,12 +4,8 @@
 //! `reference/`.
 
 mod common;
-use common::{fails, mirl, mirl_with_reference, ok, s, smoke_data};
+use common::{fails, mirl, mirl_with_reference, ok, read, s, smoke_data};
 use std::path::{Path, PathBuf};
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 /// A states19 directory made of a generated dataset's 400 training trajectories: the first 30 train,
 /// pairs of the next 20 for the test, recorded demonstrations of three preferences.

@@ -4,7 +4,7 @@
 mod common;
 #[path = "../lang/tests/support/http.rs"]
 mod http;
-use common::{fails, mirl, ok, s, smoke_data};
+use common::{fails, mirl, ok, read, s, smoke_data};
 use std::io::Write;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -70,10 +70,6 @@ fn scenario(dir: &Path, url: &str) -> PathBuf {
     )
     .unwrap();
     path
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 #[test]

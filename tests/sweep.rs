@@ -2,7 +2,7 @@
 //! file that is not there), resuming after a kill, corrupt result files, bad input.
 
 mod common;
-use common::{TINY_DATASET, fails, mirl, ok, s, sweep};
+use common::{TINY_DATASET, fails, mirl, ok, read, s, sweep};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -42,10 +42,6 @@ demos = [2, 4]
     )
     .unwrap();
     path
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 #[test]

@@ -79,3 +79,8 @@ pub fn smoke_data(dir: &Path) {
         s(dir),
     ]));
 }
+
+/// A file's text; panics naming the file.
+pub fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
