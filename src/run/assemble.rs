@@ -1,11 +1,11 @@
-//! A run's parts from a scenario: the language encoder, the method, the preference split, the
-//! recorded files a scenario reads (LLM masks, embedding tables, instruction files) and the
-//! dataset directory, and the one run assembler, [`RunParts`], that `mirl train`, `mirl sweep`
-//! and `mirl run-task` build their learners with.
+//! A run's parts from its spec and the resolved scenario: the language encoder, the method, the
+//! preference split, the checksums of the recorded files a run reads (LLM masks, instruction
+//! files; their paths are `Scenario::files`) and the dataset directory, and the one run
+//! assembler, [`RunParts`], that `mirl train`, `mirl eval`, `mirl sweep` and `mirl run-task`
+//! build their learners with.
 
 use crate::records::RunSpec;
-use crate::scenario::reference::file_sha256;
-use crate::scenario::reference::reference_file;
+use crate::scenario::reference::{file_sha256, reference_file};
 use crate::scenario::{DisambiguatorChoice, EncoderChoice, Scenario, SplitChoice, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_lang::disambiguate::GeometricSettings;
