@@ -511,16 +511,8 @@ pub fn sweep(
     Ok(())
 }
 
-/// `mirl check`: the CI gate ([`crate::gate::run`]).
-pub fn check(
-    scenario: &Path,
-    baseline: &Path,
-    out: Option<PathBuf>,
-    results: Option<PathBuf>,
-    reason: Option<String>,
-) -> Result<()> {
-    crate::gate::run(scenario, baseline, out, results, reason)
-}
+/// `mirl check`: the CI gate, whose report is its output.
+pub use crate::gate::run as check;
 
 /// `mirl run-task`: one task of a Slurm manifest.
 pub fn run_task(manifest: &Path, index: usize) -> Result<()> {
@@ -569,15 +561,9 @@ pub fn conformance(results: &Path, fixture: Option<PathBuf>, out: &Path) -> Resu
     Ok(())
 }
 
-/// `mirl llm masks`: the LLM's masks of every instruction of a style.
-pub fn llm_masks(llm: &crate::run::LlmOptions, style: &str, out: &Path) -> Result<()> {
-    crate::language::llm_masks(llm, style, out)
-}
-
-/// `mirl llm disambiguate`: the LLM's clarifications of the RQ2 ambiguous instructions.
-pub fn llm_disambiguate(llm: &crate::run::LlmOptions, data: &Path, out: &Path) -> Result<()> {
-    crate::language::llm_disambiguate(llm, data, out)
-}
+/// `mirl llm masks` and `mirl llm disambiguate`: the LLM's masks of every instruction of a
+/// style, and its clarifications of the RQ2 ambiguous instructions.
+pub use crate::language::{llm_disambiguate, llm_masks};
 
 /// `mirl table1`: Table I from the recorded (or asked) LLM outputs.
 pub fn table1(data: &Path, llm: &crate::run::LlmOptions, demos: usize, out: &Path) -> Result<()> {

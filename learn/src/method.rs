@@ -263,11 +263,6 @@ impl MethodId {
     pub fn as_str(&self) -> &str {
         &self.0
     }
-
-    /// The preset of this id, if it is registered.
-    pub fn preset(&self) -> Option<&'static Preset> {
-        Preset::named(&self.0)
-    }
 }
 
 impl std::ops::Deref for MethodId {
@@ -295,21 +290,9 @@ impl From<String> for MethodId {
     }
 }
 
-impl PartialEq<str> for MethodId {
-    fn eq(&self, other: &str) -> bool {
-        self.0 == other
-    }
-}
-
 impl PartialEq<&str> for MethodId {
     fn eq(&self, other: &&str) -> bool {
         self.0 == *other
-    }
-}
-
-impl std::borrow::Borrow<str> for MethodId {
-    fn borrow(&self) -> &str {
-        &self.0
     }
 }
 

@@ -73,8 +73,6 @@ impl ImportDir {
 pub struct ScenarioFiles {
     /// The scenario file, absolute; `None` for the built-in scenario.
     pub source: Option<PathBuf>,
-    /// The folder relative keys resolve against, absolute.
-    pub base: PathBuf,
     /// The embedding table stem of the `minilm` encoder (`training.embedding_table`).
     pub embedding_table: PathBuf,
     /// The recorded LLM masks of clear instructions (`training.llm_masks`).
@@ -92,7 +90,7 @@ pub struct ScenarioFiles {
 }
 
 /// The folder the built-in scenario's relative keys resolve against.
-pub fn builtin_base() -> PathBuf {
+fn builtin_base() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
 }
 
@@ -135,7 +133,6 @@ impl ScenarioFiles {
                 None => ImportDir::Path(base.join(&i.dir)),
             }),
             source,
-            base,
         }
     }
 }

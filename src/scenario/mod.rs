@@ -4,7 +4,7 @@
 mod files;
 pub mod reference;
 
-pub use files::{ImportDir, RecordedFile, ScenarioFiles, builtin_base};
+pub use files::{ImportDir, RecordedFile, ScenarioFiles};
 
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::masks::MaskCorrection;

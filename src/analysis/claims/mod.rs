@@ -174,16 +174,7 @@ pub fn markdown(
              Gap closed: (corrected - uncorrected) / (oracle - uncorrected) of the seed means, with Fieller's 90% interval.\n\n\
              | # | finding | this harness | from |\n|---|---|---|---|\n",
         );
-        for (i, f) in findings.iter().enumerate() {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | `results/{}` |",
-                i + 1,
-                f.finding,
-                f.value,
-                f.source.replace(", ", "`, `results/")
-            );
-        }
+        finding_rows(&mut md, findings);
     }
     if !language.is_empty() {
         let _ = write!(
@@ -196,18 +187,24 @@ pub fn markdown(
              (confirmed: the conditioning helps; contradicted: the ablation does better).\n\n\
              | # | finding | this harness | from |\n|---|---|---|---|\n",
         );
-        for (i, f) in language.iter().enumerate() {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | `results/{}` |",
-                i + 1,
-                f.finding,
-                f.value,
-                f.source.replace(", ", "`, `results/")
-            );
-        }
+        finding_rows(&mut md, language);
     }
     md
+}
+
+/// The rows of a findings table, numbered from 1, each directory of `source` as a path under
+/// `results/`.
+fn finding_rows(md: &mut String, findings: &[Finding]) {
+    for (i, f) in findings.iter().enumerate() {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | `results/{}` |",
+            i + 1,
+            f.finding,
+            f.value,
+            f.source.replace(", ", "`, `results/")
+        );
+    }
 }
 
 /// What made a results directory's numbers, from its run files: the learner versions (crate
