@@ -141,11 +141,11 @@ enum Command {
         results: PathBuf,
     },
     /// Check every claim of the paper against the committed results (rq1-protocol, rq1-demos,
-    /// rq1-cup, rq2, rq3, table1, no-language and rq3-no-language under RESULTS, each its
-    /// tables/runs_long.csv and runs/) and write the table (RESULTS/CLAIMS.md).
+    /// rq1-cup, rq2-protocol, rq3, table1, no-language and rq3-no-language under RESULTS, each
+    /// its tables/runs_long.csv and runs/) and write the table (RESULTS/CLAIMS.md).
     Claims {
-        /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2/, rq3/, table1/,
-        /// no-language/ and rq3-no-language/.
+        /// The results root holding rq1-protocol/, rq1-demos/, rq1-cup/, rq2-protocol/, rq3/,
+        /// table1/, no-language/ and rq3-no-language/.
         #[arg(long, default_value = "results")]
         results: PathBuf,
         /// Output Markdown (default RESULTS/CLAIMS.md).
