@@ -4,7 +4,10 @@
 //! datasets and training seeds. Writes `RESULTS/summary.md` and `RESULTS/tables/worlds.csv`
 //! beside the worlds' own results directories.
 
-use crate::analysis::claims::{LongTable, Ordering, Verdict, ordering, per_seed_win_rate};
+use crate::analysis::claims::{
+    LongTable, MAX_SEEDS, Ordering, POWER, Verdict, ordering, ordering_seeds, per_seed_win_rate,
+    row_seed,
+};
 use crate::analysis::stats::mean;
 use crate::records::Worlds;
 use crate::records::{DENSITIES, FIG3_PHASES, paper_name, phase_description};
@@ -44,6 +47,11 @@ pub struct WorldOrdering {
     /// within a world (one-way random effects, method of moments; the between part clipped at
     /// 0); `None` with fewer than 2 worlds.
     pub variance: Option<(f64, f64)>,
+    /// When the ordering across worlds is inconclusive: the worlds (each at its training seeds)
+    /// at which the observed mean and SD of the worlds' mean differences give a [`POWER`] chance
+    /// of a decisive verdict by the same rule, simulated (`claims::ordering_seeds`), or `None`
+    /// when not within [`MAX_SEEDS`] worlds. Absent when decided or not measured.
+    pub worlds_needed: Option<Option<usize>>,
 }
 
 /// Per world, per training seed, the paired difference `method - baseline`.
@@ -123,7 +131,7 @@ fn judge(
     let means: Vec<f64> = measured.iter().map(|d| mean(d)).collect();
     let across = ordering(&means, &vec![0.0; means.len()]);
     let variance = (measured.len() >= 2).then(|| variance_split(&measured));
-    WorldOrdering {
+    let mut o = WorldOrdering {
         method,
         baseline,
         demos,
@@ -132,7 +140,12 @@ fn judge(
         per_world,
         across,
         variance,
+        worlds_needed: None,
+    };
+    if o.across.is_some_and(|a| a.verdict == Verdict::Inconclusive) {
+        o.worlds_needed = Some(ordering_seeds(&means, row_seed(&name(&o))));
     }
+    o
 }
 
 /// One-way random effects by the method of moments: (between-world, within-world) variance of
@@ -183,7 +196,9 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
          worlds: the same rule on the worlds' mean differences, the dataset the resampling unit \
          ({} - 1 degrees of freedom). Variance split: a run's paired difference, between worlds and \
          between training seeds within a world (one-way random effects, method of moments; the \
-         between part clipped at 0), with the between share.\n\n",
+         between part clipped at 0), with the between share. An ordering inconclusive across \
+         worlds names the worlds (each at its training seeds) at which its observed mean and SD \
+         of the worlds' differences give a {:.0}% chance of a decisive verdict (simulated).\n\n",
         worlds.scenario,
         worlds.worlds.len(),
         worlds
@@ -198,7 +213,8 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
             .map(|(_, d)| format!("`{d}/`"))
             .collect::<Vec<_>>()
             .join(", "),
-        worlds.worlds.len()
+        worlds.worlds.len(),
+        100.0 * POWER
     );
     let mut demos: Vec<usize> = orderings.iter().map(|o| o.demos).collect();
     demos.dedup();
@@ -210,12 +226,24 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
         for o in orderings.iter().filter(|o| o.demos == d) {
             let across = match &o.across {
                 Some(a) => format!(
-                    "{} [{}, {}], {} worlds: **{}**",
+                    "{} [{}, {}], {} worlds: **{}**{}",
                     signed(a.diff),
                     signed(a.interval.0),
                     signed(a.interval.1),
                     a.seeds,
-                    a.verdict.name()
+                    a.verdict.name(),
+                    match o.worlds_needed {
+                        Some(Some(n)) => format!(
+                            "; {n} worlds for an {:.0}% chance of a decisive verdict (simulated)",
+                            100.0 * POWER
+                        ),
+                        Some(None) => format!(
+                            "; not decisive with an {:.0}% chance within {MAX_SEEDS} worlds \
+                             (simulated)",
+                            100.0 * POWER
+                        ),
+                        None => String::new(),
+                    }
                 ),
                 None => "fewer than 2 measured worlds".into(),
             };
@@ -330,19 +358,68 @@ mod tests {
         assert_eq!(b, 0.0);
     }
 
+    /// Per world, three training seeds at the world's mean (+-0.001).
+    fn worlds_at(means: &[f64]) -> Differences {
+        means
+            .iter()
+            .enumerate()
+            .map(|(w, m)| {
+                let d = [(1, m + 0.001), (2, m - 0.001), (3, *m)]
+                    .into_iter()
+                    .collect();
+                (w as u64, d)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_inconclusive_ordering_across_worlds_names_the_worlds_that_would_decide_it() {
+        let judged = |means: &[f64]| {
+            judge(
+                "masked-oracle",
+                "lcrl",
+                10,
+                EvalPhase::Pretrain,
+                None,
+                &worlds_at(means),
+            )
+        };
+        // Two worlds agree in sign but one degree of freedom cannot decide: an effect of about
+        // 3 SDs of the world means is decided with 80% power by a handful of worlds.
+        let two = judged(&[0.05, 0.03]);
+        assert_eq!(two.across.unwrap().verdict, Verdict::Inconclusive);
+        let n = two
+            .worlds_needed
+            .unwrap()
+            .expect("decidable within 40 worlds");
+        assert!((3..=6).contains(&n), "{n} worlds");
+        // No effect: no number of worlds decides it.
+        let flat = judged(&[0.01, -0.01, 0.0, 0.005, -0.005]);
+        assert_eq!(flat.across.unwrap().verdict, Verdict::Inconclusive);
+        assert_eq!(flat.worlds_needed, Some(None));
+        // Decided: nothing to say.
+        let decided = judged(&[0.05, 0.04, 0.06, 0.05, 0.045]);
+        assert_eq!(decided.across.unwrap().verdict, Verdict::Confirmed);
+        assert_eq!(decided.worlds_needed, None);
+        // The summary says it.
+        let worlds = Worlds {
+            scenario: "t".into(),
+            worlds: vec![(0, "dataset-0".into()), (1, "dataset-1".into())],
+        };
+        let md = markdown(&worlds, &[two]);
+        assert!(
+            md.contains(&format!(
+                "**inconclusive**; {n} worlds for an 80% chance of a decisive verdict (simulated)"
+            )),
+            "{md}"
+        );
+    }
+
     #[test]
     fn the_world_is_the_resampling_unit() {
         // Three worlds whose seeds agree closely, but whose means differ in sign: each world's
         // own verdict is decisive, the ordering across worlds is not.
-        let diffs: Differences = [(1, 0.05), (2, 0.06), (3, -0.04)]
-            .into_iter()
-            .map(|(w, m)| {
-                let d = [(1, m + 0.001), (2, m - 0.001), (3, m)]
-                    .into_iter()
-                    .collect();
-                (w, d)
-            })
-            .collect();
+        let diffs = worlds_at(&[0.05, 0.06, -0.04]);
         let o = judge(
             "masked-oracle",
             "lcrl",

@@ -37,8 +37,9 @@ mod verdict;
 pub use findings::{Finding, cup_misses, findings, language_findings};
 pub use long_table::LongTable;
 pub(crate) use long_table::per_seed_win_rate;
+pub use power::{MAX_SEEDS, POWER, ordering_seeds};
 pub use rules::{
-    Ordering, RelativeChange, decided_p, holm_step_intervals, ordering, relative_change,
+    Ordering, RelativeChange, decided_p, holm_step_intervals, ordering, relative_change, row_seed,
 };
 pub use statements::{NON_INFERIORITY_MARGIN, wilson};
 pub use table1::{table1_bands, table1_verdict};

@@ -211,7 +211,7 @@ pub(super) fn family_p(above: &[f64], below: &[f64]) -> (f64, f64) {
 }
 
 /// A stable seed for a row's simulations: the FNV-1a hash of its claim.
-pub(super) fn row_seed(claim: &str) -> u64 {
+pub fn row_seed(claim: &str) -> u64 {
     claim.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
     })
