@@ -150,3 +150,64 @@ fn every_committed_results_directory_regenerates_from_its_run_files() {
         "only {checked:?} have run files: results/ is not where this test looks"
     );
 }
+
+/// The runs of `results/DIR/runs` at `demos` demonstrations, by (method, seed): their pretraining
+/// learning-curve points, keyed by (epoch, preferences).
+fn pretraining_curves(
+    dir: &Path,
+    demos: u64,
+) -> std::collections::BTreeMap<(String, u64), Vec<serde_json::Value>> {
+    let mut out = std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir.join("runs")).unwrap() {
+        let path = entry.unwrap().path();
+        let run: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let spec = &run["spec"];
+        if spec["demos"].as_u64() != Some(demos) {
+            continue;
+        }
+        let points: Vec<serde_json::Value> = run["curves"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{}: no learning curve", path.display()))
+            .iter()
+            .filter(|p| p["phase"] == "pretrain")
+            .cloned()
+            .collect();
+        let key = (
+            spec["method"].as_str().unwrap().to_string(),
+            spec["seed"].as_u64().unwrap(),
+        );
+        out.insert(key, points);
+    }
+    out
+}
+
+/// The committed world of `results/worlds` (dataset seed 12345) is the dataset every other
+/// `paper-*` scenario generates: its 300-epoch runs retrace, bit for bit, the first 300 epochs of
+/// the same methods and seeds in `results/rq1-protocol` (1000 epochs, learning curves every 25).
+/// A change to dataset generation, to the seed a world's sweep hands on, or to the learner that
+/// the commits of both directories share would break it.
+#[test]
+fn the_committed_world_retraces_rq1_protocol_to_epoch_300() {
+    let results = Path::new(env!("CARGO_MANIFEST_DIR")).join("results");
+    let world = pretraining_curves(&results.join("worlds/dataset-12345"), 10);
+    let protocol = pretraining_curves(&results.join("rq1-protocol"), 10);
+    assert_eq!(world.len(), 9, "3 methods x 3 seeds in the committed world");
+    for (key, points) in &world {
+        let long = protocol
+            .get(key)
+            .unwrap_or_else(|| panic!("{key:?}: not in results/rq1-protocol"));
+        assert_eq!(
+            points.len(),
+            24,
+            "{key:?}: 12 curve points x 2 preference sets"
+        );
+        for p in points {
+            let same = long
+                .iter()
+                .find(|q| q["epoch"] == p["epoch"] && q["preferences"] == p["preferences"])
+                .unwrap_or_else(|| panic!("{key:?}: rq1-protocol has no point {p}"));
+            assert_eq!(p, same, "{key:?}: the world's curve point differs");
+        }
+    }
+}

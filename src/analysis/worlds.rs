@@ -198,7 +198,7 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
          between training seeds within a world (one-way random effects, method of moments; the \
          between part clipped at 0), with the between share. An ordering inconclusive across \
          worlds names the worlds (each at its training seeds) at which its observed mean and SD \
-         of the worlds' differences give a {:.0}% chance of a decisive verdict (simulated).\n\n",
+         of the worlds' differences give an {:.0}% chance of a decisive verdict (simulated).\n\n",
         worlds.scenario,
         worlds.worlds.len(),
         worlds
