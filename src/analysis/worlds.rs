@@ -5,7 +5,7 @@
 //! beside the worlds' own results directories.
 
 use crate::analysis::claims::{
-    LongTable, MAX_SEEDS, Ordering, POWER, Verdict, ordering, ordering_seeds, per_seed_win_rate,
+    LongTable, Ordering, POWER, Verdict, ordering, ordering_seeds, per_seed_win_rate, power_text,
     row_seed,
 };
 use crate::analysis::stats::mean;
@@ -50,7 +50,7 @@ pub struct WorldOrdering {
     /// When the ordering across worlds is inconclusive: the worlds (each at its training seeds)
     /// at which the observed mean and SD of the worlds' mean differences give a [`POWER`] chance
     /// of a decisive verdict by the same rule, simulated (`claims::ordering_seeds`), or `None`
-    /// when not within [`MAX_SEEDS`] worlds. Absent when decided or not measured.
+    /// when not within `claims::MAX_SEEDS` worlds. Absent when decided or not measured.
     pub worlds_needed: Option<Option<usize>>,
 }
 
@@ -232,18 +232,8 @@ pub fn markdown(worlds: &Worlds, orderings: &[WorldOrdering]) -> String {
                     signed(a.interval.1),
                     a.seeds,
                     a.verdict.name(),
-                    match o.worlds_needed {
-                        Some(Some(n)) => format!(
-                            "; {n} worlds for an {:.0}% chance of a decisive verdict (simulated)",
-                            100.0 * POWER
-                        ),
-                        Some(None) => format!(
-                            "; not decisive with an {:.0}% chance within {MAX_SEEDS} worlds \
-                             (simulated)",
-                            100.0 * POWER
-                        ),
-                        None => String::new(),
-                    }
+                    o.worlds_needed
+                        .map_or(String::new(), |n| power_text(n, "worlds"))
                 ),
                 None => "fewer than 2 measured worlds".into(),
             };

@@ -37,7 +37,7 @@ mod verdict;
 pub use findings::{Finding, cup_misses, findings, language_findings};
 pub use long_table::LongTable;
 pub(crate) use long_table::per_seed_win_rate;
-pub use power::{MAX_SEEDS, POWER, ordering_seeds};
+pub use power::{POWER, ordering_seeds, text_in as power_text};
 pub use rules::{
     Ordering, RelativeChange, decided_p, holm_step_intervals, ordering, relative_change, row_seed,
 };

@@ -215,13 +215,18 @@ pub fn factor_seeds(
 
 /// The text a row gains: "; N seeds for an 80% chance of a decisive verdict (simulated)".
 pub fn text(n: Option<usize>) -> String {
+    text_in(n, "seeds")
+}
+
+/// [`text`] with the resampling unit named (`"seeds"`, `"worlds"`).
+pub fn text_in(n: Option<usize>, unit: &str) -> String {
     match n {
         Some(n) => format!(
-            "; {n} seeds for an {:.0}% chance of a decisive verdict (simulated)",
+            "; {n} {unit} for an {:.0}% chance of a decisive verdict (simulated)",
             100.0 * POWER
         ),
         None => format!(
-            "; not decisive with an {:.0}% chance within {MAX_SEEDS} seeds (simulated)",
+            "; not decisive with an {:.0}% chance within {MAX_SEEDS} {unit} (simulated)",
             100.0 * POWER
         ),
     }
