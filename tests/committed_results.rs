@@ -4,7 +4,10 @@
 
 mod common;
 use common::{mirl, ok, s};
-use std::collections::BTreeSet;
+use masked_irl::records::load_results;
+use mirl_learn::phase::TrainingPhase;
+use mirl_learn::protocol::CurvePoint;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Committed directories of `results/` that have no run files, and why.
@@ -152,34 +155,22 @@ fn every_committed_results_directory_regenerates_from_its_run_files() {
 }
 
 /// The runs of `results/DIR/runs` at `demos` demonstrations, by (method, seed): their pretraining
-/// learning-curve points, keyed by (epoch, preferences).
-fn pretraining_curves(
-    dir: &Path,
-    demos: u64,
-) -> std::collections::BTreeMap<(String, u64), Vec<serde_json::Value>> {
-    let mut out = std::collections::BTreeMap::new();
-    for entry in std::fs::read_dir(dir.join("runs")).unwrap() {
-        let path = entry.unwrap().path();
-        let run: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        let spec = &run["spec"];
-        if spec["demos"].as_u64() != Some(demos) {
-            continue;
-        }
-        let points: Vec<serde_json::Value> = run["curves"]
-            .as_array()
-            .unwrap_or_else(|| panic!("{}: no learning curve", path.display()))
-            .iter()
-            .filter(|p| p["phase"] == "pretrain")
-            .cloned()
-            .collect();
-        let key = (
-            spec["method"].as_str().unwrap().to_string(),
-            spec["seed"].as_u64().unwrap(),
-        );
-        out.insert(key, points);
-    }
-    out
+/// learning-curve points.
+fn pretraining_curves(dir: &Path, demos: usize) -> BTreeMap<(String, u64), Vec<CurvePoint>> {
+    let (runs, bad) = load_results(dir).unwrap();
+    assert!(bad.is_empty(), "{}: unreadable runs {bad:?}", dir.display());
+    runs.into_iter()
+        .filter(|r| r.spec.demos() == demos)
+        .map(|r| {
+            let points = r
+                .curves
+                .unwrap_or_else(|| panic!("{}: no learning curve", r.id))
+                .into_iter()
+                .filter(|p| p.phase == TrainingPhase::Pretrain)
+                .collect();
+            ((r.spec.method.as_str().to_string(), r.spec.seed()), points)
+        })
+        .collect()
 }
 
 /// The committed world of `results/worlds` (dataset seed 12345) is the dataset every other
@@ -205,8 +196,8 @@ fn the_committed_world_retraces_rq1_protocol_to_epoch_300() {
         for p in points {
             let same = long
                 .iter()
-                .find(|q| q["epoch"] == p["epoch"] && q["preferences"] == p["preferences"])
-                .unwrap_or_else(|| panic!("{key:?}: rq1-protocol has no point {p}"));
+                .find(|q| q.epoch == p.epoch && q.preferences == p.preferences)
+                .unwrap_or_else(|| panic!("{key:?}: rq1-protocol has no point {p:?}"));
             assert_eq!(p, same, "{key:?}: the world's curve point differs");
         }
     }
