@@ -165,6 +165,12 @@ pub struct SweepSection {
     /// it. Empty: the one world of `seed`.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub dataset_seeds: Vec<u64>,
+    /// Per-world training seeds that replace `seeds` in the worlds named (e.g.
+    /// `{ "20001" = [30011, 30012] }`): seeds nested in worlds, so that no training seed is
+    /// shared between two worlds and the world is the unit of inference; every dataset seed
+    /// named must be one of `dataset_seeds`.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub seeds_by_dataset: std::collections::BTreeMap<String, Vec<u64>>,
     /// Weights of the masking loss; only methods with the implicit mask vary with it.
     pub lambdas: Vec<f32>,
     /// Corruptions of the oracle masks; only the oracle-mask methods (`explicit-oracle`,
@@ -262,6 +268,10 @@ impl Scenario {
                 let mut world = self.clone();
                 world.seed = seed;
                 world.sweep.dataset_seeds.clear();
+                if let Some(seeds) = world.sweep.seeds_by_dataset.get(&seed.to_string()) {
+                    world.sweep.seeds = seeds.clone();
+                }
+                world.sweep.seeds_by_dataset.clear();
                 (world, Some(world_dir(seed)))
             })
             .collect()
@@ -285,6 +295,7 @@ impl Default for SweepSection {
             demos_by_method: std::collections::BTreeMap::new(),
             seeds_by_demos: std::collections::BTreeMap::new(),
             dataset_seeds: Vec::new(),
+            seeds_by_dataset: std::collections::BTreeMap::new(),
             lambdas: Vec::new(),
             mask_noise: Vec::new(),
             instructions: Vec::new(),
@@ -645,6 +656,27 @@ impl Scenario {
                 format!("seed {} is listed twice", w.dataset_seeds[i]),
             ));
         }
+        for (world, seeds) in &w.seeds_by_dataset {
+            let key = format!("sweep.seeds_by_dataset.{world}");
+            if !world
+                .parse::<u64>()
+                .is_ok_and(|d| w.dataset_seeds.contains(&d))
+            {
+                return Err(bad(
+                    &key,
+                    format!("{world:?} is not one of sweep.dataset_seeds"),
+                ));
+            }
+            if seeds.is_empty() {
+                return Err(bad(&key, "must list at least one seed".into()));
+            }
+            if let Some(i) = (1..seeds.len()).find(|&i| seeds[..i].contains(&seeds[i])) {
+                return Err(bad(
+                    &format!("{key}[{i}]"),
+                    format!("seed {} is listed twice", seeds[i]),
+                ));
+            }
+        }
         if !w.dataset_seeds.is_empty() && scenario.import.is_some() {
             return Err(bad(
                 "sweep.dataset_seeds",
@@ -886,6 +918,41 @@ mod tests {
         assert_eq!(grid.sweep.demos, vec![1, 3, 5, 10, 20, 50]);
         assert_eq!(grid.sweep.demos_by_method["masked-llm"], vec![1, 5, 10, 50]);
         assert_eq!(grid.training.lambda, 10.0);
+    }
+
+    #[test]
+    fn per_world_seeds_nest_the_training_seeds_in_their_worlds() {
+        let p = Path::new("s.toml");
+        let head = "name = 'x'\nseed = 1\n[sweep]\nmethods = ['lcrl']\nseeds = [7]\n\
+                    dataset_seeds = [5, 6]\n";
+        let nested = Scenario::parse(
+            &format!("{head}[sweep.seeds_by_dataset]\n5 = [11, 12]\n"),
+            p,
+        )
+        .unwrap();
+        let worlds = nested.worlds();
+        let seeds: Vec<(u64, Vec<u64>)> = worlds
+            .iter()
+            .map(|(w, _)| (w.seed, w.sweep.seeds.clone()))
+            .collect();
+        // World 5 trains with its own seeds, world 6 with `seeds`; neither keeps the table.
+        assert_eq!(seeds, vec![(5, vec![11, 12]), (6, vec![7])]);
+        assert!(
+            worlds
+                .iter()
+                .all(|(w, _)| w.sweep.seeds_by_dataset.is_empty())
+        );
+        for (table, key) in [
+            ("9 = [11]", "sweep.seeds_by_dataset.9"),
+            ("x = [11]", "sweep.seeds_by_dataset.x"),
+            ("5 = []", "sweep.seeds_by_dataset.5"),
+            ("5 = [11, 11]", "sweep.seeds_by_dataset.5[1]"),
+        ] {
+            let e = Scenario::parse(&format!("{head}[sweep.seeds_by_dataset]\n{table}\n"), p)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("s.toml"), "{table}: {e}");
+        }
     }
 
     #[test]
