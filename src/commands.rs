@@ -9,8 +9,8 @@ use crate::run::{load_dataset, load_scenario, make_encoder};
 use crate::scenario::{EncoderChoice, MaskNoise, RecordedFile};
 use anyhow::{Context, Result, bail};
 use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
-use mirl_learn::instructions::{InstructionKind, Labelling};
-use mirl_learn::method::Method;
+use mirl_learn::instructions::InstructionKind;
+use mirl_learn::method::{MaskOrigin, MaskRole, MethodFamily, MethodId};
 use mirl_learn::model::RewardModel;
 use mirl_learn::phase::EvalPhase;
 use mirl_learn::protocol::{Learner, PhaseReport, PreferenceSplit, TrainSettings};
@@ -23,6 +23,7 @@ use std::time::Instant;
 
 /// Everything needed to rebuild a run's learner, recorded as `run.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunRecord {
     /// Scenario name.
     pub scenario: String,
@@ -30,8 +31,8 @@ pub struct RunRecord {
     pub scenario_file: Option<PathBuf>,
     /// The dataset directory trained on.
     pub data: PathBuf,
-    /// The method, in full.
-    pub method: Method,
+    /// The method (its settings are the spec's).
+    pub method: MethodId,
     /// Training settings (seed, epochs, demos, ...).
     pub settings: TrainSettings,
     /// Encoder used.
@@ -44,13 +45,55 @@ pub struct RunRecord {
     pub test_preferences: Vec<String>,
     /// Version of the harness.
     pub crate_version: String,
-    /// The run's id: the id `mirl sweep` gives the same run (absent in older run directories).
-    #[serde(default)]
-    pub run_id: Option<String>,
-    /// The run as planned, from which `mirl eval` reassembles its parts (instruction labelling
-    /// included); absent in older run directories, which are evaluated under clear instructions.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub spec: Option<RunSpec>,
+    /// The run's id: the id `mirl sweep` gives the same run.
+    pub run_id: String,
+    /// The run as planned, from which `mirl eval` reassembles its parts (method, masks,
+    /// instruction labelling).
+    pub spec: RunSpec,
+}
+
+/// The command line's parser of a method id: the registry's ids as its possible values (listed
+/// by `--help`, and by the error an unknown id gives).
+pub fn registered_method() -> impl clap::builder::TypedValueParser<Value = MethodId> {
+    use clap::builder::TypedValueParser as _;
+    clap::builder::PossibleValuesParser::new(mirl_learn::method::registered_ids())
+        .map(|id: String| MethodId::parse(&id).expect("a possible value is a registered id"))
+}
+
+/// `mirl methods`: every registered method, one line each (id, family, mask role and origin,
+/// conditioning, name), in the order tables and figures list them.
+pub fn methods() {
+    println!(
+        "{:<22} {:<17} {:<9} {:<7} {:<9} name",
+        "id", "family", "masks", "from", "language"
+    );
+    for m in mirl_learn::method::registered() {
+        let i = m.info();
+        let family = match i.family {
+            MethodFamily::Paper => "paper",
+            MethodFamily::ReleaseAblation => "release ablation",
+            MethodFamily::Added => "added",
+        };
+        let role = match i.role {
+            MaskRole::None => "none",
+            MaskRole::Explicit => "explicit",
+            MaskRole::Implicit => "implicit",
+        };
+        let origin = match i.origin {
+            MaskOrigin::None => "-",
+            MaskOrigin::Oracle => "oracle",
+            MaskOrigin::Llm => "llm",
+        };
+        let language = match i.conditioning {
+            mirl_learn::model::Conditioning::Language => "FiLM",
+            mirl_learn::model::Conditioning::None => "none",
+        };
+        println!(
+            "{:<22} {family:<17} {role:<9} {origin:<7} {language:<9} {}",
+            m.as_str(),
+            i.name
+        );
+    }
 }
 
 /// Options of `mirl train`.
@@ -62,9 +105,10 @@ pub struct TrainOptions {
     /// Dataset directory written by `mirl generate`.
     #[arg(long)]
     pub data: PathBuf,
-    /// Method preset: lcrl, explicit-oracle, explicit-llm, masked-oracle, masked-llm.
-    #[arg(long)]
-    pub method: String,
+    /// A registered method (`mirl methods` describes each): the paper's five, the release's
+    /// no-language ablations and the methods added to the harness.
+    #[arg(long, value_parser = registered_method())]
+    pub method: MethodId,
     /// Demonstrations per preference (overrides the scenario).
     #[arg(long)]
     pub demos: Option<usize>,
@@ -77,7 +121,8 @@ pub struct TrainOptions {
     /// Fine-tuning epochs (overrides the scenario).
     #[arg(long)]
     pub finetune_epochs: Option<usize>,
-    /// Recorded LLM masks (default $MIRL_REFERENCE_DATA/llm/gpt4o_masks_clear.json).
+    /// Recorded LLM masks (default: the scenario's training.llm_masks, else the release's
+    /// reference/llm/gpt4o_masks_clear.json, or under MIRL_REFERENCE_DATA when it is set).
     #[arg(long)]
     pub llm_masks: Option<PathBuf>,
     /// Lambda of the implicit-mask methods (overrides the scenario).
@@ -151,7 +196,7 @@ fn run_choice(opts: &TrainOptions) -> Result<crate::run::RunChoice> {
         }
     };
     Ok(crate::run::RunChoice {
-        method: opts.method.clone(),
+        method: opts.method,
         seed: opts.seed,
         demos: opts.demos,
         lambda: opts.lambda,
@@ -189,13 +234,13 @@ pub fn train(opts: TrainOptions) -> Result<()> {
     mirl_sim::dataset::write_dir_atomically(&opts.out, |tmp| -> Result<()> {
         let log = std::fs::File::create(tmp.join("log.jsonl")).context("creating log.jsonl")?;
         let mut observer = TrainingProgress::new(
-            format!("training {}", method.name),
+            format!("training {}", method.id),
             settings.epochs + settings.finetune_epochs,
             Some(log),
         );
         let outcome = learner
             .run(&mut observer)
-            .with_context(|| format!("training {} on {}", method.name, opts.data.display()))?;
+            .with_context(|| format!("training {} on {}", method.id, opts.data.display()))?;
         observer.finish()?;
         outcome
             .pretrained
@@ -205,15 +250,15 @@ pub fn train(opts: TrainOptions) -> Result<()> {
             scenario: scenario.name.clone(),
             scenario_file: opts.scenario.clone(),
             data: opts.data.clone(),
-            method: method.clone(),
+            method: method.id,
             settings,
             encoder: scenario.training.encoder,
             embedding_table: table.clone(),
             train_preferences: split.train.iter().map(|p| p.key()).collect(),
             test_preferences: split.test.iter().map(|p| p.key()).collect(),
             crate_version: env!("CARGO_PKG_VERSION").to_string(),
-            run_id: Some(run_id.clone()),
-            spec: Some(spec.clone()),
+            run_id: run_id.clone(),
+            spec: spec.clone(),
         };
         std::fs::write(
             tmp.join("run.json"),
@@ -251,44 +296,28 @@ pub fn eval(run: &Path, data: &Path, out: Option<&Path>) -> Result<()> {
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     // The saved parameters, read as the run's method reads them (with or without language).
     let model = RewardModel::load(&run.join("model.safetensors"))?
-        .with_conditioning(record.method.conditioning);
+        .with_conditioning(record.method.info().conditioning);
     let dataset = load_dataset(data)?;
     let split = PreferenceSplit {
         train: keys(&record.train_preferences, "train_preferences")?,
         test: keys(&record.test_preferences, "test_preferences")?,
     };
     let encoder = make_encoder(record.encoder, record.embedding_table.as_deref())?;
-    // The run's own parts when run.json records its spec: its demonstrations' instructions decide
-    // which instructions each preference is evaluated under.
-    let scenario = match &record.spec {
-        Some(_) => Some(load_scenario(&record.scenario_file)?),
-        None => {
-            eprintln!(
-                "note: {} predates recorded run specs; evaluating under clear instructions",
-                path.display()
-            );
-            None
-        }
-    };
-    let parts = match (&record.spec, &scenario) {
-        (Some(spec), Some(scenario)) => Some(
-            crate::run::RunParts::new(spec, scenario, &dataset)
-                .with_context(|| format!("reassembling the run of {}", path.display()))?,
-        ),
-        _ => None,
-    };
-    let clear = Labelling::Clear;
-    let labelling = parts.as_ref().map_or(&clear, |p| &p.labelling);
+    // The run's own parts from its spec: its method and masks, and its demonstrations'
+    // instructions, which decide the instructions each preference is evaluated under.
+    let scenario = load_scenario(&record.scenario_file)?;
+    let parts = crate::run::RunParts::new(&record.spec, &scenario, &dataset)
+        .with_context(|| format!("reassembling the run of {}", path.display()))?;
     let learner = Learner::with_labelling(
         &dataset,
-        &record.method,
+        &parts.method,
         encoder.as_ref(),
         &split,
         record.settings,
-        labelling,
+        &parts.labelling,
     )?;
     let progress = Progress::new(
-        format!("evaluating {}", record.method.name),
+        format!("evaluating {}", record.method),
         2,
         "preference sets",
     );
@@ -508,6 +537,24 @@ pub fn sweep(
         o.skipped,
         out.display()
     );
+    Ok(())
+}
+
+/// `mirl compare`: a method against the paper's five; prints the summary line and where the
+/// files went.
+pub fn compare(
+    method: MethodId,
+    runs: &Path,
+    baseline: &Path,
+    margin: Option<f64>,
+    out: &Path,
+) -> Result<()> {
+    let c = crate::analysis::compare::run(method, runs, baseline, margin, out)?;
+    let md = c.markdown();
+    if let Some(last) = md.lines().rev().find(|l| !l.is_empty()) {
+        println!("{method} against the paper's methods: {last}");
+    }
+    println!("written to {}", out.display());
     Ok(())
 }
 

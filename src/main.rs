@@ -34,6 +34,10 @@ enum Command {
         #[arg(long)]
         urdf: Option<PathBuf>,
     },
+    /// List the registered methods (the ids `--method`, `sweep.methods` and run files take):
+    /// id, family (paper, release ablation, added), how masks are used and where they come
+    /// from, language conditioning, name.
+    Methods,
     /// Train one method on a dataset with the scenario's protocol (pretrain, evaluate,
     /// fine-tune, evaluate); writes OUT/model.safetensors, run.json, metrics.json and log.jsonl.
     Train(commands::TrainOptions),
@@ -152,6 +156,28 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Compare a method with the paper's five from committed run files: per Fig. 3 cell (train
+    /// after pretraining, test fine-tuned; each density and all) its win rate minus each paper
+    /// method's, paired by seed, judged with Holm over the table (CLAIMS.md's "which cells"
+    /// rule); refuses runs whose specs differ in anything but the method. Reads RUNS/runs and
+    /// BASELINE/runs, writes OUT/compare.md, compare.csv, compare.json and figures/ (Fig. 3).
+    Compare {
+        /// The method compared (a registered id).
+        #[arg(long, value_parser = commands::registered_method())]
+        method: mirl_learn::method::MethodId,
+        /// Results directory holding its runs.
+        #[arg(long)]
+        runs: PathBuf,
+        /// Results directory holding the paper methods' runs.
+        #[arg(long, default_value = "results/rq1-protocol")]
+        baseline: PathBuf,
+        /// Also judge non-inferiority at this margin (the lower end above -MARGIN).
+        #[arg(long)]
+        margin: Option<f64>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Compare a results directory of real-robot runs with the reference trainer's runs over
     /// seeds (release-trainer-real-seeds/runs.json) at every checkpoint: win rates by TOST at
     /// fixed margins, spreads, loss terms; writes results/CONFORMANCE.md.
@@ -244,6 +270,10 @@ fn main() -> Result<()> {
             urdf,
         } => commands::generate(scenario, out, seed, urdf),
         Command::Inspect { dir, config, png } => commands::inspect_dataset(dir, config, png),
+        Command::Methods => {
+            commands::methods();
+            Ok(())
+        }
         Command::Train(options) => commands::train(options),
         Command::Import { layout, dir, out } => commands::import(layout, &dir, &out),
         Command::Eval { model, data, out } => commands::eval(&model, &data, out.as_deref()),
@@ -275,6 +305,13 @@ fn main() -> Result<()> {
             out,
         } => commands::conformance(&results, fixture, &out),
         Command::Report { results } => commands::report(&results),
+        Command::Compare {
+            method,
+            runs,
+            baseline,
+            margin,
+            out,
+        } => commands::compare(method, &runs, &baseline, margin, &out),
         Command::Llm {
             command: LlmCommand::Masks { style, out, llm },
         } => commands::llm_masks(&llm, &style, &out),

@@ -276,16 +276,20 @@ fn a_demonstration_grid_reports_data_factors_and_draws_the_demo_curves() {
 }
 
 /// Every method of the registry reaches the tables and figures under its paper name and
-/// colour, so a method added to `mirl_learn::method::REGISTRY` is run, tabled and drawn with no
-/// other change (the LLM-mask methods read the release's recorded masks from reference/).
+/// colour, so a method added to the registry (`mirl_learn::method::registry::BUILT_IN`) is run,
+/// tabled and drawn with no other change (the LLM-mask methods read the release's recorded
+/// masks from reference/).
 #[test]
 fn every_registered_method_reaches_the_tables_and_figures() {
-    use mirl_learn::method::REGISTRY;
+    use mirl_learn::method::registered;
     let tmp = tempfile::tempdir().unwrap();
     let base = read(&tiny_scenario(tmp.path(), 3));
     let (head, _) = base.split_once("[sweep]").unwrap();
     let head = head.replace("llm_masks = \"no-such-masks.json\"\n", "");
-    let ids: Vec<String> = REGISTRY.iter().map(|p| format!("{:?}", p.id)).collect();
+    let ids: Vec<String> = registered()
+        .iter()
+        .map(|p| format!("{:?}", p.as_str()))
+        .collect();
     let scenario = tmp.path().join("all.toml");
     std::fs::write(
         &scenario,
@@ -301,17 +305,17 @@ fn every_registered_method_reaches_the_tables_and_figures() {
     let svg = read(&out.join("figures/demos.svg"));
     // Every method runs: the LLM presets read the release's masks from reference/.
     assert!(!md.contains("runs skipped"), "{md}");
-    for p in REGISTRY {
+    for p in registered().iter().map(|m| m.info()) {
         assert!(
-            md.contains(&format!("| {} | 2 |", p.paper_name)),
+            md.contains(&format!("| {} | 2 |", p.name)),
             "{} not in the summary:\n{md}",
-            p.paper_name
+            p.name
         );
         let colour = format!("#{:02X}{:02X}{:02X}", p.color.0, p.color.1, p.color.2);
         assert!(
-            svg.contains(p.paper_name) && svg.contains(&colour),
+            svg.contains(p.name) && svg.contains(&colour),
             "{} or its colour {colour} not in demos.svg",
-            p.paper_name
+            p.name
         );
     }
 }

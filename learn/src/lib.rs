@@ -4,6 +4,7 @@
 
 #![warn(missing_docs)]
 
+pub mod costs;
 pub mod error;
 pub mod frozen;
 pub mod fused;
@@ -18,5 +19,6 @@ pub mod phase;
 pub mod protocol;
 pub mod trainer;
 
+pub use dfdx;
 pub use error::{LearnError, Result};
 pub use mirl_lang::write_atomically;

@@ -10,9 +10,49 @@
 //! Scalar reductions run in f64 on the f32 costs (a few thousand numbers per step); the
 //! gradient handed back to the network is f32. Finite-difference tests check the composition.
 
-use crate::method::{IrlEstimator, IrlForm, MaskLossForm};
 use dfdx::prelude::*;
 use mirl_sim::state::WAYPOINTS;
+use serde::{Deserialize, Serialize};
+
+/// How the partition function of L_IRL is estimated.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IrlEstimator {
+    /// The release's estimator: one importance-sampled partition pooled over all instructions.
+    #[default]
+    Pooled,
+    /// One partition per instruction, from the batch members that carry it (labelled alternative).
+    PerInstruction,
+}
+
+/// Which reading of the reference's L_IRL line is computed (see [`crate::loss::irl_loss`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IrlForm {
+    /// What the reference trainer executes: `exp(-c)/q` broadcasts a (B, 1) column against a
+    /// (B,) vector, so the partition term is `mean_i e^{-c_i} * mean_j 1/q_j` per set and each
+    /// member's gradient is weighted by e^{-c_i}. The default.
+    #[default]
+    Executed,
+    /// The elementwise reading of the reference's code, `mean(e^{-c}/q)`: every member the
+    /// same gradient weight (labelled alternative; its L_IRL value climbs into the hundreds).
+    Elementwise,
+}
+
+/// Form of the implicit masking loss.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskLossForm {
+    /// The paper's equation: per state, one irrelevant dimension at a time, U(0,1) noise,
+    /// |r(s^(j)) - r(s)| summed over the irrelevant dimensions (one sampled per state and
+    /// repeat, scaled by their number: an unbiased estimate).
+    Paper,
+    /// The release's form: N(0,1) noise on all irrelevant dimensions at once,
+    /// |c(perturbed trajectory) - c(trajectory)|. The default: on the smoke scenario the paper's
+    /// form at lambda = 10 drove the model to a constant reward.
+    #[default]
+    Release,
+}
 
 /// A taped scalar loss.
 pub type Scalar = Tensor<(), f32, Cpu, OwnedTape<f32, Cpu>>;

@@ -6,7 +6,7 @@ use crate::error::{LearnError, Result};
 use crate::frozen::FrozenModel;
 use crate::instructions::{InstructionKind, LabelMasks, Labelling};
 use crate::loss::{IrlSpec, irl_loss};
-use crate::method::{IrlForm, Method};
+use crate::method::{IrlEstimator, IrlForm, Method};
 use crate::metrics::{
     MetricSummary, PreferenceMetrics, preference_metrics, reward_variance, summarize,
 };
@@ -252,7 +252,8 @@ pub struct CurveLosses {
     pub irl: f64,
     /// L_IRL on the same costs in the elementwise reading of the release's line,
     /// `mean(c_D) + log( sum e^{-c_S} + sum e^{-c_D} )` (q the softmax of these costs): the
-    /// value the reference's over-seeds fixture records as `l_irl`. It is at most the executed
+    /// value the reference's over-seeds fixture records as `l_irl` (pooled over instructions,
+    /// for every method). It is at most the executed
     /// value, equal when every cost is equal.
     pub irl_elementwise: f64,
     /// The masking loss before lambda (0 for methods without one).
@@ -748,8 +749,9 @@ impl<'a> Learner<'a> {
         let wide = |c: &[f32]| c.iter().map(|x| *x as f64).collect::<Vec<f64>>();
         let groups = |d: &[Demo]| d.iter().map(|x| x.instruction).collect::<Vec<usize>>();
         let (demo_groups, sample_groups) = (groups(demos), groups(&samples));
+        // Pooled, as the fixture computes it, whatever the method's own loss.
         let elementwise = IrlSpec {
-            estimator: self.method.irl,
+            estimator: IrlEstimator::Pooled,
             form: IrlForm::Elementwise,
             demo_groups: &demo_groups,
             sample_groups: &sample_groups,
@@ -919,7 +921,7 @@ impl<'a> Learner<'a> {
             } else {
                 s.finetune_epochs
             };
-        let mut model = RewardModel::new(s.seed).with_conditioning(self.method.conditioning);
+        let mut model = RewardModel::new(s.seed).with_conditioning(self.method.conditioning());
         self.train(
             &mut model,
             TrainingPhase::Pretrain,

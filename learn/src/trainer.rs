@@ -16,9 +16,10 @@
 //! The output bias's gradient is set to its exact value, 0 (every loss is invariant to a
 //! constant added to all state costs), so that f32 rounding does not make Adam walk it.
 
+use crate::costs::{BatchCosts, BatchLayout};
 use crate::error::{LearnError, Result};
-use crate::loss::{BatchLoss, IrlSpec, MaskTerm, Proposal, batch_loss, loss_op};
-use crate::method::{MaskLossForm, MaskUse, Method};
+use crate::loss::{MaskLossForm, Proposal};
+use crate::method::{BatchInfo, BatchNeeds, Copies, LossTerms, Method};
 use crate::model::{Network, RewardModel};
 use dfdx::optim::{Adam, AdamConfig, Optimizer};
 use dfdx::prelude::*;
@@ -262,8 +263,12 @@ pub struct EpochLoss {
 /// The loss of one step, before the update.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepLoss {
-    /// Values and the gradient with respect to the state costs.
-    pub loss: BatchLoss,
+    /// Its terms.
+    pub loss: LossTerms,
+    /// d total / d state cost, laid out as the state costs (rows x 21), as the tape computed it.
+    pub grad: Vec<f32>,
+    /// The importance-sampling proposal the method's loss used, if it has one.
+    pub proposal: Option<Proposal>,
     /// Trajectory costs of every row: demonstrations, contrast samples, perturbed copies (the
     /// repeats of each demonstration consecutive).
     pub costs: Vec<f32>,
@@ -332,19 +337,22 @@ impl<'a> Trainer<'a> {
 
     /// The rows one step evaluates, as the network reads them: the states and instruction
     /// embeddings of the demonstrations, then of the samples (each masked by its instruction
-    /// under an explicit mask), then, for the implicit mask's (form, repeats), `repeats`
-    /// perturbations of each demonstration's irrelevant dimensions; and the number of
-    /// irrelevant dimensions of each demonstration (empty without the implicit mask).
+    /// under an explicit mask), then, with `copies`, `repeats` perturbations of each
+    /// demonstration's irrelevant dimensions, then `alternatives` contrast trajectories per
+    /// demonstration under its instruction; and the number of irrelevant dimensions of each
+    /// demonstration (empty without copies).
     fn batch_rows(
         &self,
         batch: &[Demo],
         samples: &[Demo],
-        implicit: Option<(MaskLossForm, usize)>,
+        needs: BatchNeeds,
         draws: &mut dyn Draws,
     ) -> (Vec<f32>, Vec<f32>, Vec<usize>) {
         let (nd, ns) = (batch.len(), samples.len());
-        let repeats = implicit.map_or(0, |(_, r)| r);
-        let rows = nd + ns + nd * repeats;
+        let copies = needs.copies;
+        let repeats = copies.map_or(0, |c| c.repeats);
+        let alternatives = if ns == 0 { 0 } else { needs.alternatives };
+        let rows = nd + ns + nd * (repeats + alternatives);
         let mut states = Vec::with_capacity(rows * TRAJ);
         let mut emb = Vec::with_capacity(rows * EMBED_DIM);
         let explicit = self.method.is_explicit();
@@ -358,7 +366,7 @@ impl<'a> Trainer<'a> {
             emb.extend_from_slice(&i.embedding);
         }
         let mut irrelevant_dims = Vec::with_capacity(nd);
-        if let Some((form, repeats)) = implicit {
+        if let Some(Copies { form, repeats }) = copies {
             for (k, d) in batch.iter().enumerate() {
                 let i = &self.instructions[d.instruction];
                 let irrelevant: Vec<usize> =
@@ -372,11 +380,23 @@ impl<'a> Trainer<'a> {
                 irrelevant_dims.push(irrelevant.len());
             }
         }
+        for (k, d) in batch.iter().enumerate() {
+            let i = &self.instructions[d.instruction];
+            for r in 0..alternatives {
+                let start = states.len();
+                let sample = samples[(k * alternatives + r) % ns];
+                states.extend_from_slice(self.trajectory(sample.trajectory));
+                if explicit {
+                    apply_mask(&mut states[start..], &i.mask);
+                }
+                emb.extend_from_slice(&i.embedding);
+            }
+        }
         (states, emb, irrelevant_dims)
     }
 
     /// [`Trainer::loss_and_gradients`] with L_IRL's detached proposal held at `proposal` (from
-    /// an earlier step's [`BatchLoss::proposal`]): the loss whose derivative the step's
+    /// an earlier step's [`StepLoss::proposal`]): the loss whose derivative the step's
     /// gradient is, for finite-difference checks. `None` is what training computes.
     pub fn loss_with_proposal(
         &self,
@@ -389,68 +409,79 @@ impl<'a> Trainer<'a> {
     ) -> Result<(StepLoss, Gradients<f32, Cpu>)> {
         let (nd, ns) = (batch.len(), samples.len());
         self.check_batch(batch, samples)?;
-        let implicit = match &self.method.masks {
-            MaskUse::Implicit {
-                lambda,
-                form,
-                repeats,
-                ..
-            } => Some((*lambda, *form, *repeats)),
-            _ => None,
-        };
-        let (states, emb, irrelevant_dims) = self.batch_rows(
-            batch,
-            samples,
-            implicit.map(|(_, form, r)| (form, r)),
-            draws,
-        );
+        let objective = &self.method.objective;
+        let needs = objective.batch();
+        let (states, emb, irrelevant_dims) = self.batch_rows(batch, samples, needs, draws);
         let states = model.states(states);
         let emb = model.embeddings(emb);
-        let state_costs = model.state_costs(&states, emb.traced(grads));
-        let values = state_costs.as_vec();
-        let demo_groups: Vec<usize> = batch.iter().map(|d| d.instruction).collect();
-        let sample_groups: Vec<usize> = samples.iter().map(|d| d.instruction).collect();
-        let irl = IrlSpec {
-            estimator: self.method.irl,
-            form: self.method.irl_form,
-            demo_groups: &demo_groups,
-            sample_groups: &sample_groups,
+        // The network's tape stays here; the method's loss reads the costs on tapes of their
+        // own, and the two are joined before the backward pass. Its backward steps run in
+        // reverse order of creation: the loss's, then `captured`'s (which allocates the costs'
+        // gradient, should the loss reach none of them, and keeps a copy), then the network's.
+        let (state_costs, mut tape) = model.state_costs(&states, emb.traced(grads)).split_tape();
+        let captured = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        {
+            let (ghost, captured) = (state_costs.ghost(), captured.clone());
+            tape.add_backward_op(move |grads| {
+                let g = grads.get_or_alloc_mut(&ghost)?;
+                *captured.lock().expect("one backward pass at a time") = g.to_vec();
+                Ok(())
+            });
+        }
+        let layout = BatchLayout {
+            demos: nd,
+            samples: ns,
+            copies: nd * needs.copies.map_or(0, |c| c.repeats),
+            alternatives: if ns == 0 { 0 } else { nd * needs.alternatives },
         };
-        let mask = match implicit {
-            Some((lambda, form, repeats)) => MaskTerm::Implicit {
-                lambda,
-                form,
-                repeats,
-                irrelevant_dims: &irrelevant_dims,
-            },
-            None => MaskTerm::None,
+        let costs = BatchCosts::new(state_costs, layout);
+        let demo_instructions: Vec<usize> = batch.iter().map(|d| d.instruction).collect();
+        let sample_instructions: Vec<usize> = samples.iter().map(|d| d.instruction).collect();
+        let info = BatchInfo {
+            demo_instructions: &demo_instructions,
+            sample_instructions: &sample_instructions,
+            irrelevant_dims: &irrelevant_dims,
+            proposal,
         };
-        let loss = batch_loss(&values, nd, ns, &irl, &mask, proposal);
-        if !loss.total.is_finite() {
+        let loss = objective.loss(&costs, &info)?;
+        if !loss.terms.total.is_finite() {
             return Err(LearnError::NonFinite {
                 phase: None,
                 epoch: 0,
-                value: loss.total as f32,
+                value: loss.terms.total as f32,
             });
         }
-        let mut grads = loss_op(state_costs, &loss, &model.dev).backward();
-        // Every loss of this trainer is invariant to a constant added to every state cost
-        // (L_IRL's demo mean and log-partition shift by opposite amounts with q detached; the
-        // masking loss compares costs of the same number of states), so d loss / d out.bias is
-        // exactly 0. Its f32 value is the rounding of a sum of row gradients (~1e-6), which
-        // Adam's per-entry normalisation would turn into a step of about lr every update: a
-        // random walk of the output bias that the reference (float64, ~1e-15, below Adam's
-        // epsilon) does not take. Measured by the multi-batch replay: 0.32 relative after
-        // one epoch of two steps without this line, 0 with it.
-        grads
-            .get_or_alloc_mut(&model.net.3.3.bias)
-            .map_err(|e| LearnError::invalid("training", format!("{e:?}")))?
-            .fill(0.0);
-        let costs = values
+        let (scalar, loss_tape) = loss.loss.split_tape();
+        let mut grads = scalar.put_tape(loss_tape.merge(tape)).backward();
+        // A loss invariant to a constant added to every state cost has d loss / d out.bias
+        // exactly 0 (L_IRL's demo mean and log-partition shift by opposite amounts with q
+        // detached; the masking loss compares costs of the same number of states). Its f32
+        // value is the rounding of a sum of row gradients (~1e-6), which Adam's per-entry
+        // normalisation would turn into a step of about lr every update: a random walk of the
+        // output bias that the reference (float64, ~1e-15, below Adam's epsilon) does not take.
+        // Measured by the multi-batch replay: 0.32 relative after one epoch of two steps
+        // without this line, 0 with it.
+        if objective.shift_invariant() {
+            grads
+                .get_or_alloc_mut(&model.net.3.3.bias)
+                .map_err(|e| LearnError::invalid("training", format!("{e:?}")))?
+                .fill(0.0);
+        }
+        let grad = std::mem::take(&mut *captured.lock().expect("the backward pass is done"));
+        let trajectory_costs = costs
+            .state_values()
             .chunks_exact(WAYPOINTS)
             .map(|r| r.iter().sum())
             .collect();
-        Ok((StepLoss { loss, costs }, grads))
+        Ok((
+            StepLoss {
+                loss: loss.terms,
+                grad,
+                proposal: loss.proposal,
+                costs: trajectory_costs,
+            },
+            grads,
+        ))
     }
 
     /// One optimisation step on a batch: loss, gradients, Adam update. `grads` is a reused
@@ -496,7 +527,11 @@ impl<'a> Trainer<'a> {
         let mut steps = Vec::with_capacity(order.len().div_ceil(self.batch_size.max(1)));
         for (b, chunk) in order.chunks(self.batch_size.max(1)).enumerate() {
             let batch: Vec<Demo> = chunk.iter().map(|i| demos[*i]).collect();
-            let samples = draws.contrast(b, batch.len());
+            let samples = if self.method.objective.batch().contrast {
+                draws.contrast(b, batch.len())
+            } else {
+                Vec::new()
+            };
             let s = self.step(model, opt, grads, &batch, &samples, draws)?;
             steps.push(StepTerms {
                 demos: batch.len(),

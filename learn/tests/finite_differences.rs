@@ -2,7 +2,7 @@
 //! both estimators and both L_IRL forms, and the invariance of every loss to the output bias (no
 //! reference data needed).
 use dfdx::prelude::*;
-use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MaskUse, Method};
+use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, Method, MethodSettings};
 use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, Draws, Instruction, Trainer};
 use mirl_sim::preferences::Preference;
@@ -139,16 +139,19 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
         for form in forms {
             for estimator in [IrlEstimator::Pooled, IrlEstimator::PerInstruction] {
                 for irl_form in [IrlForm::Executed, IrlForm::Elementwise] {
-                    let mut method = Method::preset(preset, Some(masks_path), 1.0).unwrap();
-                    method.irl = estimator;
-                    method.irl_form = irl_form;
-                    if let MaskUse::Implicit {
-                        form: f, repeats, ..
-                    } = &mut method.masks
-                    {
-                        *f = *form;
-                        *repeats = 2;
-                    }
+                    let method = Method::with_settings(
+                        preset,
+                        &MethodSettings {
+                            llm_masks: Some(masks_path.to_path_buf()),
+                            lambda: 1.0,
+                            irl: estimator,
+                            irl_form,
+                            mask_loss: *form,
+                            mask_repeats: 2,
+                            ..MethodSettings::default()
+                        },
+                    )
+                    .unwrap();
                     let trainer = Trainer {
                         states: &states,
                         instructions: &instructions,
@@ -167,7 +170,7 @@ fn whole_step_gradients_match_finite_differences_for_every_method() {
                         .unwrap();
                     // The reference detaches L_IRL's proposal q: the step's gradient is the
                     // derivative of the loss with q held at the base point's values.
-                    let q = base.loss.proposal.clone();
+                    let q = base.proposal.clone().expect("MaxEnt IRL has a proposal");
                     let loss_at = |m: &RewardModel| -> f64 {
                         trainer
                             .loss_with_proposal(
@@ -264,12 +267,17 @@ fn every_loss_is_invariant_to_the_output_bias() {
         for form in [MaskLossForm::Release, MaskLossForm::Paper] {
             for estimator in [IrlEstimator::Pooled, IrlEstimator::PerInstruction] {
                 for irl_form in [IrlForm::Executed, IrlForm::Elementwise] {
-                    let mut method = Method::preset(preset, None, 1.0).unwrap();
-                    method.irl = estimator;
-                    method.irl_form = irl_form;
-                    if let MaskUse::Implicit { form: f, .. } = &mut method.masks {
-                        *f = form;
-                    }
+                    let method = Method::with_settings(
+                        preset,
+                        &MethodSettings {
+                            lambda: 1.0,
+                            irl: estimator,
+                            irl_form,
+                            mask_loss: form,
+                            ..MethodSettings::default()
+                        },
+                    )
+                    .unwrap();
                     let trainer = Trainer {
                         states: &states,
                         instructions: &instructions,

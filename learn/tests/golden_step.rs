@@ -8,7 +8,7 @@
 //! [`Trainer::loss_and_gradients`]: mirl_learn::trainer::Trainer::loss_and_gradients
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
 use dfdx::prelude::*;
-use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MaskUse, Method};
+use mirl_learn::method::{Copies, IrlEstimator, IrlForm, MaskLossForm, Method};
 use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, Draws, EpochLoss, Instruction, Trainer};
 use mirl_sim::preferences::Preference;
@@ -168,8 +168,17 @@ fn golden_methods(lambda: f32) -> Method {
         "lcrl"
     };
     let m = Method::preset(name, None, lambda).unwrap();
-    assert_eq!(m.irl, IrlEstimator::Pooled);
-    assert_eq!(m.irl_form, IrlForm::Executed);
+    // The release's estimator in its executed reading.
+    let objective = format!("{:?}", m.objective);
+    let (pooled, executed) = (
+        format!("{:?}", IrlEstimator::Pooled),
+        format!("{:?}", IrlForm::Executed),
+    );
+    assert!(
+        objective.contains(&format!("estimator: {pooled}"))
+            && objective.contains(&format!("form: {executed}")),
+        "{objective}"
+    );
     m
 }
 
@@ -181,12 +190,13 @@ fn golden_step_matches_the_reference_costs_losses_and_gradients() {
     let lambda = e["lambda"].as_f64().unwrap() as f32;
     let repeats = e["repeats"].as_u64().unwrap() as usize;
     let method = golden_methods(lambda);
-    if let MaskUse::Implicit {
-        repeats: r, form, ..
-    } = &method.masks
-    {
-        assert_eq!((*r, *form), (repeats, MaskLossForm::Release));
-    }
+    assert_eq!(
+        method.objective.batch().copies,
+        Some(Copies {
+            form: MaskLossForm::Release,
+            repeats
+        })
+    );
     let trainer = Trainer {
         states: &fx.states,
         instructions: &fx.instructions,
@@ -231,13 +241,7 @@ fn golden_step_matches_the_reference_costs_losses_and_gradients() {
         println!("golden step: {key} {got:.9} vs {want:.9} (relative {r:.2e})");
         assert!(r <= 1e-5, "{key}: {got} vs {want}");
     }
-    let lambda10 = gradient_report(
-        &fx.dir.join("grads"),
-        &grads,
-        &model,
-        &step.loss.grad,
-        lambda,
-    );
+    let lambda10 = gradient_report(&fx.dir.join("grads"), &grads, &model, &step.grad, lambda);
 
     // L_IRL alone: the LC-RL step.
     let lcrl = golden_methods(0.0);
@@ -255,13 +259,7 @@ fn golden_step_matches_the_reference_costs_losses_and_gradients() {
         )
         .unwrap();
     assert!(relative(step.loss.total, e["maxent_loss"].as_f64().unwrap()) <= 1e-5);
-    let report = gradient_report(
-        &fx.dir.join("grads-irl"),
-        &grads,
-        &model,
-        &step.loss.grad,
-        0.0,
-    );
+    let report = gradient_report(&fx.dir.join("grads-irl"), &grads, &model, &step.grad, 0.0);
     for (name, r) in lambda10 {
         assert!(
             r <= 1e-4,

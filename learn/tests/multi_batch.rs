@@ -6,7 +6,7 @@
 //! `.ci/run`; a failure naming what is missing when it is unset or lacks a file.
 //!
 //! [`Trainer::train`]: mirl_learn::trainer::Trainer::train
-use mirl_learn::method::{MaskLossForm, MaskUse, Method};
+use mirl_learn::method::{Copies, MaskLossForm, Method};
 use mirl_learn::model::RewardModel;
 use mirl_learn::trainer::{Demo, EpochLoss, Instruction, StepTerms, Trainer};
 use mirl_sim::preferences::Preference;
@@ -54,13 +54,13 @@ fn load_recording(dir: &Path) -> Recording {
     let demos = pair_demos(&i64s(&dir.join("inputs/demos.npy")).data, &prefs);
     let lambda = e["lambda"].as_f64().unwrap() as f32;
     let method = Method::preset("masked-oracle", None, lambda).unwrap();
-    match &method.masks {
-        MaskUse::Implicit { repeats, form, .. } => {
-            assert_eq!(*repeats as u64, e["mask_repeats"].as_u64().unwrap());
-            assert_eq!(*form, MaskLossForm::Release);
-        }
-        other => panic!("masked-oracle uses masks {other:?}"),
-    }
+    assert_eq!(
+        method.objective.batch().copies,
+        Some(Copies {
+            form: MaskLossForm::Release,
+            repeats: e["mask_repeats"].as_u64().unwrap() as usize
+        })
+    );
     Recording {
         batch_size: e["batch_size"].as_u64().unwrap() as usize,
         epochs: e["epochs"].as_u64().unwrap() as usize,

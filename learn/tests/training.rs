@@ -3,7 +3,7 @@
 
 use dfdx::prelude::*;
 use mirl_lang::encoder::HashEncoder;
-use mirl_learn::method::{MaskLossForm, MaskUse, Method};
+use mirl_learn::method::{MaskLossForm, MaskRole, Method, MethodSettings};
 use mirl_learn::model::RewardModel;
 use mirl_learn::phase::{EvalPhase, TrainingPhase};
 use mirl_learn::protocol::{
@@ -216,10 +216,14 @@ fn implicit_mask_loss_vanishes_for_a_model_that_ignores_masked_dimensions() {
         mask,
     }];
     for form in [MaskLossForm::Release, MaskLossForm::Paper] {
-        let mut method = Method::preset("masked-oracle", None, 10.0).unwrap();
-        if let MaskUse::Implicit { form: f, .. } = &mut method.masks {
-            *f = form;
-        }
+        let method = Method::with_settings(
+            "masked-oracle",
+            &MethodSettings {
+                mask_loss: form,
+                ..MethodSettings::default()
+            },
+        )
+        .unwrap();
         let trainer = Trainer {
             states: &data.train.states.data,
             instructions: &instructions,
@@ -694,7 +698,7 @@ fn a_longer_run_passes_through_the_shorter_runs_result() {
 /// keeps its masks (Explicit Mask multiplies by them, Masked IRL applies the masking loss).
 #[test]
 fn no_language_presets_read_the_states_alone_and_keep_their_masks() {
-    use mirl_learn::method::REGISTRY;
+    use mirl_learn::method::registered;
     use mirl_learn::model::Conditioning;
     let model = RewardModel::new(5).with_conditioning(Conditioning::None);
     let (states, emb) = batch(&model, 3);
@@ -762,33 +766,25 @@ fn no_language_presets_read_the_states_alone_and_keep_their_masks() {
         "analytic {a}, finite differences {numeric}"
     );
     // The presets: as the release names them, masks kept, language off.
-    let ids: Vec<&str> = REGISTRY
+    let ids: Vec<&str> = registered()
         .iter()
-        .filter(|p| p.conditioning == Conditioning::None)
-        .map(|p| p.id)
+        .filter(|p| p.info().conditioning == Conditioning::None)
+        .map(|p| p.as_str())
         .collect();
     assert_eq!(
         ids,
         ["meirl_no_lang", "explicitmask_no_lang", "maskedrl_no_lang"]
     );
     let m = |id| Method::preset(id, None, 1.0).unwrap();
-    assert!(matches!(m("meirl_no_lang").masks, MaskUse::None));
-    assert!(matches!(
-        m("explicitmask_no_lang").masks,
-        MaskUse::Explicit { .. }
-    ));
-    assert!(matches!(
-        m("maskedrl_no_lang").masks,
-        MaskUse::Implicit { .. }
-    ));
-    assert_eq!(m("maskedrl_no_lang").conditioning, Conditioning::None);
-    assert_eq!(m("masked-oracle").conditioning, Conditioning::Language);
-    // A language method's record does not name its conditioning (run ids unchanged).
-    assert!(
-        !serde_json::to_string(&m("masked-oracle"))
-            .unwrap()
-            .contains("conditioning")
-    );
+    let role = |id| m(id).id.info().role;
+    assert_eq!(role("meirl_no_lang"), MaskRole::None);
+    assert!(m("meirl_no_lang").masks.is_none());
+    assert_eq!(role("explicitmask_no_lang"), MaskRole::Explicit);
+    assert!(m("explicitmask_no_lang").is_explicit());
+    assert_eq!(role("maskedrl_no_lang"), MaskRole::Implicit);
+    assert!(m("maskedrl_no_lang").objective.batch().copies.is_some());
+    assert_eq!(m("maskedrl_no_lang").conditioning(), Conditioning::None);
+    assert_eq!(m("masked-oracle").conditioning(), Conditioning::Language);
     // Training moves the MLP and leaves the condition and FiLM parameters as drawn.
     let data = smoke_dataset();
     let split = PreferenceSplit::seeded(3, 2, 1).unwrap();

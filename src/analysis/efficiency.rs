@@ -15,7 +15,7 @@
 use crate::analysis::stats::{mean, std_err, t_interval, t_quantile};
 use crate::records::RunResult;
 use crate::records::{DisplayNames, label, lambda_value, method_rank, phase_description};
-use mirl_learn::method::{MaskOrigin, MethodId, Preset};
+use mirl_learn::method::{MaskOrigin, MethodId, MethodInfo};
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -354,8 +354,8 @@ pub struct SampleEfficiency {
 }
 
 /// The registered method of a curve.
-fn preset(c: &DemoCurve) -> Option<&'static Preset> {
-    Preset::named(&c.method)
+fn preset(c: &DemoCurve) -> Option<&'static MethodInfo> {
+    Some(c.method.info())
 }
 
 /// Targets are the implicit-mask methods (Masked IRL) with a measurement at [`TARGET_DEMOS`].
@@ -824,7 +824,7 @@ mod tests {
         DemoCurve {
             label: method.into(),
             name: method.into(),
-            method: method.into(),
+            method: MethodId::parse(method).unwrap(),
             instructions: "clear".into(),
             phase,
             demos: demos.to_vec(),

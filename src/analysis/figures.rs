@@ -9,7 +9,7 @@ use crate::analysis::reliability::{MethodRuns, profile};
 use crate::records::{DisplayNames, method_rank, phase_description};
 use crate::records::{SummaryRow, display_names};
 use anyhow::{Context, Result};
-use mirl_learn::method::Preset;
+use mirl_learn::method::MethodId;
 use mirl_learn::phase::{EvalPhase, TrainingPhase};
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
@@ -27,9 +27,12 @@ const PANELS: [(&str, &str); 4] = [
 /// Line and bar colours by method (the registry's), fixed so every figure uses the same; an
 /// unregistered name gets a colour of its own from its spelling.
 fn method_color(method: &str) -> RGBColor {
-    match Preset::named(method) {
-        Some(p) => RGBColor(p.color.0, p.color.1, p.color.2),
-        None => {
+    match MethodId::parse(method) {
+        Ok(m) => {
+            let (r, g, b) = m.info().color;
+            RGBColor(r, g, b)
+        }
+        Err(_) => {
             let h = method
                 .bytes()
                 .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
@@ -1243,14 +1246,14 @@ where
     let lines = series(
         rows.iter()
             .copied()
-            .filter(|r| r.preset().is_some_and(|p| p.uses_oracle_masks())),
+            .filter(|r| r.method.info().uses_oracle_masks()),
         |r| r.method_label(),
         |r| names.method(&r.method, r.lambda),
     );
     let reference: Vec<&SummaryRow> = rows
         .iter()
         .copied()
-        .filter(|r| r.preset().is_some_and(|p| p.is_unmasked()))
+        .filter(|r| r.method.info().is_unmasked_baseline())
         .collect();
     let max_rate = rows
         .iter()

@@ -6,6 +6,7 @@
 //! dataset seeds (`worlds`).
 
 pub mod claims;
+pub mod compare;
 pub mod conformance;
 pub mod curves;
 pub mod efficiency;

@@ -20,7 +20,7 @@ use crate::records::RunResult;
 use crate::records::{DisplayNames, lambda_value, method_rank, phase_description};
 use anyhow::Result;
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::{MethodId, Preset};
+use mirl_learn::method::MethodId;
 use mirl_learn::phase::EvalPhase;
 use polars::prelude::*;
 use std::collections::BTreeMap;
@@ -94,7 +94,6 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
             r.spec.mask_noise.is_none()
                 && !r.spec.corrected_masks()
                 && r.spec.instructions() == InstructionKind::Clear
-                && Preset::named(&r.spec.method).is_some()
         })
         .collect();
     // Per label: the Fig. 3 count if measured, else the largest below it, else the smallest.
@@ -208,10 +207,7 @@ pub fn improvement_on_seed(x: &BTreeMap<String, f64>, y: &BTreeMap<String, f64>)
 /// same phase, paired over the seeds both have.
 pub fn improvements(groups: &[MethodRuns]) -> Vec<Improvement> {
     let mut out = Vec::new();
-    for x in groups
-        .iter()
-        .filter(|g| Preset::named(&g.method).is_some_and(|p| p.has_lambda()))
-    {
+    for x in groups.iter().filter(|g| g.method.info().has_lambda()) {
         for y in groups
             .iter()
             .filter(|g| g.phase == x.phase && g.label != x.label)
@@ -357,7 +353,7 @@ mod tests {
     fn profiles_are_shares_at_or_above_each_threshold_averaged_over_seeds() {
         let m = MethodRuns {
             label: "lcrl".into(),
-            method: "lcrl".into(),
+            method: MethodId::parse("lcrl").unwrap(),
             name: "LC-RL".into(),
             demos: 10,
             phase: EvalPhase::Pretrain,

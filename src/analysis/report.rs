@@ -236,9 +236,14 @@ pub fn summary_rows(summary: &DataFrame) -> Result<Vec<SummaryRow>> {
                 .with_context(|| format!("summary row {}: unknown phase {p:?}", i + 1))
         })
         .collect::<Result<Vec<EvalPhase>>>()?;
+    let method = method
+        .iter()
+        .enumerate()
+        .map(|(i, m)| MethodId::parse(m).with_context(|| format!("summary row {}: method", i + 1)))
+        .collect::<Result<Vec<MethodId>>>()?;
     Ok((0..summary.height())
         .map(|i| SummaryRow {
-            method: MethodId::from(method[i].clone()),
+            method: method[i],
             instructions: instructions[i].clone(),
             mask_source: mask_source[i].clone(),
             lambda: lambda[i],
@@ -508,7 +513,7 @@ pub fn regret_reductions(rows: &[SummaryRow]) -> Vec<(SummaryRow, Option<f64>)> 
     out.iter()
         .map(|r| {
             let lcrl = out.iter().find(|o| {
-                o.preset().is_some_and(|p| p.is_unmasked())
+                o.method.info().is_unmasked_baseline()
                     && o.demos == r.demos
                     && o.instructions == r.instructions
             });

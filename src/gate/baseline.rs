@@ -5,7 +5,7 @@ use super::rules::GateRule;
 use crate::analysis::stats;
 use crate::records::RunResult;
 use anyhow::{Context, Result, bail};
-use mirl_learn::method::Preset;
+use mirl_learn::method::MethodInfo;
 use mirl_learn::phase::EvalPhase;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -153,25 +153,28 @@ pub(super) fn per_seed(
 /// methods, never by their labels' spelling.
 pub(super) fn ordering_claims(cells: &[BaselineCell], results: &[RunResult]) -> Vec<OrderingClaim> {
     // What each cell label stands for: (method, plain = clear instructions and no mask noise).
-    let kinds: BTreeMap<String, (&'static Preset, bool)> = results
+    let kinds: BTreeMap<String, (&'static MethodInfo, bool)> = results
         .iter()
         .map(|r| {
             let plain = r.spec.mask_noise.is_none()
                 && r.spec.instructions() == mirl_learn::instructions::InstructionKind::Clear;
-            (r.spec.label(), (r.spec.preset(), plain))
+            (r.spec.label(), (r.spec.method.info(), plain))
         })
         .collect();
-    let plain_with = |c: &BaselineCell, test: fn(&Preset) -> bool| {
+    let plain_with = |c: &BaselineCell, test: fn(&MethodInfo) -> bool| {
         c.phase == EvalPhase::Pretrain
             && kinds
                 .get(&c.method)
                 .is_some_and(|(p, plain)| *plain && test(p))
     };
     let mut out = Vec::new();
-    for worse in cells.iter().filter(|c| plain_with(c, Preset::is_unmasked)) {
+    for worse in cells
+        .iter()
+        .filter(|c| plain_with(c, MethodInfo::is_unmasked_baseline))
+    {
         for better in cells
             .iter()
-            .filter(|c| c.demos == worse.demos && plain_with(c, Preset::uses_oracle_masks))
+            .filter(|c| c.demos == worse.demos && plain_with(c, MethodInfo::uses_oracle_masks))
         {
             out.push(OrderingClaim {
                 better: better.method.clone(),

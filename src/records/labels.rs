@@ -2,7 +2,7 @@
 //! (`masked-oracle (lambda 10) AI`), and the paper's names figures and tables show
 //! (`Masked IRL (Oracle)`).
 
-use mirl_learn::method::{Preset, REGISTRY};
+use mirl_learn::method::{MethodId, registered_ids};
 use mirl_learn::phase::EvalPhase;
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
@@ -71,13 +71,13 @@ fn variant(mask_noise: Option<(f64, f64)>, corrected_masks: bool, instructions: 
 /// The paper's name of a method (`LC-RL`, `Masked IRL (Oracle)`, from the registry); other
 /// names as given.
 pub fn paper_name(method: &str) -> &str {
-    Preset::named(method).map_or(method, |p| p.paper_name)
+    MethodId::parse(method).map_or(method, |m| m.info().name)
 }
 
 /// A method's place in the registry (the paper's order: LC-RL, explicit, Masked IRL; oracle
 /// before LLM); unregistered names after them.
 pub fn method_rank(method: &str) -> usize {
-    Preset::named(method).map_or(REGISTRY.len(), |p| p.rank())
+    MethodId::parse(method).map_or_else(|_| registered_ids().len(), |m| m.rank())
 }
 
 /// Method names as figures and tables show them: the paper's name, its lambda only where the

@@ -8,7 +8,7 @@ use crate::records::{DisplayNames, label, method_label};
 use crate::scenario::{MaskNoise, TrainingSection};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::{MaskOrigin, MethodId, Preset};
+use mirl_learn::method::{MaskOrigin, MethodId};
 use mirl_learn::phase::EvalPhase;
 use mirl_learn::protocol::{CurvePoint, PhaseReport};
 use mirl_sim::dataset::DatasetSpec;
@@ -49,6 +49,9 @@ pub struct RunSpec {
     /// SHA-256 of the recorded files the run's instructions read (ambiguous LLM masks, recorded
     /// disambiguations); absent for clear instructions.
     pub instructions_sha256: Option<String>,
+    /// The method's own settings table (`[methods.<id>]` of the scenario); absent when the
+    /// scenario has none, so that every run planned before it existed keeps its id.
+    pub method_settings: Option<serde_json::Value>,
 }
 
 /// A run spec as its file writes it: the field order the ids hash, with the seed, demonstration
@@ -74,6 +77,8 @@ struct RunSpecFile {
     imported: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     instructions_sha256: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    method_settings: Option<serde_json::Value>,
 }
 
 impl From<RunSpec> for RunSpecFile {
@@ -93,6 +98,7 @@ impl From<RunSpec> for RunSpecFile {
             mask_noise: s.mask_noise,
             imported: s.imported,
             instructions_sha256: s.instructions_sha256,
+            method_settings: s.method_settings,
         }
     }
 }
@@ -101,13 +107,7 @@ impl TryFrom<RunSpecFile> for RunSpec {
     type Error = String;
 
     fn try_from(f: RunSpecFile) -> std::result::Result<Self, String> {
-        let preset = Preset::named(&f.method).ok_or_else(|| {
-            format!(
-                "unknown method {:?} (registered: {})",
-                f.method,
-                mirl_learn::method::preset_ids().join(", ")
-            )
-        })?;
+        let preset = f.method.info();
         let settings = &f.training.settings;
         if f.seed != settings.seed {
             return Err(format!(
@@ -140,6 +140,7 @@ impl TryFrom<RunSpecFile> for RunSpec {
             mask_noise: f.mask_noise,
             imported: f.imported,
             instructions_sha256: f.instructions_sha256,
+            method_settings: f.method_settings,
         })
     }
 }
@@ -157,7 +158,10 @@ impl RunSpec {
 
     /// Weight of the masking loss (methods with the implicit mask only).
     pub fn lambda(&self) -> Option<f32> {
-        self.preset().has_lambda().then_some(self.training.lambda)
+        self.method
+            .info()
+            .has_lambda()
+            .then_some(self.training.lambda)
     }
 
     /// The instructions the run's demonstrations carry.
@@ -199,14 +203,9 @@ impl RunSpec {
         s
     }
 
-    /// The registered method of the run (specs are checked when planned and when read).
-    pub fn preset(&self) -> &'static Preset {
-        Preset::named(&self.method).expect("run specs name registered methods")
-    }
-
     /// True when the run's LLM masks carry the scenario's `training.llm_mask_corrections`.
     pub fn corrected_masks(&self) -> bool {
-        self.preset().reads_llm_masks() && !self.training.llm_mask_corrections.is_empty()
+        self.method.info().reads_llm_masks() && !self.training.llm_mask_corrections.is_empty()
     }
 
     /// The label of the run's method, as the summary tables and the gate write it (method,
@@ -224,7 +223,7 @@ impl RunSpec {
 
     /// The mask source column of the tables: none, oracle, noisy_oracle, llm or llm_corrected.
     pub fn mask_source(&self) -> &'static str {
-        match self.preset().origin {
+        match self.method.info().origin {
             MaskOrigin::None => "none",
             MaskOrigin::Llm if self.corrected_masks() => crate::records::CORRECTED_LLM_MASKS,
             MaskOrigin::Llm => "llm",
@@ -303,14 +302,6 @@ pub fn load_result(path: &Path) -> Result<RunResult> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let result: RunResult = serde_json::from_str(&text)
         .with_context(|| format!("{} is not a run result", path.display()))?;
-    if Preset::named(&result.spec.method).is_none() {
-        bail!(
-            "{}: unknown method {:?} (known: {})",
-            path.display(),
-            result.spec.method,
-            mirl_learn::method::preset_ids().join(", ")
-        );
-    }
     if result.id != result.spec.id() {
         bail!(
             "{}: id {} does not match its spec (hash {})",
@@ -410,11 +401,6 @@ impl SummaryRow {
     /// True when the row's LLM masks carry corrections.
     pub fn corrected_masks(&self) -> bool {
         self.mask_source == crate::records::CORRECTED_LLM_MASKS
-    }
-
-    /// The registered method of the row, if its name is one.
-    pub fn preset(&self) -> Option<&'static Preset> {
-        Preset::named(&self.method)
     }
 
     /// The row's method as figures and tables show it (the paper's name).

@@ -13,7 +13,7 @@ use mirl_lang::encoder::{EmbeddingTable, HashEncoder, LanguageEncoder};
 use mirl_learn::instructions::{
     GeometricDisambiguator, InstructionKind, Labelling, RecordedDisambiguations,
 };
-use mirl_learn::method::{Method, MethodSettings, OracleNoise, Preset};
+use mirl_learn::method::{Method, MethodId, MethodSettings, OracleNoise};
 use mirl_learn::protocol::Learner;
 use mirl_learn::protocol::PreferenceSplit;
 use mirl_sim::dataset::Dataset;
@@ -88,17 +88,19 @@ pub fn preference_split(training: &TrainingSection, seed: u64) -> Result<Prefere
     })
 }
 
-/// The method `name` trains with under `training` (its masking loss, L_IRL, LLM-mask
-/// corrections), reading the LLM masks `llm_masks` and corrupting the oracle's by `noise`.
+/// The method `id` trains with under `training` (its masking loss, L_IRL, LLM-mask
+/// corrections) and its own settings table `table`, reading the LLM masks `llm_masks` and
+/// corrupting the oracle's by `noise`.
 pub fn make_method(
-    name: &str,
+    id: MethodId,
     training: &TrainingSection,
+    table: Option<&serde_json::Value>,
     llm_masks: Option<&Path>,
     noise: Option<OracleNoise>,
 ) -> Result<Method> {
-    let reads_llm = Preset::named(name).is_some_and(Preset::reads_llm_masks);
-    Ok(Method::with_settings(
-        name,
+    let reads_llm = id.info().reads_llm_masks();
+    Ok(Method::build(
+        id,
         &MethodSettings {
             llm_masks: llm_masks.map(Path::to_path_buf),
             lambda: training.lambda,
@@ -114,6 +116,7 @@ pub fn make_method(
             },
             oracle_noise: noise,
         },
+        table,
     )?)
 }
 
@@ -187,8 +190,11 @@ fn labelling<'a>(
 ) -> Result<Labelling<'a>> {
     let t = &spec.training;
     let f = &scenario.files;
-    let (sha, missing) =
-        instruction_files(scenario, t.instructions, spec.preset().reads_llm_masks())?;
+    let (sha, missing) = instruction_files(
+        scenario,
+        t.instructions,
+        spec.method.info().reads_llm_masks(),
+    )?;
     if let Some(why) = missing {
         bail!("{why}");
     }
@@ -239,7 +245,7 @@ impl<'a> RunParts<'a> {
     /// preference split are still the ones the run was planned with.
     pub fn new(spec: &RunSpec, scenario: &Scenario, dataset: &'a Dataset) -> Result<Self> {
         // Only a method that reads the recorded masks looks them up (and checks them).
-        let masks = if spec.preset().reads_llm_masks() {
+        let masks = if spec.method.info().reads_llm_masks() {
             let path = scenario
                 .files
                 .llm_masks
@@ -260,7 +266,13 @@ impl<'a> RunParts<'a> {
             false_negative: n.false_negative,
             seed: spec.seed(),
         });
-        let method = make_method(&spec.method, &spec.training, masks.as_deref(), noise)?;
+        let method = make_method(
+            spec.method,
+            &spec.training,
+            spec.method_settings.as_ref(),
+            masks.as_deref(),
+            noise,
+        )?;
         let table = (spec.training.encoder == EncoderChoice::Minilm)
             .then_some(scenario.files.embedding_table.as_path());
         let encoder = make_encoder(spec.training.encoder, table)?;

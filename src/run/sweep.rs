@@ -12,7 +12,7 @@ use crate::scenario::reference::file_sha256;
 use crate::scenario::{MaskNoise, Scenario};
 use anyhow::{Context, Result, bail};
 use mirl_learn::instructions::InstructionKind;
-use mirl_learn::method::Preset;
+use mirl_learn::method::MethodId;
 use mirl_learn::protocol::{CurvePoint, LogEvent, Observer};
 use mirl_sim::dataset::{Dataset, Manifest};
 use mirl_sim::robot::PandaModel;
@@ -59,10 +59,7 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
         w.instructions.clone()
     };
     // The recorded masks are looked up (and checked) only when a planned method reads them.
-    let reads_llm = w
-        .methods
-        .iter()
-        .any(|m| Preset::named(m).is_some_and(Preset::reads_llm_masks));
+    let reads_llm = w.methods.iter().any(|m| m.info().reads_llm_masks());
     let masks = if reads_llm {
         scenario.files.llm_masks.path()?
     } else {
@@ -84,9 +81,8 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
         ),
     };
     let mut runs = Vec::new();
-    for method in &w.methods {
-        let preset = Preset::named(method)
-            .with_context(|| format!("unknown method {method:?} in sweep.methods"))?;
+    for &method in &w.methods {
+        let preset = method.info();
         let llm = preset.reads_llm_masks();
         let method_lambdas: Vec<Option<f32>> = if preset.has_lambda() {
             lambdas.iter().map(|l| Some(*l)).collect()
@@ -131,7 +127,7 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
                     }
                     let spec = RunSpec {
                         scenario: scenario.name.clone(),
-                        method: method.as_str().into(),
+                        method,
                         dataset: scenario.dataset,
                         dataset_seed: scenario.seed,
                         training,
@@ -141,6 +137,7 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
                         mask_noise,
                         imported: imported.clone(),
                         instructions_sha256,
+                        method_settings: scenario.methods.get(&method).cloned(),
                     };
                     let skipped = if llm { masks_missing.clone() } else { None };
                     runs.push(PlannedRun {
@@ -158,10 +155,10 @@ pub fn plan(scenario: &Scenario) -> Result<Vec<PlannedRun>> {
 /// Which one of a scenario's runs to pick ([`single_run`]): the method, and optionally the seed,
 /// demonstrations, lambda and instructions (each defaulting to the scenario's `[training]` value)
 /// and mask noise (default: the uncorrupted oracle).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct RunChoice {
-    /// The method preset.
-    pub method: String,
+    /// The method.
+    pub method: MethodId,
     /// Training seed.
     pub seed: Option<u64>,
     /// Demonstrations per preference.
@@ -177,16 +174,9 @@ pub struct RunChoice {
 /// The one run of `scenario` that `choice` names, planned exactly as `mirl sweep` plans it (the
 /// sweep's lists replaced by the choice), so that its id and every number are the sweep's run's.
 pub fn single_run(scenario: &Scenario, choice: &RunChoice) -> Result<RunSpec> {
-    if Preset::named(&choice.method).is_none() {
-        bail!(
-            "unknown method {:?}; presets are {}",
-            choice.method,
-            mirl_learn::method::preset_ids().join(", ")
-        );
-    }
     let t = &scenario.training;
     let mut one = scenario.clone();
-    one.sweep.methods = vec![choice.method.clone()];
+    one.sweep.methods = vec![choice.method];
     one.sweep.seeds = vec![choice.seed.unwrap_or(t.settings.seed)];
     one.sweep.demos = vec![choice.demos.unwrap_or(t.settings.demos_per_preference)];
     one.sweep.demos_by_method.clear();
@@ -590,14 +580,6 @@ pub fn run_task(manifest: &Path, index: usize) -> Result<String> {
     })?;
     let task: TaskLine = serde_json::from_str(line)
         .with_context(|| format!("{} line {}: not a task", manifest.display(), index + 1))?;
-    if Preset::named(&task.spec.method).is_none() {
-        bail!(
-            "{} line {}: unknown method {:?}",
-            manifest.display(),
-            index + 1,
-            task.spec.method
-        );
-    }
     if task.index != index || task.id != task.spec.id() {
         bail!(
             "{} line {}: index or id does not match",
@@ -653,8 +635,8 @@ mod tests {
         )
         .unwrap();
         let plan = plan(&grid).unwrap();
-        // 3 seeds x (6 + 6 + 6 oracle-grid counts + 4 + 4 GPT-4o-mask counts).
-        assert_eq!(plan.len(), 3 * (6 + 6 + 4 + 6 + 4));
+        // The paper's 5 seeds x (6 + 6 + 6 oracle-grid counts + 4 + 4 GPT-4o-mask counts).
+        assert_eq!(plan.len(), 5 * (6 + 6 + 4 + 6 + 4));
         let llm_demos: std::collections::BTreeSet<usize> = plan
             .iter()
             .filter(|r| r.spec.method == "masked-llm")
@@ -743,7 +725,7 @@ mod tests {
         assert!(
             corrupted
                 .iter()
-                .all(|r| r.spec.preset().uses_oracle_masks()
+                .all(|r| r.spec.method.info().uses_oracle_masks()
                     && r.spec.mask_source() == "noisy_oracle")
         );
         let ids: std::collections::HashSet<&str> = noisy.iter().map(|r| r.id.as_str()).collect();
@@ -766,7 +748,7 @@ mod tests {
         assert_eq!(plain.len(), fixed.len());
         for (a, b) in plain.iter().zip(&fixed) {
             assert_eq!(a.spec.method, b.spec.method);
-            if b.spec.preset().reads_llm_masks() {
+            if b.spec.method.info().reads_llm_masks() {
                 assert_ne!(a.id, b.id, "{}", b.spec.method);
                 assert!(b.spec.corrected_masks() && !a.spec.corrected_masks());
                 assert_eq!(b.spec.mask_source(), "llm_corrected");

@@ -8,7 +8,7 @@ pub use files::{ImportDir, RecordedFile, ScenarioFiles};
 
 use mirl_learn::instructions::InstructionKind;
 use mirl_learn::masks::MaskCorrection;
-use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm};
+use mirl_learn::method::{IrlEstimator, IrlForm, MaskLossForm, MethodId};
 use mirl_learn::protocol::TrainSettings;
 use mirl_sim::dataset::DatasetSpec;
 use serde::{Deserialize, Serialize};
@@ -72,6 +72,11 @@ pub struct Scenario {
     /// The LLM endpoint and prompts of `mirl llm` and `mirl table1` (defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub llm: Option<LlmSection>,
+    /// A method's own settings, `[methods.<id>]`: a table the method deserialises itself
+    /// (unknown keys an error naming the key), carried into the run spec of its runs only when
+    /// present. The paper's methods have none (their settings are `[training]`'s).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub methods: std::collections::BTreeMap<MethodId, serde_json::Value>,
     /// The files its keys name, resolved when it was loaded (not a key).
     #[serde(skip)]
     pub files: ScenarioFiles,
@@ -146,15 +151,16 @@ impl Default for LlmSection {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SweepSection {
-    /// Method presets (default: all five of the paper).
-    pub methods: Vec<String>,
+    /// Registered methods (default: the paper's five).
+    #[serde(deserialize_with = "method_list")]
+    pub methods: Vec<MethodId>,
     /// Training seeds (paper: 12345, 23451, 34512, 45123, 51234).
     pub seeds: Vec<u64>,
     /// Demonstrations per preference (paper: 1, 3, 5, 10, 20, 50).
     pub demos: Vec<usize>,
     /// Per-method demonstration counts that replace `demos` for the methods named (e.g.
     /// `{ "masked-llm" = [1, 5, 10, 50] }`); every method named must be in `methods`.
-    pub demos_by_method: std::collections::BTreeMap<String, Vec<usize>>,
+    pub demos_by_method: std::collections::BTreeMap<MethodId, Vec<usize>>,
     /// Per-count training seeds that replace `seeds` for the runs at the counts named (e.g.
     /// `{ "10" = [12345, 23451, 34512, 45123, 51234, 56789] }`: more seeds at 10 demonstrations
     /// only); every count named must be one some method runs at.
@@ -200,11 +206,23 @@ impl MaskNoise {
     }
 }
 
+/// `sweep.methods`: each id parsed through the registry, an unknown one named by its index.
+fn method_list<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<MethodId>, D::Error> {
+    let ids = Vec::<String>::deserialize(d)?;
+    ids.iter()
+        .enumerate()
+        .map(|(i, id)| {
+            MethodId::parse(id)
+                .map_err(|e| serde::de::Error::custom(format!("sweep.methods[{i}]: {e}")))
+        })
+        .collect()
+}
+
 impl SweepSection {
     /// The demonstration counts `method` runs at: its `demos_by_method` entry, else `demos`,
     /// else `default` (the training section's count).
-    pub fn demos_for(&self, method: &str, default: usize) -> Vec<usize> {
-        match self.demos_by_method.get(method) {
+    pub fn demos_for(&self, method: MethodId, default: usize) -> Vec<usize> {
+        match self.demos_by_method.get(&method) {
             Some(counts) => counts.clone(),
             None if self.demos.is_empty() => vec![default],
             None => self.demos.clone(),
@@ -215,7 +233,7 @@ impl SweepSection {
     pub fn all_demos(&self, default: usize) -> Vec<usize> {
         let mut all: Vec<usize> = Vec::new();
         for m in &self.methods {
-            for d in self.demos_for(m, default) {
+            for d in self.demos_for(*m, default) {
                 if !all.contains(&d) {
                     all.push(d);
                 }
@@ -286,9 +304,9 @@ pub fn world_dir(seed: u64) -> String {
 impl Default for SweepSection {
     fn default() -> Self {
         SweepSection {
-            methods: mirl_learn::method::preset_ids()
-                .iter()
-                .map(|m| m.to_string())
+            methods: mirl_learn::method::registered()
+                .into_iter()
+                .filter(|m| m.info().is_paper())
                 .collect(),
             seeds: Vec::new(),
             demos: Vec::new(),
@@ -581,15 +599,13 @@ impl Scenario {
         if w.methods.is_empty() {
             return Err(bad("sweep.methods", "must name at least one method".into()));
         }
-        for (i, m) in w.methods.iter().enumerate() {
-            if mirl_learn::method::Preset::named(m).is_none() {
-                return Err(bad(
-                    &format!("sweep.methods[{i}]"),
-                    format!(
-                        "unknown method {m:?} (known: {})",
-                        mirl_learn::method::preset_ids().join(", ")
-                    ),
-                ));
+        for (id, table) in &scenario.methods {
+            let settings = mirl_learn::method::MethodSettings {
+                llm_masks: Some(PathBuf::from("checked-when-the-run-is-assembled.json")),
+                ..Default::default()
+            };
+            if let Err(e) = mirl_learn::method::Method::build(*id, &settings, Some(table)) {
+                return Err(bad(&format!("methods.{id}"), e.to_string()));
             }
         }
         if let Some(i) = w.demos.iter().position(|d| *d == 0) {
@@ -889,7 +905,10 @@ mod tests {
             p,
         )
         .unwrap();
-        assert_eq!(good.sweep.demos_by_method["masked-llm"], vec![1, 5, 50]);
+        assert_eq!(
+            good.sweep.demos_by_method[&MethodId::parse("masked-llm").unwrap()],
+            vec![1, 5, 50]
+        );
         for (table, key) in [
             ("masked-oracle = [1]", "sweep.demos_by_method.masked-oracle"),
             ("masked-llm = []", "sweep.demos_by_method.masked-llm"),
@@ -916,7 +935,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(grid.sweep.demos, vec![1, 3, 5, 10, 20, 50]);
-        assert_eq!(grid.sweep.demos_by_method["masked-llm"], vec![1, 5, 10, 50]);
+        assert_eq!(
+            grid.sweep.demos_by_method[&MethodId::parse("masked-llm").unwrap()],
+            vec![1, 5, 10, 50]
+        );
         assert_eq!(grid.training.lambda, 10.0);
     }
 

@@ -11,7 +11,7 @@ use crate::records::FIG3_DEMOS;
 use crate::records::FIG3_PHASES;
 use crate::records::{paper_name, phase_description};
 use anyhow::{Context, Result, bail};
-use mirl_learn::method::{Preset, REGISTRY};
+use mirl_learn::method::{MethodId, registered};
 use mirl_learn::model::Conditioning;
 use mirl_learn::phase::EvalPhase;
 use std::collections::BTreeMap;
@@ -167,21 +167,23 @@ pub fn cup_misses(path: &Path) -> Result<Option<(u64, u64)>> {
     }
 }
 
-/// A method's no-language ablation in the registry and the method it ablates: the preset of the
-/// same mask role and origin with language conditioning.
-fn ablations() -> Vec<(&'static Preset, &'static Preset)> {
-    REGISTRY
-        .iter()
-        .filter(|p| p.conditioning == Conditioning::None)
+/// A method's no-language ablation in the registry and the method it ablates: the paper's
+/// method of the same mask role and origin with language conditioning.
+fn ablations() -> Vec<(MethodId, MethodId)> {
+    let all = registered();
+    all.iter()
+        .filter(|p| p.info().conditioning == Conditioning::None)
         .filter_map(|ablation| {
-            REGISTRY
-                .iter()
+            let a = ablation.info();
+            all.iter()
                 .find(|p| {
-                    p.conditioning == Conditioning::Language
-                        && p.role == ablation.role
-                        && p.origin == ablation.origin
+                    let p = p.info();
+                    p.is_paper()
+                        && p.conditioning == Conditioning::Language
+                        && p.role == a.role
+                        && p.origin == a.origin
                 })
-                .map(|with| (with, ablation))
+                .map(|with| (*with, *ablation))
         })
         .collect()
 }
@@ -218,7 +220,7 @@ pub(super) const ABLATION_SETTINGS: [AblationSetting; 2] = [
 ];
 
 /// What the language conditioning adds: per method with a no-language ablation in the registry
-/// (`Preset::conditioning`), per setting and phase, the language-conditioned method's win rate
+/// (`MethodInfo::conditioning`), per setting and phase, the language-conditioned method's win rate
 /// minus its ablation's, paired over the seeds both ran, with the ordering's interval and
 /// verdict.
 pub fn language_findings(root: &Path) -> Result<Vec<Finding>> {
@@ -231,13 +233,14 @@ pub fn language_findings(root: &Path) -> Result<Vec<Finding>> {
                 let finding = format!(
                     "{setting}, {}: {} minus {}",
                     phase_description(phase),
-                    paper_name(with.id),
-                    paper_name(without.id)
+                    paper_name(with.as_str()),
+                    paper_name(without.as_str())
                 );
                 let value = match (&with_table, &without_table) {
                     (Some(w), Some(wo)) => {
-                        let a = w.per_seed(Cell::new(with.id, demos, phase), Metric::WinRate);
-                        let b = wo.per_seed(Cell::new(without.id, demos, phase), Metric::WinRate);
+                        let a = w.per_seed(Cell::new(with.as_str(), demos, phase), Metric::WinRate);
+                        let b =
+                            wo.per_seed(Cell::new(without.as_str(), demos, phase), Metric::WinRate);
                         let seeds: Vec<u64> =
                             a.keys().filter(|s| b.contains_key(s)).copied().collect();
                         let pick = |m: &BTreeMap<u64, f64>| -> Vec<f64> {
@@ -278,7 +281,10 @@ mod tests {
 
     #[test]
     fn each_ablation_pairs_with_the_method_of_its_mask_role_and_origin() {
-        let pairs: Vec<(&str, &str)> = ablations().iter().map(|(w, wo)| (w.id, wo.id)).collect();
+        let pairs: Vec<(&str, &str)> = ablations()
+            .iter()
+            .map(|(w, wo)| (w.as_str(), wo.as_str()))
+            .collect();
         assert_eq!(
             pairs,
             [

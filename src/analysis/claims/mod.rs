@@ -37,9 +37,10 @@ mod verdict;
 pub use findings::{Finding, cup_misses, findings, language_findings};
 pub use long_table::LongTable;
 pub(crate) use long_table::per_seed_win_rate;
-pub use power::{POWER, ordering_seeds, text_in as power_text};
+pub use power::{POWER, ordering_seeds, text as seeds_text, text_in as power_text};
 pub use rules::{
-    Ordering, RelativeChange, decided_p, holm_step_intervals, ordering, relative_change, row_seed,
+    HolmCell, Ordering, RelativeChange, decided_p, holm_cells, holm_step_intervals, ordering,
+    relative_change, row_seed,
 };
 pub use statements::{NON_INFERIORITY_MARGIN, wilson};
 pub use table1::{table1_bands, table1_verdict};

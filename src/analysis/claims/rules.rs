@@ -296,6 +296,50 @@ pub fn holm_step_intervals(diffs: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// One cell of a family judged by the "which cells" rule of the claims table: Holm within the
+/// family, one-sided at 0.05 each way, its interval at its Holm step
+/// ([`holm_step_intervals`]), and, when undecided, the seeds that would decide it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HolmCell {
+    /// The paired ordering with its Holm-step interval and Holm verdict.
+    pub ordering: Ordering,
+    /// Holm-adjusted one-sided p of "above 0".
+    pub above: f64,
+    /// Holm-adjusted one-sided p of "below 0".
+    pub below: f64,
+    /// When inconclusive: the seeds at which the observed effects would decide it with a
+    /// [`power::POWER`] chance, simulated (`None` within [`power::MAX_SEEDS`] seeds: not
+    /// found); absent when decided.
+    pub seeds_needed: Option<Option<usize>>,
+}
+
+/// Every cell of a family (paired differences, 2 or more each) judged as the claims table's
+/// family rows judge theirs, the family being all of `diffs`; `seed` fixes the simulations.
+pub fn holm_cells(diffs: &[Vec<f64>], seed: u64) -> Vec<HolmCell> {
+    let (raw_above, raw_below) = one_sided_ps(diffs);
+    let (above, below) = (holm(&raw_above), holm(&raw_below));
+    let steps = holm_step_intervals(diffs);
+    let (needed, _) = power::family_seeds(diffs, 0.0, seed);
+    diffs
+        .iter()
+        .enumerate()
+        .map(|(k, d)| {
+            let zeros = vec![0.0; d.len()];
+            let verdict = holm_verdict(above[k], below[k]);
+            HolmCell {
+                ordering: Ordering {
+                    interval: steps[k],
+                    verdict,
+                    ..ordering(d, &zeros).expect("2 or more seeds")
+                },
+                above: above[k],
+                below: below[k],
+                seeds_needed: (verdict == Verdict::Inconclusive).then_some(needed[k]),
+            }
+        })
+        .collect()
+}
+
 /// A family claim judged as the paper states it: each cell is a paired ordering whose verdict
 /// is Holm-adjusted within the family (one-sided at 0.05 each way: confirmed when "above"
 /// survives, contradicted when "below" does), then one family row, confirmed when every cell
