@@ -286,11 +286,7 @@ impl Comparison {
         s.push('\n');
         for c in &self.cells {
             let o = &c.judged.ordering;
-            let needed = c
-                .judged
-                .seeds_needed
-                .map(|n| seeds_text(n))
-                .unwrap_or_default();
+            let needed = c.judged.seeds_needed.map(seeds_text).unwrap_or_default();
             let _ = write!(
                 s,
                 "| {} | {}, {} | {} | {:.3} | {:.3} | {:+.3} [{:+.3}, {:+.3}] | {:.3} / {:.3} | {}{needed} |",

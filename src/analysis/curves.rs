@@ -88,8 +88,8 @@ pub fn coverage(results: &[RunResult]) -> Coverage {
     for r in results {
         match &r.curves {
             Some(points) if !points.is_empty() => c.with_points += 1,
-            Some(_) => *c.none_recorded.entry(r.spec.method.clone()).or_default() += 1,
-            None => *c.predating.entry(r.spec.method.clone()).or_default() += 1,
+            Some(_) => *c.none_recorded.entry(r.spec.method).or_default() += 1,
+            None => *c.predating.entry(r.spec.method).or_default() += 1,
         }
     }
     c
@@ -159,7 +159,7 @@ fn per_run(results: &[RunResult]) -> (PerRun, BTreeMap<String, (MethodId, String
                 s.corrected_masks(),
                 s.instructions().name(),
             );
-            (s.method.clone(), name)
+            (s.method, name)
         });
         let mut mine: BTreeMap<(TrainingPhase, String), BTreeMap<usize, (f64, f64)>> =
             BTreeMap::new();

@@ -87,7 +87,7 @@ pub fn demo_curves(results: &[RunResult]) -> Vec<DemoCurve> {
                 .or_insert_with(|| {
                     (
                         name.clone(),
-                        r.spec.method.clone(),
+                        r.spec.method,
                         instructions.clone(),
                         BTreeMap::new(),
                     )

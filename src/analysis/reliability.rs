@@ -138,7 +138,7 @@ pub fn method_runs(results: &[RunResult]) -> Vec<MethodRuns> {
                 ))
                 .or_insert_with(|| MethodRuns {
                     label: label.clone(),
-                    method: s.method.clone(),
+                    method: s.method,
                     name: names.method(&s.method, s.lambda().map(lambda_value)),
                     demos: s.demos(),
                     phase: report.phase,

@@ -414,7 +414,7 @@ Regret (mean ± standard error over seeds), reward variance, and the regret redu
         .filter_map(|p| {
             p.skipped
                 .as_ref()
-                .map(|why| ((p.spec.method.clone(), why.clone()), 1))
+                .map(|why| ((p.spec.method, why.clone()), 1))
         })
         .fold(BTreeMap::new(), |mut m, (k, n)| {
             *m.entry(k).or_insert(0) += n;
