@@ -11,10 +11,13 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Committed directories of `results/` that have no run files, and why.
-const WITHOUT_RUN_FILES: [(&str, &str); 1] = [
+const WITHOUT_RUN_FILES: [(&str, &str); 2] = [
     // Not a sweep: `mirl table1 --data D` writes it from the recorded LLM files
     // (tests/language.rs checks that command).
     ("table1", "written by mirl table1, not a sweep"),
+    // `mirl compare` of an added method against the paper's, from the run files of two other
+    // directories (every_committed_comparison_regenerates_from_its_run_files).
+    ("compare", "written by mirl compare, not a sweep"),
 ];
 
 /// The files under `dir`, relative to it, skipping those under the relative paths `skip`.
@@ -201,4 +204,63 @@ fn the_committed_world_retraces_rq1_protocol_to_epoch_300() {
             assert_eq!(p, same, "{key:?}: the world's curve point differs");
         }
     }
+}
+
+/// Every committed comparison (`results/compare/<method>/`, written by `mirl compare`) follows
+/// from the run files it names in its `compare.json`: the command again gives the same files
+/// byte for byte, and every cell of every paper method has a verdict.
+#[test]
+fn every_committed_comparison_regenerates_from_its_run_files() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tmp = tempfile::tempdir().unwrap();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(root.join("results/compare")).unwrap() {
+        let dir = entry.unwrap().path();
+        let record: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap())
+                .unwrap();
+        let out = tmp.path().join(dir.file_name().unwrap());
+        let mut args = vec![
+            "compare".to_string(),
+            "--method".into(),
+            record["method"].as_str().unwrap().into(),
+            "--runs".into(),
+            record["runs"].as_str().unwrap().into(),
+            "--baseline".into(),
+            record["baseline"].as_str().unwrap().into(),
+            "--out".into(),
+            s(&out).into(),
+        ];
+        if let Some(m) = record["margin"].as_f64() {
+            args.extend(["--margin".into(), m.to_string()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        ok(&mirl(&args));
+        let committed = files(&dir, &[]);
+        assert_eq!(committed, files(&out, &[]), "{}", dir.display());
+        for file in &committed {
+            assert!(
+                std::fs::read(dir.join(file)).unwrap() == std::fs::read(out.join(file)).unwrap(),
+                "{}/{} differs from what `mirl compare` gives",
+                dir.display(),
+                file.display()
+            );
+        }
+        // Every paper method x every cell (2 phases x all and 3 densities), each with a verdict.
+        let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 5 * 2 * 4, "{}", dir.display());
+        assert!(
+            csv.lines()
+                .skip(1)
+                .all(|l| ["above", "below", "inconclusive"]
+                    .iter()
+                    .any(|v| l.contains(&format!(",{v},")))),
+            "{csv}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 1,
+        "no committed comparison under results/compare"
+    );
 }

@@ -314,3 +314,100 @@ fn every_loss_is_invariant_to_the_output_bias() {
         }
     }
 }
+
+/// Bradley-Terry pairs' loss is written on the taped trajectory costs (no hand-written
+/// gradient): the tape's parameter gradients match central differences of the loss, with 2
+/// alternatives per demonstration drawn from the contrast samples under each demonstration's
+/// instruction, and a demonstration's row used by several pairs.
+#[test]
+fn bradley_terry_gradients_through_the_tape_match_finite_differences() {
+    let (nd, ns) = (3, 4);
+    let states = synthetic_states(nd + ns);
+    let prefs = [
+        Preference::from_key("1_0_0_0_0").unwrap(),
+        Preference::from_key("0_-1_1_0_0").unwrap(),
+        Preference::from_key("0_0_0_1_-1").unwrap(),
+    ];
+    let instructions: Vec<Instruction> = prefs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Instruction {
+            text: format!("instruction {k}"),
+            embedding: (0..384)
+                .map(|j| ((j * (k + 2)) % 7) as f32 / 7.0 - 0.4)
+                .collect(),
+            mask: p.oracle_mask(),
+        })
+        .collect();
+    let (demos, samples) = synthetic_batch(&prefs, nd, ns, 2);
+    let id = mirl_learn::method::MethodId::parse("bradley-terry").unwrap();
+    for (alternatives, scale) in [(2, 1.0), (5, 0.5)] {
+        let table = serde_json::json!({ "alternatives": alternatives, "scale": scale });
+        let method = Method::build(id, &MethodSettings::default(), Some(&table)).unwrap();
+        let trainer = Trainer {
+            states: &states,
+            instructions: &instructions,
+            method: &method,
+            batch_size: 512,
+        };
+        let mut model = RewardModel::new(13);
+        let step = |m: &RewardModel| {
+            trainer
+                .loss_and_gradients(m, m.net.alloc_grads(), &demos, &samples, &mut FixedNoise)
+                .unwrap()
+        };
+        let (base, grads) = step(&model);
+        // Demonstrations, samples and the alternatives' rows.
+        assert_eq!(base.costs.len(), nd + ns + nd * alternatives);
+        assert!(base.proposal.is_none() && base.loss.mask == 0.0);
+        let mut cases = 0;
+        for name in ["cond.weight", "film_shift.bias", "fc1.weight", "fc3.weight"] {
+            let g = model.gradient(&grads, name).unwrap();
+            let mut idx: Vec<usize> = (0..g.len()).collect();
+            idx.sort_by(|a, b| g[*b].abs().total_cmp(&g[*a].abs()));
+            for &k in idx.iter().take(3) {
+                let original = param(&model, name);
+                let h = 1e-2f32 * original[k].abs().max(0.1);
+                let mut at = |delta: f32| {
+                    let mut v = original.clone();
+                    v[k] += delta;
+                    set_param(&mut model, name, &v);
+                    step(&model).0.loss.total
+                };
+                let (up, down) = (at(h), at(-h));
+                set_param(&mut model, name, &original);
+                let numeric = (up - down) / (2.0 * h as f64);
+                let a = g[k] as f64;
+                assert!(
+                    (a - numeric).abs() <= 3e-2 * a.abs().max(numeric.abs()) + 2e-3,
+                    "alternatives {alternatives}: d loss / d {name}[{k}] analytic {a}, finite \
+                     differences {numeric}"
+                );
+                cases += 1;
+            }
+        }
+        assert_eq!(cases, 12);
+        // Shift-invariant: the output bias's gradient is exactly 0.
+        assert_eq!(model.gradient(&grads, "out.bias").unwrap(), vec![0.0]);
+    }
+    // Its settings table: an unknown key and a bad value are named.
+    for (table, key) in [
+        (serde_json::json!({ "pairs": 3 }), "pairs"),
+        (
+            serde_json::json!({ "alternatives": 0 }),
+            "methods.bradley-terry.alternatives",
+        ),
+        (
+            serde_json::json!({ "scale": -1.0 }),
+            "methods.bradley-terry.scale",
+        ),
+    ] {
+        let e = Method::build(id, &MethodSettings::default(), Some(&table))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(key) && e.contains("methods.bradley-terry"),
+            "{e}"
+        );
+    }
+}

@@ -7,6 +7,7 @@
 //! A new method is one file in this folder (its [`RewardMethod`] and its [`MethodInfo`]), its
 //! `mod` line here and one line of [`registry::BUILT_IN`] (docs/extending.md).
 
+mod bradley_terry;
 mod info;
 mod objective;
 mod paper;

@@ -20,6 +20,7 @@ pub const BUILT_IN: &[MethodInfo] = &[
     paper::MEIRL_NO_LANG,
     paper::EXPLICITMASK_NO_LANG,
     paper::MASKEDRL_NO_LANG,
+    super::bradley_terry::BRADLEY_TERRY,
 ];
 
 fn registry() -> &'static RwLock<Vec<&'static MethodInfo>> {
