@@ -127,23 +127,22 @@ fn show(v: Option<&serde_json::Value>) -> String {
     v.map_or("absent".into(), |v| v.to_string())
 }
 
-/// A run's win rate in `phase` over `density`'s preferences (every preference for `None`).
-fn win_rate(r: &RunResult, phase: EvalPhase, density: Option<&str>) -> Result<f64> {
+/// A run's win rate in `phase` over `density`'s preferences (every preference for `None`);
+/// `None` when the phase evaluated none of the density's preferences.
+fn win_rate(r: &RunResult, phase: EvalPhase, density: Option<&str>) -> Result<Option<f64>> {
     let report = r
         .reports
         .iter()
         .find(|p| p.phase == phase)
         .with_context(|| format!("run {} has no {phase} report", r.id))?;
     match density {
-        None => Ok(report.overall.win_rate),
+        None => Ok(Some(report.overall.win_rate)),
         Some(d) => {
             let class = Density::ALL
                 .into_iter()
                 .find(|c| c.name() == d)
                 .with_context(|| format!("no density {d:?}"))?;
-            report
-                .density_win_rate(class)
-                .with_context(|| format!("run {} has no {d} preferences in {phase}", r.id))
+            Ok(report.density_win_rate(class))
         }
     }
 }
@@ -208,8 +207,12 @@ pub fn compare(
                 let mut a = Vec::new();
                 let mut b = Vec::new();
                 for s in seeds {
-                    a.push(win_rate(ours[s], phase, density)?);
-                    b.push(win_rate(theirs[s], phase, density)?);
+                    a.extend(win_rate(ours[s], phase, density)?);
+                    b.extend(win_rate(theirs[s], phase, density)?);
+                }
+                // A density the split has no preference of is not a cell.
+                if a.len() != seeds.len() || b.len() != seeds.len() {
+                    continue;
                 }
                 diffs.push(a.iter().zip(&b).map(|(x, y)| x - y).collect::<Vec<f64>>());
                 cells.push((*paper, phase, density, mean(&a), mean(&b)));
