@@ -11,13 +11,16 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// Committed directories of `results/` that have no run files, and why.
-const WITHOUT_RUN_FILES: [(&str, &str); 2] = [
+const WITHOUT_RUN_FILES: [(&str, &str); 3] = [
     // Not a sweep: `mirl table1 --data D` writes it from the recorded LLM files
     // (tests/language.rs checks that command).
     ("table1", "written by mirl table1, not a sweep"),
     // `mirl compare` of an added method against the paper's, from the run files of two other
     // directories (every_committed_comparison_regenerates_from_its_run_files).
     ("compare", "written by mirl compare, not a sweep"),
+    // Runs of a committed directory's sweep under way (results/pending/README.md); each is
+    // planned by its scenario (tests/plan_ids.rs).
+    ("pending", "runs of sweeps under way, not a results directory"),
 ];
 
 /// The files under `dir`, relative to it, skipping those under the relative paths `skip`.
