@@ -20,7 +20,10 @@ const WITHOUT_RUN_FILES: [(&str, &str); 3] = [
     ("compare", "written by mirl compare, not a sweep"),
     // Runs of a committed directory's sweep under way (results/pending/README.md); each is
     // planned by its scenario (tests/plan_ids.rs).
-    ("pending", "runs of sweeps under way, not a results directory"),
+    (
+        "pending",
+        "runs of sweeps under way, not a results directory",
+    ),
 ];
 
 /// The files under `dir`, relative to it, skipping those under the relative paths `skip`.

@@ -634,6 +634,19 @@ impl Scenario {
                 ));
             }
         }
+        // A per-count or per-world list of training seeds: not empty, no seed twice.
+        let seed_list = |key: &str, seeds: &[u64]| -> Result<(), ScenarioError> {
+            if seeds.is_empty() {
+                return Err(bad(key, "must list at least one seed".into()));
+            }
+            match (1..seeds.len()).find(|&i| seeds[..i].contains(&seeds[i])) {
+                Some(i) => Err(bad(
+                    &format!("{key}[{i}]"),
+                    format!("seed {} is listed twice", seeds[i]),
+                )),
+                None => Ok(()),
+            }
+        };
         for (count, seeds) in &w.seeds_by_demos {
             let key = format!("sweep.seeds_by_demos.{count}");
             let d = match count.parse::<usize>() {
@@ -654,15 +667,7 @@ impl Scenario {
                     format!("no method runs at {d} demonstrations (sweep.demos, demos_by_method)"),
                 ));
             }
-            if seeds.is_empty() {
-                return Err(bad(&key, "must list at least one seed".into()));
-            }
-            if let Some(i) = (1..seeds.len()).find(|&i| seeds[..i].contains(&seeds[i])) {
-                return Err(bad(
-                    &format!("{key}[{i}]"),
-                    format!("seed {} is listed twice", seeds[i]),
-                ));
-            }
+            seed_list(&key, seeds)?;
         }
         if let Some(i) =
             (1..w.dataset_seeds.len()).find(|&i| w.dataset_seeds[..i].contains(&w.dataset_seeds[i]))
@@ -683,15 +688,7 @@ impl Scenario {
                     format!("{world:?} is not one of sweep.dataset_seeds"),
                 ));
             }
-            if seeds.is_empty() {
-                return Err(bad(&key, "must list at least one seed".into()));
-            }
-            if let Some(i) = (1..seeds.len()).find(|&i| seeds[..i].contains(&seeds[i])) {
-                return Err(bad(
-                    &format!("{key}[{i}]"),
-                    format!("seed {} is listed twice", seeds[i]),
-                ));
-            }
+            seed_list(&key, seeds)?;
         }
         if !w.dataset_seeds.is_empty() && scenario.import.is_some() {
             return Err(bad(
