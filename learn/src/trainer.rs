@@ -340,19 +340,25 @@ impl<'a> Trainer<'a> {
     /// under an explicit mask), then, with `copies`, `repeats` perturbations of each
     /// demonstration's irrelevant dimensions, then `alternatives` contrast trajectories per
     /// demonstration under its instruction; and the number of irrelevant dimensions of each
-    /// demonstration (empty without copies).
+    /// demonstration (empty without copies); and the batch's layout of rows.
     fn batch_rows(
         &self,
         batch: &[Demo],
         samples: &[Demo],
         needs: BatchNeeds,
         draws: &mut dyn Draws,
-    ) -> (Vec<f32>, Vec<f32>, Vec<usize>) {
+    ) -> (Vec<f32>, Vec<f32>, Vec<usize>, BatchLayout) {
         let (nd, ns) = (batch.len(), samples.len());
         let copies = needs.copies;
-        let repeats = copies.map_or(0, |c| c.repeats);
+        // Alternatives are contrast trajectories: none without samples.
         let alternatives = if ns == 0 { 0 } else { needs.alternatives };
-        let rows = nd + ns + nd * (repeats + alternatives);
+        let layout = BatchLayout {
+            demos: nd,
+            samples: ns,
+            copies: nd * copies.map_or(0, |c| c.repeats),
+            alternatives: nd * alternatives,
+        };
+        let rows = nd + ns + layout.copies + layout.alternatives;
         let mut states = Vec::with_capacity(rows * TRAJ);
         let mut emb = Vec::with_capacity(rows * EMBED_DIM);
         let explicit = self.method.is_explicit();
@@ -392,7 +398,7 @@ impl<'a> Trainer<'a> {
                 emb.extend_from_slice(&i.embedding);
             }
         }
-        (states, emb, irrelevant_dims)
+        (states, emb, irrelevant_dims, layout)
     }
 
     /// [`Trainer::loss_and_gradients`] with L_IRL's detached proposal held at `proposal` (from
@@ -407,11 +413,10 @@ impl<'a> Trainer<'a> {
         draws: &mut dyn Draws,
         proposal: Option<&Proposal>,
     ) -> Result<(StepLoss, Gradients<f32, Cpu>)> {
-        let (nd, ns) = (batch.len(), samples.len());
         self.check_batch(batch, samples)?;
         let objective = &self.method.objective;
         let needs = objective.batch();
-        let (states, emb, irrelevant_dims) = self.batch_rows(batch, samples, needs, draws);
+        let (states, emb, irrelevant_dims, layout) = self.batch_rows(batch, samples, needs, draws);
         let states = model.states(states);
         let emb = model.embeddings(emb);
         // The network's tape stays here; the method's loss reads the costs on tapes of their
@@ -428,12 +433,6 @@ impl<'a> Trainer<'a> {
                 Ok(())
             });
         }
-        let layout = BatchLayout {
-            demos: nd,
-            samples: ns,
-            copies: nd * needs.copies.map_or(0, |c| c.repeats),
-            alternatives: if ns == 0 { 0 } else { nd * needs.alternatives },
-        };
         let costs = BatchCosts::new(state_costs, layout);
         let demo_instructions: Vec<usize> = batch.iter().map(|d| d.instruction).collect();
         let sample_instructions: Vec<usize> = samples.iter().map(|d| d.instruction).collect();

@@ -10,6 +10,7 @@
 
 use crate::analysis::claims::{HolmCell, Verdict, holm_cells, row_seed, seeds_text};
 use crate::analysis::report::{long_table, summary_rows, summary_table};
+use crate::analysis::stats::mean;
 use crate::records::{DENSITIES, FIG3_DEMOS, FIG3_PHASES, RunResult, load_results, paper_name};
 use crate::records::{phase_description, write_json};
 use anyhow::{Context, Result, bail};
@@ -242,10 +243,6 @@ pub fn compare(
     })
 }
 
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len() as f64
-}
-
 /// A cell's verdict as the tables write it: above, below, or undecided.
 fn verdict_word(v: Verdict) -> &'static str {
     match v {
@@ -388,12 +385,9 @@ pub fn run(
     mirl_learn::write_atomically(&out.join("compare.csv"), comparison.csv().as_bytes())
         .with_context(|| format!("writing {}", out.join("compare.csv").display()))?;
     // Fig. 3 of the runs compared: the method's and the paper methods' at the seeds they share.
-    let seeds: std::collections::BTreeSet<u64> =
-        plain_runs(&ours, method, FIG3_DEMOS).into_keys().collect();
-    let mut both: Vec<RunResult> = plain_runs(&ours, method, FIG3_DEMOS)
-        .into_values()
-        .cloned()
-        .collect();
+    let compared = plain_runs(&ours, method, FIG3_DEMOS);
+    let seeds: std::collections::BTreeSet<u64> = compared.keys().copied().collect();
+    let mut both: Vec<RunResult> = compared.into_values().cloned().collect();
     let papers: std::collections::BTreeSet<MethodId> =
         comparison.cells.iter().map(|c| c.paper).collect();
     for p in papers {
