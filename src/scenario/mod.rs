@@ -599,12 +599,11 @@ impl Scenario {
         if w.methods.is_empty() {
             return Err(bad("sweep.methods", "must name at least one method".into()));
         }
+        // Each settings table read by its method's constructor (the masks are resolved when a
+        // run is assembled).
         for (id, table) in &scenario.methods {
-            let settings = mirl_learn::method::MethodSettings {
-                llm_masks: Some(PathBuf::from("checked-when-the-run-is-assembled.json")),
-                ..Default::default()
-            };
-            if let Err(e) = mirl_learn::method::Method::build(*id, &settings, Some(table)) {
+            let settings = mirl_learn::method::MethodSettings::default();
+            if let Err(e) = (id.info().build)(&settings, Some(table)) {
                 return Err(bad(&format!("methods.{id}"), e.to_string()));
             }
         }
@@ -937,6 +936,36 @@ mod tests {
             vec![1, 5, 10, 50]
         );
         assert_eq!(grid.training.lambda, 10.0);
+    }
+
+    #[test]
+    fn a_methods_settings_table_is_read_by_the_method_and_its_keys_named() {
+        let p = Path::new("s.toml");
+        let head = "name = 'x'\nseed = 1\n[sweep]\nmethods = ['bradley-terry']\n";
+        let good = Scenario::parse(
+            &format!("{head}[methods.bradley-terry]\nalternatives = 4\n"),
+            p,
+        )
+        .unwrap();
+        let id = MethodId::parse("bradley-terry").unwrap();
+        assert_eq!(good.methods[&id]["alternatives"], 4);
+        for (table, key) in [
+            ("[methods.bradley-terry]\npairs = 3", "pairs"),
+            ("[methods.bradley-terry]\nalternatives = 0", "alternatives"),
+            ("[methods.lcrl]\nlambda = 3", "[training]"),
+        ] {
+            let e = Scenario::parse(&format!("{head}{table}\n"), p)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("methods.") && e.contains(key) && e.contains("s.toml"),
+                "{table}: {e}"
+            );
+        }
+        let e = Scenario::parse(&format!("{head}[methods.nope]\nx = 1\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nope") && e.contains("registered: lcrl"), "{e}");
     }
 
     #[test]
